@@ -1,0 +1,122 @@
+"""The command line: ``shadelab render``, ``shadelab demo``.  main(argv) returns the exit status.
+
+A user's mistake prints one line ``shadelab: error: FILE: FIELD: what is wrong`` and returns 2.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from .errors import ShadelabError
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = text.lower().split("x")
+        w, h = int(w), int(h)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WxH, e.g. 640x480, got {text!r}") from None
+    if w < 1 or h < 1:
+        raise argparse.ArgumentTypeError(f"width and height must be >= 1, got {text!r}")
+    return w, h
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
+    return v
+
+
+def _gib(text: str) -> int:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of GiB, got {text!r}") from None
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
+    return int(v * 1024 ** 3)
+
+
+def add_render_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scene", help="a .toml/.json scene or a mesh file (.obj .ply .stl .off .glb .gltf)")
+    p.add_argument("-o", "--output", help="output PNG (default: SCENE's base name with .png, here)")
+    p.add_argument("--shading", choices=("flat", "gouraud", "phong"))
+    p.add_argument("--lighting", choices=("phong", "blinn-phong"))
+    p.add_argument("--viewer", choices=("local", "infinite"))
+    p.add_argument("--space", choices=("object", "world", "eye", "tangent"))
+    p.add_argument("--flat-normal", dest="flat_normal", choices=("face", "provoking"))
+    p.add_argument("--size", type=_size, metavar="WxH")
+    p.add_argument("--samples", type=_positive_int, metavar="N")
+    p.add_argument("--backend", choices=("cpu", "gl"), default="cpu")
+    p.add_argument("--max-memory", dest="max_memory", type=_gib, metavar="GIB",
+                   help="refuse frames needing more memory than this (default 8)")
+
+
+def run_render(a: argparse.Namespace) -> int:
+    from .conventions import to_png_bytes
+    from .io.images import write_png
+    from .render import render
+    from .scene import Scene
+    out = a.output or os.path.splitext(os.path.basename(a.scene))[0] + ".png"
+    scene = Scene.load(a.scene)
+    scene = scene.with_overrides(shading=a.shading, lighting=a.lighting, viewer=a.viewer, space=a.space,
+                                 flat_normal=a.flat_normal, size=a.size, samples=a.samples)
+    image = render(scene, backend=a.backend, max_memory=a.max_memory)
+    try:
+        write_png(out, to_png_bytes(image, scene.image.transfer))
+    except OSError as e:
+        raise ShadelabError(f"cannot write image: {e.strerror or e}", file=out) from None
+    return 0
+
+
+def run_demo(a: argparse.Namespace) -> int:
+    from .demo import write_demo
+    write_demo(a.output, backend=a.backend)
+    print(f"wrote {a.output}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+    p = argparse.ArgumentParser(prog="shadelab", description="Render triangle meshes with the classic local "
+                                "illumination models (flat, Gouraud, Phong; Phong and Blinn-Phong lighting).")
+    p.add_argument("--version", action="version", version=f"shadelab {__version__}")
+    sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("render", help="render a scene or a mesh file to PNG")
+    add_render_args(r)
+    r.set_defaults(run=run_render)
+    d = sub.add_parser("demo", help="render a built-in scene: flat, Gouraud and Phong side by side")
+    d.add_argument("-o", "--output", default="demo.png")
+    d.add_argument("--backend", choices=("cpu", "gl"), default="cpu")
+    d.set_defaults(run=run_demo)
+    return p
+
+
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        a = parser.parse_args(argv)
+    except SystemExit as e:      # argparse printed its one-line usage error (2) or help (0)
+        return int(e.code or 0)
+    try:
+        return a.run(a)
+    except ShadelabError as e:
+        print(f"shadelab: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("shadelab: interrupted", file=sys.stderr)
+        return 130
+    except MemoryError:
+        print("shadelab: error: out of memory (try a smaller --size or --samples)", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Reading meshes (io.meshes) and images (io.images); writing PNGs atomically."""

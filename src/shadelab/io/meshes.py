@@ -1,0 +1,84 @@
+"""Mesh files -> Mesh.  OBJ/MTL by io.obj; PLY, STL, OFF, glTF/GLB through trimesh.
+
+Normals: a file's own normals are used as given; otherwise area-weighted over
+faces sharing a position (OBJ ``v`` index, PLY/OFF vertex index, STL welded position).
+"""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from ..errors import ShadelabError
+from ..mesh import Mesh
+
+_cache: dict[tuple, Mesh] = {}
+
+
+def load_mesh(path: str) -> Mesh:
+    """Load (and cache by path, size and mtime) a mesh file."""
+    try:
+        st = os.stat(path)
+    except OSError as e:
+        raise ShadelabError(f"cannot read mesh: {e.strerror or e}", file=path) from None
+    key = (os.path.abspath(path), st.st_size, st.st_mtime_ns)
+    if key not in _cache:
+        _cache[key] = _load_uncached(path)
+    return _cache[key]
+
+
+def _load_uncached(path: str) -> Mesh:
+    ext = os.path.splitext(path)[1].lower()
+    try:
+        if ext == ".obj":
+            from .obj import read_obj
+            pos, faces, nrm, uvs, pid, fm, mats = read_obj(path)
+            if np.any(fm < 0):          # faces before any usemtl: the default material
+                fm = np.where(fm < 0, len(mats), fm).astype(np.int32)
+                mats = mats + (None,)
+            return Mesh(pos, faces, nrm, uvs, None, fm, mats, pid, path)
+        if ext in (".ply", ".stl", ".off"):
+            return _load_trimesh_single(path, ext)
+        if ext in (".glb", ".gltf"):
+            from .gltf import load_gltf
+            return load_gltf(path)
+    except ShadelabError:
+        raise
+    except (ValueError, IndexError, KeyError, TypeError, AttributeError, OSError, EOFError,
+            UnicodeDecodeError, OverflowError, MemoryError, AssertionError, RuntimeError) as e:
+        raise ShadelabError(f"cannot read mesh: {type(e).__name__}: {e}".strip(), file=path) from None
+    raise ShadelabError(f"unknown mesh type {ext!r}", file=path)
+
+
+def _load_trimesh_single(path: str, ext: str) -> Mesh:
+    import trimesh
+    with open(path, "rb") as f:
+        data = f.read()
+    if not data:
+        raise ShadelabError("empty file", file=path)
+    import io
+    loaded = trimesh.load(io.BytesIO(data), file_type=ext[1:], process=False, force="mesh")
+    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
+        raise ShadelabError("no triangles in the file", file=path, field="faces")
+    positions = np.asarray(loaded.vertices, np.float64)
+    faces = np.asarray(loaded.faces, np.int64)
+    normals = None
+    uvs = None
+    pid = None
+    if ext == ".ply":
+        raw = loaded.metadata.get("_ply_raw", {}).get("vertex", {}).get("data")
+        names = raw.dtype.names if raw is not None and hasattr(raw, "dtype") and raw.dtype.names else ()
+        if {"nx", "ny", "nz"} <= set(names):
+            normals = np.stack([raw[k] for k in ("nx", "ny", "nz")], -1).astype(np.float64).reshape(-1, 3)
+        for u, v in (("s", "t"), ("u", "v"), ("texture_u", "texture_v"), ("texture_s", "texture_t")):
+            if {u, v} <= set(names):
+                uvs = np.stack([raw[u], raw[v]], -1).astype(np.float64).reshape(-1, 2)
+                break
+    elif ext == ".stl":
+        _, pid = np.unique(positions, axis=0, return_inverse=True)
+        pid = pid.reshape(-1)
+    if normals is not None and len(normals) != len(positions):
+        normals = None
+    if uvs is not None and len(uvs) != len(positions):
+        uvs = None
+    return Mesh(positions, faces, normals, uvs, None, None, (), pid, path)

@@ -1,0 +1,179 @@
+"""The lighting equations of the contract, written once as small Numba functions.
+
+All vectors are unit length, in one common frame, pointing away from the surface
+point p: n (normal), l (to the light), v (to the viewer), r = 2 (n.l) n - l,
+h = normalize(l + v).  The per-face, per-vertex and per-pixel paths and the slow
+reference all call these same functions (they are callable from Python too).
+
+Material rows (MAT_FIELDS floats): KA rgb, KD rgb, KS rgb, SHININESS (the exponent
+actually used: alpha, or 4 alpha for blinn_exponent = "matched"), KE rgb,
+DIFFUSE_MAP, NORMAL_MAP (texture ids, -1 = none).
+Params (PARAM_FIELDS floats): BLINN (1 = blinn-phong), LOCAL_VIEWER, ATT_AMBIENT,
+GLOBAL_AMBIENT rgb.
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from .lights import ATT, AMB, COS_CUTOFF, DIF, DIR, DIRECTIONAL, POS, SPE, SPOT, SPOT_EXP, TYPE
+
+KA, KD, KS, SHININESS, KE, DIFFUSE_MAP, NORMAL_MAP = 0, 3, 6, 9, 10, 13, 14
+MAT_FIELDS = 15
+BLINN, LOCAL_VIEWER, ATT_AMBIENT, GLOBAL_AMBIENT = 0, 1, 2, 3
+PARAM_FIELDS = 6
+
+# exponents that are whole numbers up to this are raised by repeated squaring (exact to ~1 ulp per step)
+_MAX_INT_EXPONENT = 4096
+
+
+@njit(cache=True)
+def power(x, alpha):
+    """x ** alpha for x >= 0, with 0 ** 0 = 1; by squaring when alpha is a small whole number."""
+    if alpha == 0.0:
+        return 1.0
+    if x <= 0.0:
+        return 0.0
+    if alpha <= _MAX_INT_EXPONENT and alpha == math.floor(alpha):
+        n = int(alpha)
+        result = 1.0
+        base = x
+        while n > 0:
+            if n & 1:
+                result *= base
+            base *= base
+            n >>= 1
+        return result
+    return x ** alpha
+
+
+@njit(cache=True)
+def attenuation(a, b, c, d):
+    """1 / (a + b d + c d^2)."""
+    return 1.0 / (a + b * d + c * d * d)
+
+
+@njit(cache=True)
+def spot_factor(dot_sl, cos_cutoff, exponent):
+    """dot_sl = -l . spot direction.  0 outside the cone, else max(dot_sl, 0) ** exponent."""
+    if dot_sl < cos_cutoff:
+        return 0.0
+    return power(max(dot_sl, 0.0), exponent)
+
+
+@njit(cache=True)
+def lambert(dot_nl):
+    return max(dot_nl, 0.0)
+
+
+@njit(cache=True)
+def phong_spec(dot_nl, dot_rv, alpha):
+    """Phong's specular factor S: 0 where n.l <= 0, else max(r.v, 0) ** alpha."""
+    if dot_nl <= 0.0:
+        return 0.0
+    return power(max(dot_rv, 0.0), alpha)
+
+
+@njit(cache=True)
+def blinn_phong_spec(dot_nl, dot_nh, alpha):
+    """Blinn-Phong's specular factor S: 0 where n.l <= 0, else max(n.h, 0) ** alpha."""
+    if dot_nl <= 0.0:
+        return 0.0
+    return power(max(dot_nh, 0.0), alpha)
+
+
+@njit(cache=True)
+def normalize3(x, y, z):
+    """(x, y, z) / |(x, y, z)|; the zero vector stays zero."""
+    n = math.sqrt(x * x + y * y + z * z)
+    if n > 0.0:
+        return x / n, y / n, z / n
+    return 0.0, 0.0, 0.0
+
+
+@njit(cache=True)
+def incident(light, px, py, pz, dist_scale):
+    """Light arriving at p: (l unit towards the light, A attenuation, spot factor).
+
+    d is measured in world units: dist_scale converts the frame's lengths to world
+    lengths (the cube root of the frame's volume scale; 1 for world, eye, tangent).
+    """
+    if light[TYPE] == DIRECTIONAL:
+        lx, ly, lz = -light[DIR], -light[DIR + 1], -light[DIR + 2]
+        return lx, ly, lz, 1.0, 1.0
+    dx, dy, dz = light[POS] - px, light[POS + 1] - py, light[POS + 2] - pz
+    d = math.sqrt(dx * dx + dy * dy + dz * dz)
+    lx, ly, lz = normalize3(dx, dy, dz)
+    a = attenuation(light[ATT], light[ATT + 1], light[ATT + 2], d * dist_scale)
+    s = 1.0
+    if light[TYPE] == SPOT:
+        dot_sl = -(lx * light[DIR] + ly * light[DIR + 1] + lz * light[DIR + 2])
+        s = spot_factor(dot_sl, light[COS_CUTOFF], light[SPOT_EXP])
+    return lx, ly, lz, a, s
+
+
+@njit(cache=True)
+def light_terms(light, px, py, pz, nx, ny, nz, vx, vy, vz, alpha, blinn, att_ambient, dist_scale):
+    """One light's (ambient, diffuse, specular) factors at p, before the material colours.
+
+    Returns (fa, fd_r, fd_g, fd_b, fs_r, fs_g, fs_b) such that ambient_i = k_a * L_a * fa,
+    diffuse_i = k_d * (fd), specular_i = k_s * (fs).
+    """
+    lx, ly, lz, a, s = incident(light, px, py, pz, dist_scale)
+    fa = a * s if att_ambient else 1.0
+    dot_nl = nx * lx + ny * ly + nz * lz
+    if blinn:
+        hx, hy, hz = normalize3(lx + vx, ly + vy, lz + vz)
+        spec = blinn_phong_spec(dot_nl, nx * hx + ny * hy + nz * hz, alpha)
+    else:
+        rx, ry, rz = 2.0 * dot_nl * nx - lx, 2.0 * dot_nl * ny - ly, 2.0 * dot_nl * nz - lz
+        spec = phong_spec(dot_nl, rx * vx + ry * vy + rz * vz, alpha)
+    kd = a * s * lambert(dot_nl)
+    ks = a * s * spec
+    return (fa, kd * light[DIF], kd * light[DIF + 1], kd * light[DIF + 2],
+            ks * light[SPE], ks * light[SPE + 1], ks * light[SPE + 2])
+
+
+@njit(cache=True)
+def view_vector(px, py, pz, view, local):
+    """v: towards the eye at position ``view`` (local viewer) or the constant unit ``view`` (infinite)."""
+    if local:
+        return normalize3(view[0] - px, view[1] - py, view[2] - pz)
+    return view[0], view[1], view[2]
+
+
+@njit(cache=True)
+def shade_point(px, py, pz, nx, ny, nz, view, lights, mat, params, dist_scale):
+    """The whole local illumination model at one point, split for texturing.
+
+    Returns (emission rgb, ambient+diffuse rgb, specular rgb): the colour is
+    emission + ambient_diffuse + specular, and a diffuse map's texel t gives
+    emission + t * ambient_diffuse + specular (the model is linear in k_a and k_d).
+    """
+    vx, vy, vz = view_vector(px, py, pz, view, params[LOCAL_VIEWER] != 0.0)
+    blinn = params[BLINN] != 0.0
+    att_amb = params[ATT_AMBIENT] != 0.0
+    alpha = mat[SHININESS]
+    amb_r = params[GLOBAL_AMBIENT]
+    amb_g = params[GLOBAL_AMBIENT + 1]
+    amb_b = params[GLOBAL_AMBIENT + 2]
+    dr = dg = db = 0.0
+    sr = sg = sb = 0.0
+    for i in range(lights.shape[0]):
+        lt = lights[i]
+        fa, fdr, fdg, fdb, fsr, fsg, fsb = light_terms(lt, px, py, pz, nx, ny, nz, vx, vy, vz,
+                                                       alpha, blinn, att_amb, dist_scale)
+        amb_r += lt[AMB] * fa
+        amb_g += lt[AMB + 1] * fa
+        amb_b += lt[AMB + 2] * fa
+        dr += fdr
+        dg += fdg
+        db += fdb
+        sr += fsr
+        sg += fsg
+        sb += fsb
+    return (mat[KE], mat[KE + 1], mat[KE + 2],
+            mat[KA] * amb_r + mat[KD] * dr, mat[KA + 1] * amb_g + mat[KD + 1] * dg,
+            mat[KA + 2] * amb_b + mat[KD + 2] * db,
+            mat[KS] * sr, mat[KS + 1] * sg, mat[KS + 2] * sb)

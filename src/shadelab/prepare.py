@@ -1,0 +1,292 @@
+"""The vertex stage: a Scene -> flat arrays the rasterizer and the shading kernels read.
+
+Every object's vertices are carried into the lighting frame chosen by
+``render.space`` (object, world or eye; tangent space starts from eye space and
+is entered per point in shading.py) and into clip space; lights and the viewer
+are carried into each object's frame.  All objects are concatenated: faces index
+the global vertex arrays and know their object and material.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import transforms as tf
+from .errors import ShadelabError
+from .lighting import (ATT_AMBIENT, BLINN, DIFFUSE_MAP, GLOBAL_AMBIENT, KA, KD, KE, KS, LOCAL_VIEWER,
+                       MAT_FIELDS, NORMAL_MAP, PARAM_FIELDS, SHININESS)
+from .lights import LIGHT_FIELDS, lights_to_frame, pack_lights_world
+from .mesh import Mesh, face_normals_unnormalized, normalize_rows
+from .scene import Material, Scene
+
+FLAT, GOURAUD, PHONG = 0, 1, 2
+_SHADING = {"flat": FLAT, "gouraud": GOURAUD, "phong": PHONG}
+
+
+@dataclass
+class Prepared:
+    """Arrays in the lighting frame (eye space when space = "tangent").
+
+    width, height: the raster size (image size times samples).
+    clip (V, 4): clip-space positions.  p, n (V, 3): positions and unit normals in the frame.
+    tangents (V, 4): unit tangent xyz in the frame and handedness w.  uv (V, 2).
+    vert_obj, vert_mat (V,): object and material of each vertex.
+    faces (F, 3), face_obj, face_mat (F,), face_front (F,) bool: CCW as seen by the camera.
+    draw (D,): the faces to rasterize (after culling).
+    lights (O, L, LIGHT_FIELDS), view (O, 3): eye position (local) or unit v (infinite),
+    dist_scale (O,): frame length -> world length.  materials (M, MAT_FIELDS).
+    tex_data (N, 3) float32, tex_info (K, 3) int64 [offset, width, height].
+    params (PARAM_FIELDS,).
+    """
+    width: int
+    height: int
+    samples: int
+    shading: int
+    provoking: bool
+    two_sided: bool
+    tangent_space: bool
+    background: np.ndarray
+    clip: np.ndarray
+    p: np.ndarray
+    n: np.ndarray
+    tangents: np.ndarray
+    uv: np.ndarray
+    vert_obj: np.ndarray
+    vert_mat: np.ndarray
+    faces: np.ndarray
+    face_obj: np.ndarray
+    face_mat: np.ndarray
+    face_front: np.ndarray
+    draw: np.ndarray
+    lights: np.ndarray
+    view: np.ndarray
+    dist_scale: np.ndarray
+    materials: np.ndarray
+    tex_data: np.ndarray
+    tex_info: np.ndarray
+    params: np.ndarray
+
+
+def resolve_mesh(obj, base_dir: str) -> Mesh:
+    """The object's Mesh: a file, a primitive, a Mesh or a trimesh.Trimesh."""
+    from .mesh import primitive
+    m = obj.mesh
+    if obj.primitive is not None:
+        mesh = primitive(obj.primitive, dict(obj.params))
+    elif isinstance(m, Mesh):
+        mesh = m
+    elif isinstance(m, str):
+        from .io.meshes import load_mesh
+        import os
+        mesh = load_mesh(os.path.join(base_dir, m))
+    elif type(m).__name__ == "Trimesh":
+        mesh = from_trimesh(m)
+    else:
+        raise ShadelabError(f"expected a path, a primitive, a Mesh or a trimesh.Trimesh, got {type(m).__name__}",
+                            field="objects.mesh")
+    return mesh.welded() if obj.weld else mesh
+
+
+def from_trimesh(tm) -> Mesh:
+    """A trimesh.Trimesh as a Mesh: its normals if it has them cached, its uvs if any."""
+    normals = np.asarray(tm.vertex_normals) if "vertex_normals" in tm._cache.cache else None
+    uv = getattr(getattr(tm, "visual", None), "uv", None)
+    uv = np.asarray(uv) if uv is not None and len(uv) == len(tm.vertices) else None
+    return Mesh(np.asarray(tm.vertices), np.asarray(tm.faces), normals, uv)
+
+
+class _Textures:
+    """Collects maps into one flat float32 atlas the kernels index by id."""
+
+    def __init__(self, transfer: str):
+        self.transfer = transfer
+        self.ids: dict[tuple, int] = {}
+        self.chunks: list[np.ndarray] = []
+        self.info: list[tuple[int, int, int]] = []
+        self.size = 0
+
+    def add(self, path: str, kind: str, material: Material) -> int:
+        key = (path, kind)
+        if key not in self.ids:
+            from .conventions import decode_transfer
+            from .io.images import image_channels, read_texture
+            field = "diffuse_map" if kind == "diffuse" else "normal_map"
+            t = read_texture(path, material.source, field)
+            if kind == "normal":
+                if image_channels(path) == 1:
+                    raise ShadelabError(f"{path!r} is a single-channel height map; shadelab reads only "
+                                        "tangent-space RGB normal maps", file=material.source, field=field)
+            else:
+                t = decode_transfer(t, self.transfer).astype(np.float32)
+            h, w = t.shape[:2]
+            self.ids[key] = len(self.info)
+            self.info.append((self.size, w, h))
+            self.chunks.append(t.reshape(-1, 3))
+            self.size += w * h
+        return self.ids[key]
+
+    def arrays(self):
+        data = np.concatenate(self.chunks) if self.chunks else np.zeros((1, 3), np.float32)
+        info = np.array(self.info, np.int64).reshape(-1, 3)
+        return np.ascontiguousarray(data, np.float32), info
+
+
+def _material_row(m: Material, exponent_scale: float, textures: _Textures, phong: bool) -> np.ndarray:
+    row = np.zeros(MAT_FIELDS)
+    row[KA:KA + 3], row[KD:KD + 3], row[KS:KS + 3], row[KE:KE + 3] = m.ambient, m.diffuse, m.specular, m.emission
+    row[SHININESS] = m.shininess * exponent_scale
+    row[DIFFUSE_MAP] = textures.add(m.diffuse_map, "diffuse", m) if m.diffuse_map else -1
+    # normal maps act only where lighting is per pixel
+    row[NORMAL_MAP] = textures.add(m.normal_map, "normal", m) if (m.normal_map and phong) else -1
+    return row
+
+
+def prepare(scene: Scene) -> Prepared:
+    rs, im, cam = scene.render, scene.image, scene.camera
+    width, height = im.width * im.samples, im.height * im.samples
+    view_from_world = tf.view_from_world(cam)
+    clip_from_view = tf.clip_from_view(cam, im.width / im.height)
+    world_from_view = np.linalg.inv(view_from_world)
+    lights_world = pack_lights_world(scene.lights)
+    exponent_scale = 4.0 if (rs.lighting == "blinn-phong" and rs.blinn_exponent == "matched") else 1.0
+    textures = _Textures(im.transfer)
+    phong = rs.shading == "phong"
+    mat_index: dict[Material, int] = {}
+    mat_rows: list[np.ndarray] = []
+
+    def material_id(m: Material | None) -> int:
+        m = m if m is not None else Material()
+        if m not in mat_index:
+            mat_index[m] = len(mat_rows)
+            mat_rows.append(_material_row(m, exponent_scale, textures, phong))
+        return mat_index[m]
+
+    need_tangents = rs.space == "tangent"
+    arrays = {k: [] for k in ("clip", "p", "n", "t", "uv", "vobj", "vmat", "faces", "fobj", "fmat", "front")}
+    lights, views, scales = [], [], []
+    offset = 0
+    for oi, obj in enumerate(scene.objects):
+        try:
+            mesh = resolve_mesh(obj, scene.base_dir)
+        except ShadelabError as e:
+            if e.file is None:
+                raise ShadelabError(e.reason, file=scene.source, field=(e.field or "mesh").replace(
+                    "objects.", f"objects[{oi}].")) from None
+            raise
+        try:
+            if obj.material is not None:
+                fmat = np.full(len(mesh.faces), material_id(obj.material), np.int32)
+            else:
+                ids = np.array([material_id(m) for m in mesh.materials] or [material_id(None)], np.int32)
+                fmat = ids[mesh.face_material] if mesh.materials else np.full(len(mesh.faces), ids[0], np.int32)
+        except ShadelabError as e:
+            raise ShadelabError(e.reason, file=e.file or scene.source,
+                                field=f"objects[{oi}].material.{(e.field or '').split('.')[-1]}") from None
+        uses_normal_map = phong and any(mat_rows[i][NORMAL_MAP] >= 0 for i in np.unique(fmat))
+        positions, faces, normals, uvs = mesh.positions, mesh.faces, mesh.normals, mesh.uvs
+        tangents = mesh.vertex_tangents() if (need_tangents or uses_normal_map) else None
+        # a vertex shared by faces of different materials is split, so it has one material
+        vmat = np.zeros(len(positions), np.int32)
+        if len(faces):
+            used = np.unique(fmat)
+            if len(used) > 1:
+                keys = np.stack([faces.reshape(-1), np.repeat(fmat, 3)], 1)
+                uniq, inv = np.unique(keys, axis=0, return_inverse=True)
+                sel = uniq[:, 0]
+                positions, normals = positions[sel], normals[sel]
+                uvs = uvs[sel] if uvs is not None else None
+                tangents = tangents[sel] if tangents is not None else None
+                faces = inv.reshape(-1, 3)
+                vmat = uniq[:, 1].astype(np.int32)
+            else:
+                vmat[:] = used[0]
+        world_from_object = tf.world_from_object(obj)
+        if rs.space == "object":
+            frame_from_object, frame_from_world = np.eye(4), _inverse(world_from_object, scene, oi)
+        elif rs.space == "world":
+            frame_from_object, frame_from_world = world_from_object, np.eye(4)
+        else:
+            frame_from_object, frame_from_world = view_from_world @ world_from_object, view_from_world
+        view_from_object = view_from_world @ world_from_object
+        p_frame = tf.apply_point(frame_from_object, positions)
+        n_frame = normalize_rows(normals @ tf.normal_matrix(frame_from_object).T)
+        t_frame = np.zeros((len(positions), 4))
+        if tangents is not None:
+            t_frame[:, :3] = normalize_rows(tangents[:, :3] @ frame_from_object[:3, :3].T)
+            t_frame[:, 3] = tangents[:, 3]
+        hom = np.concatenate([positions, np.ones((len(positions), 1))], 1)
+        clip = hom @ (clip_from_view @ view_from_object).T
+        p_view = tf.apply_point(view_from_object, positions)
+        fn_view = face_normals_unnormalized(p_view, faces)
+        if cam.projection == "perspective":
+            front = np.einsum("ij,ij->i", fn_view, -p_view[faces[:, 0]]) > 0
+        else:
+            front = fn_view[:, 2] > 0
+        lights.append(lights_to_frame(lights_world, frame_from_world))
+        if rs.viewer == "local":
+            views.append(tf.apply_point(frame_from_world, np.array([cam.eye]))[0])
+        else:
+            v = frame_from_world[:3, :3] @ world_from_view[:3, 2]
+            views.append(v / np.linalg.norm(v))
+        det = abs(np.linalg.det(frame_from_world[:3, :3]))
+        scales.append(1.0 / det ** (1.0 / 3.0) if det > 0 else 1.0)
+        arrays["clip"].append(clip)
+        arrays["p"].append(p_frame)
+        arrays["n"].append(n_frame)
+        arrays["t"].append(t_frame)
+        arrays["uv"].append(uvs if uvs is not None else np.zeros((len(positions), 2)))
+        arrays["vobj"].append(np.full(len(positions), oi, np.int32))
+        arrays["vmat"].append(vmat)
+        arrays["faces"].append(faces + offset)
+        arrays["fobj"].append(np.full(len(faces), oi, np.int32))
+        arrays["fmat"].append(fmat)
+        arrays["front"].append(front)
+        offset += len(positions)
+
+    def cat(key, shape, dtype):
+        parts = arrays[key]
+        return np.ascontiguousarray(np.concatenate(parts) if parts else np.zeros(shape, dtype), dtype)
+
+    face_front = cat("front", (0,), np.bool_)
+    if rs.cull == "back":
+        draw = np.nonzero(face_front)[0]
+    elif rs.cull == "front":
+        draw = np.nonzero(~face_front)[0]
+    else:
+        draw = np.arange(len(face_front))
+    if not mat_rows:
+        material_id(None)
+    tex_data, tex_info = textures.arrays()
+    params = np.zeros(PARAM_FIELDS)
+    params[BLINN] = rs.lighting == "blinn-phong"
+    params[LOCAL_VIEWER] = rs.viewer == "local"
+    params[ATT_AMBIENT] = rs.attenuate_ambient
+    params[GLOBAL_AMBIENT:GLOBAL_AMBIENT + 3] = rs.global_ambient
+    n_lights = len(scene.lights)
+    return Prepared(
+        width=width, height=height, samples=im.samples, shading=_SHADING[rs.shading],
+        provoking=rs.flat_normal == "provoking", two_sided=rs.two_sided, tangent_space=rs.space == "tangent",
+        background=np.asarray(im.background, np.float64),
+        clip=cat("clip", (0, 4), np.float64), p=cat("p", (0, 3), np.float64), n=cat("n", (0, 3), np.float64),
+        tangents=cat("t", (0, 4), np.float64), uv=cat("uv", (0, 2), np.float64),
+        vert_obj=cat("vobj", (0,), np.int32), vert_mat=cat("vmat", (0,), np.int32),
+        faces=cat("faces", (0, 3), np.int64), face_obj=cat("fobj", (0,), np.int32),
+        face_mat=cat("fmat", (0,), np.int32), face_front=face_front, draw=draw.astype(np.int64),
+        lights=np.ascontiguousarray(np.array(lights).reshape(len(lights), n_lights, LIGHT_FIELDS)
+                                    if lights else np.zeros((0, n_lights, LIGHT_FIELDS))),
+        view=np.array(views, np.float64).reshape(-1, 3), dist_scale=np.array(scales, np.float64),
+        materials=np.ascontiguousarray(np.array(mat_rows)), tex_data=tex_data, tex_info=tex_info, params=params)
+
+
+def _inverse(m: np.ndarray, scene: Scene, oi: int) -> np.ndarray:
+    try:
+        inv = np.linalg.inv(m)
+    except np.linalg.LinAlgError:
+        inv = None
+    if inv is None or not np.all(np.isfinite(inv)) or abs(np.linalg.det(m[:3, :3])) < 1e-300:
+        raise ShadelabError("the model transform is singular, so object-space lighting is undefined",
+                            file=scene.source, field=f"objects[{oi}].scale")
+    return inv

@@ -1,0 +1,1 @@
+"""Rasterization: clip-space triangles -> Fragments (the contract between raster and shading)."""

@@ -1,0 +1,172 @@
+"""The fast rasterizer: Numba, tiled, parallel over tiles, same output as reference.py.
+
+Triangles are binned to TILE x TILE pixel tiles in submission order; each tile is
+rasterized by one thread (depth test with exact integer edge functions and the
+top-left rule), then the winner of every pixel gets its perspective-correct
+barycentrics.  Tiles are independent, so the image is the same on any number of threads.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from ..conventions import SUBPIXEL
+from .fragments import Fragments
+
+TILE = 32
+HALF = SUBPIXEL // 2
+
+
+@njit(cache=True)
+def pixel_bounds(xy, t, width, height):
+    """Inclusive pixel range whose centres may lie in triangle t (empty when x0 > x1)."""
+    minx = min(xy[t, 0, 0], xy[t, 1, 0], xy[t, 2, 0])
+    maxx = max(xy[t, 0, 0], xy[t, 1, 0], xy[t, 2, 0])
+    miny = min(xy[t, 0, 1], xy[t, 1, 1], xy[t, 2, 1])
+    maxy = max(xy[t, 0, 1], xy[t, 1, 1], xy[t, 2, 1])
+    x0 = max(0, int(np.ceil((minx - HALF) / SUBPIXEL)))
+    x1 = min(width - 1, int(np.floor((maxx - HALF) / SUBPIXEL)))
+    y0 = max(0, int(np.ceil((miny - HALF) / SUBPIXEL)))
+    y1 = min(height - 1, int(np.floor((maxy - HALF) / SUBPIXEL)))
+    return x0, x1, y0, y1
+
+
+@njit(cache=True)
+def _bin(xy, width, height, tiles_x, tiles_y):
+    T = xy.shape[0]
+    counts = np.zeros(tiles_x * tiles_y + 1, np.int64)
+    for t in range(T):
+        x0, x1, y0, y1 = pixel_bounds(xy, t, width, height)
+        if x0 > x1 or y0 > y1:
+            continue
+        for ty in range(y0 // TILE, y1 // TILE + 1):
+            for tx in range(x0 // TILE, x1 // TILE + 1):
+                counts[ty * tiles_x + tx + 1] += 1
+    starts = np.cumsum(counts)
+    fill = starts[:-1].copy()
+    items = np.empty(starts[-1], np.int64)
+    for t in range(T):
+        x0, x1, y0, y1 = pixel_bounds(xy, t, width, height)
+        if x0 > x1 or y0 > y1:
+            continue
+        for ty in range(y0 // TILE, y1 // TILE + 1):
+            for tx in range(x0 // TILE, x1 // TILE + 1):
+                k = ty * tiles_x + tx
+                items[fill[k]] = t
+                fill[k] += 1
+    return starts, items
+
+
+@njit(cache=True)
+def is_top_left(ax, ay, bx, by):
+    """Edge a -> b of a positively oriented triangle (screen y down) is a top or a left edge."""
+    return (ay == by and bx > ax) or (by < ay)
+
+
+@njit(cache=True)
+def edge(ax, ay, bx, by, px, py):
+    """Edge function of a -> b at p; > 0 on the inside of a positively oriented triangle."""
+    return (bx - ax) * (py - ay) - (by - ay) * (px - ax)
+
+
+@njit(cache=True)
+def _raster_tile(xy, z, items, start, end, x_lo, y_lo, x_hi, y_hi, width, height, depth, tri):
+    for it in range(start, end):
+        t = items[it]
+        ax, ay = xy[t, 0, 0], xy[t, 0, 1]
+        bx, by = xy[t, 1, 0], xy[t, 1, 1]
+        cx, cy = xy[t, 2, 0], xy[t, 2, 1]
+        area = edge(ax, ay, bx, by, cx, cy)
+        if area == 0.0:
+            continue
+        za, zb, zc = z[t, 0], z[t, 1], z[t, 2]
+        if area < 0.0:                       # orient positively for the coverage test
+            bx, by, cx, cy = cx, cy, bx, by
+            zb, zc = zc, zb
+            area = -area
+        bias0 = 1.0 if is_top_left(bx, by, cx, cy) else 0.0   # edge b->c, opposite a
+        bias1 = 1.0 if is_top_left(cx, cy, ax, ay) else 0.0   # edge c->a, opposite b
+        bias2 = 1.0 if is_top_left(ax, ay, bx, by) else 0.0   # edge a->b, opposite c
+        x0, x1, y0, y1 = pixel_bounds(xy, t, width, height)
+        x0, x1 = max(x0, x_lo), min(x1, x_hi)
+        y0, y1 = max(y0, y_lo), min(y1, y_hi)
+        inv_area = 1.0 / area
+        for y in range(y0, y1 + 1):
+            py = y * SUBPIXEL + HALF
+            px = x0 * SUBPIXEL + HALF
+            w0 = edge(bx, by, cx, cy, px, py)
+            w1 = edge(cx, cy, ax, ay, px, py)
+            w2 = edge(ax, ay, bx, by, px, py)
+            d0 = -(cy - by) * SUBPIXEL
+            d1 = -(ay - cy) * SUBPIXEL
+            d2 = -(by - ay) * SUBPIXEL
+            row = (y - y_lo) * TILE
+            for x in range(x0, x1 + 1):
+                if w0 + bias0 > 0.0 and w1 + bias1 > 0.0 and w2 + bias2 > 0.0:
+                    zz = (w0 * za + w1 * zb + w2 * zc) * inv_area
+                    k = row + x - x_lo
+                    if zz < depth[k]:
+                        depth[k] = zz
+                        tri[k] = t
+                w0 += d0
+                w1 += d1
+                w2 += d2
+
+
+@njit(cache=True)
+def perspective_bary(xy, invw, t, px, py):
+    """Perspective-correct barycentrics of pixel point (px, py) in triangle t's own vertices."""
+    ax, ay = xy[t, 0, 0], xy[t, 0, 1]
+    bx, by = xy[t, 1, 0], xy[t, 1, 1]
+    cx, cy = xy[t, 2, 0], xy[t, 2, 1]
+    area = edge(ax, ay, bx, by, cx, cy)
+    b0 = edge(bx, by, cx, cy, px, py) / area * invw[t, 0]
+    b1 = edge(cx, cy, ax, ay, px, py) / area * invw[t, 1]
+    b2 = edge(ax, ay, bx, by, px, py) / area * invw[t, 2]
+    s = b0 + b1 + b2
+    return b0 / s, b1 / s, b2 / s
+
+
+@njit(parallel=True, cache=True)
+def rasterize_kernel(xy, z, invw, face, clip_index, clip_bary, width, height):
+    tiles_x = (width + TILE - 1) // TILE
+    tiles_y = (height + TILE - 1) // TILE
+    starts, items = _bin(xy, width, height, tiles_x, tiles_y)
+    out_face = np.full((height, width), -1, np.int32)
+    out_bary = np.zeros((height, width, 3), np.float32)
+    out_depth = np.ones((height, width), np.float32)
+    for k in prange(tiles_x * tiles_y):
+        ty, tx = k // tiles_x, k % tiles_x
+        x_lo, y_lo = tx * TILE, ty * TILE
+        x_hi, y_hi = min(x_lo + TILE, width) - 1, min(y_lo + TILE, height) - 1
+        depth = np.full(TILE * TILE, np.inf)
+        tri = np.full(TILE * TILE, -1, np.int64)
+        _raster_tile(xy, z, items, starts[k], starts[k + 1], x_lo, y_lo, x_hi, y_hi, width, height, depth, tri)
+        for y in range(y_lo, y_hi + 1):
+            for x in range(x_lo, x_hi + 1):
+                j = (y - y_lo) * TILE + (x - x_lo)
+                t = tri[j]
+                if t < 0:
+                    continue
+                b0, b1, b2 = perspective_bary(xy, invw, t, x * SUBPIXEL + HALF, y * SUBPIXEL + HALF)
+                c = clip_index[t]
+                if c >= 0:
+                    cb = clip_bary[c]
+                    b0, b1, b2 = (b0 * cb[0, 0] + b1 * cb[1, 0] + b2 * cb[2, 0],
+                                  b0 * cb[0, 1] + b1 * cb[1, 1] + b2 * cb[2, 1],
+                                  b0 * cb[0, 2] + b1 * cb[1, 2] + b2 * cb[2, 2])
+                out_face[y, x] = face[t]
+                out_bary[y, x, 0] = b0
+                out_bary[y, x, 1] = b1
+                out_bary[y, x, 2] = b2
+                out_depth[y, x] = depth[j]
+    return out_face, out_bary, out_depth
+
+
+def rasterize(clip: np.ndarray, faces: np.ndarray, width: int, height: int) -> Fragments:
+    """Clip-space vertices (V, 4) and faces (F, 3) -> Fragments of a width x height frame."""
+    from .setup import setup_triangles
+    xy, z, invw, face, ci, cb = setup_triangles(np.ascontiguousarray(clip, np.float64),
+                                                np.ascontiguousarray(faces, np.int64), width, height)
+    f, b, d = rasterize_kernel(xy, z, invw, face, ci, cb, width, height)
+    return Fragments(f, b, d)

@@ -1,0 +1,93 @@
+"""render(scene) -> linear float image.  The pipeline, top to bottom:
+
+scene -> prepare (transforms, vertex stage) -> rasterize -> Fragments -> shade -> resolve.
+"""
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import numpy as np
+
+from .errors import ShadelabError
+from .scene import Scene
+
+#: refuse frames whose buffers would need more than this many bytes (override with max_memory=)
+DEFAULT_MAX_MEMORY = int(os.environ.get("SHADELAB_MAX_MEMORY", 8 * 1024 ** 3))
+_BYTES_PER_SAMPLE = 4 + 12 + 4 + 12  # face id, barycentrics, depth, colour
+
+
+def check_memory(scene: Scene, max_memory: int | None = None) -> None:
+    im = scene.image
+    need = im.width * im.height * im.samples ** 2 * _BYTES_PER_SAMPLE + im.width * im.height * 12
+    limit = DEFAULT_MAX_MEMORY if max_memory is None else max_memory
+    if need > limit:
+        raise ShadelabError(f"{im.width}x{im.height} with {im.samples}x{im.samples} samples needs about "
+                            f"{need / 1024 ** 3:.1f} GiB, over the limit of {limit / 1024 ** 3:.1f} GiB "
+                            "(raise it with --max-memory GIB or SHADELAB_MAX_MEMORY=bytes)",
+                            file=scene.source, field="image")
+
+
+def render(scene: Scene | str | os.PathLike, backend: str = "cpu", max_memory: int | None = None,
+           **overrides: Any) -> np.ndarray:
+    """Render a Scene (or a scene/mesh file) to a float32 (height, width, 3) linear image in [0, 1].
+
+    overrides: any [render] or [image] field (shading="flat", samples=2, size=(w, h), ...).
+    """
+    if not isinstance(scene, Scene):
+        scene = Scene.load(os.fspath(scene))
+    if overrides:
+        scene = scene.with_overrides(**overrides)
+    check_memory(scene, max_memory)
+    if backend == "gl":
+        from .gl.backend import render_gl
+        return render_gl(scene)
+    if backend != "cpu":
+        raise ShadelabError(f"unknown backend {backend!r}; expected cpu or gl", field="backend")
+    from .prepare import prepare
+    prep = prepare(scene)
+    frags = rasterize(prep)
+    color = shade(prep, frags)
+    out = np.empty((scene.image.height, scene.image.width, 3), np.float32)
+    from .shading import resolve
+    resolve(color, frags.face, prep.background, prep.samples, out)
+    return out
+
+
+def rasterize(prep):
+    """Fragments of the prepared faces that survive culling (face ids index prep.faces)."""
+    from .raster.kernels import rasterize as raster
+    frags = raster(prep.clip, prep.faces[prep.draw], prep.width, prep.height)
+    if len(prep.draw) != len(prep.faces):
+        face = np.where(frags.face >= 0, prep.draw[np.maximum(frags.face, 0)], -1).astype(np.int32)
+        frags = type(frags)(face, frags.bary, frags.depth)
+    return frags
+
+
+def shade(prep, frags) -> np.ndarray:
+    """Colour every covered sample: (H, W, 3) float32 linear, unclamped (uncovered left 0)."""
+    from . import shading as sh
+    from .prepare import FLAT, GOURAUD
+    H, W = frags.face.shape
+    out = np.zeros((H, W, 3), np.float32)
+    common = (prep.materials, prep.lights, prep.view, prep.dist_scale, prep.params, prep.tex_data, prep.tex_info)
+    if prep.shading == FLAT:
+        colors = np.zeros((len(prep.faces), 3))
+        sh.light_faces(prep.p, prep.n, prep.tangents, prep.uv, prep.faces, prep.face_obj, prep.face_mat,
+                       prep.face_front, *common, prep.two_sided, prep.tangent_space, prep.provoking, colors)
+        sh.shade_flat(frags.face, colors, out)
+    elif prep.shading == GOURAUD:
+        front = np.zeros((len(prep.p), 9))
+        sh.light_vertices(prep.p, prep.n, prep.tangents, prep.uv, prep.vert_obj, prep.vert_mat, *common,
+                          False, prep.tangent_space, front)
+        back = front
+        if prep.two_sided:
+            back = np.zeros((len(prep.p), 9))
+            sh.light_vertices(prep.p, prep.n, prep.tangents, prep.uv, prep.vert_obj, prep.vert_mat, *common,
+                              True, prep.tangent_space, back)
+        sh.shade_gouraud(frags.face, frags.bary, prep.faces, prep.uv, prep.face_mat, prep.face_front,
+                         prep.materials, front, back, prep.two_sided, prep.tex_data, prep.tex_info, out)
+    else:
+        sh.shade_phong(frags.face, frags.bary, prep.faces, prep.p, prep.n, prep.tangents, prep.uv, prep.face_obj,
+                       prep.face_mat, prep.face_front, *common, prep.two_sided, prep.tangent_space, out)
+    return out

@@ -1,0 +1,188 @@
+"""Scene files (TOML or JSON, one schema) -> Scene.  Errors name the file and the key.
+
+This layer only converts values: defaults and checks live in the dataclasses of
+``scene.py``.  Relative paths (meshes, maps) are resolved against the scene
+file's folder here, so the Scene holds absolute paths.
+"""
+from __future__ import annotations
+
+import difflib
+import json
+import math
+import os
+from typing import Any
+
+from .errors import ShadelabError
+from .scene import (Camera, ImageSettings, Light, Material, Object, RenderSettings, Scene)
+
+MESH_EXTENSIONS = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
+SCENE_EXTENSIONS = (".toml", ".json")
+
+_TOP = ("image", "render", "camera", "lights", "objects")
+_IMAGE = ("width", "height", "background", "samples", "transfer")
+_RENDER = ("shading", "lighting", "viewer", "space", "flat_normal", "global_ambient",
+           "attenuate_ambient", "blinn_exponent", "two_sided", "cull")
+_CAMERA = ("eye", "target", "up", "projection", "fov_y", "height", "near", "far")
+_LIGHT = ("type", "position", "direction", "ambient", "diffuse", "specular", "attenuation",
+          "spot_cutoff", "spot_exponent")
+_MATERIAL = ("ambient", "diffuse", "specular", "shininess", "emission", "diffuse_map", "normal_map")
+#: size parameters of the built-in primitives (see mesh.primitive)
+PRIMITIVE_PARAMS = ("radius", "size", "major_radius", "minor_radius", "subdivisions",
+                    "segments", "rings")
+_OBJECT = ("mesh", "primitive", "translate", "rotate", "scale", "matrix", "weld", "material") \
+    + PRIMITIVE_PARAMS
+
+
+def _check_keys(table: Any, allowed: tuple[str, ...], where: str, file: str) -> dict:
+    if not isinstance(table, dict):
+        raise ShadelabError(f"expected a table, got {type(table).__name__}", file=file, field=where or "scene")
+    for key in table:
+        if key not in allowed:
+            near = difflib.get_close_matches(str(key), allowed, n=1)
+            hint = f"; did you mean {near[0]!r}?" if near else f"; valid keys: {', '.join(allowed)}"
+            raise ShadelabError(f"unknown key{hint}", file=file, field=f"{where}.{key}" if where else str(key))
+    return table
+
+
+def _build(cls: Any, table: dict, where: str, file: str, **extra: Any) -> Any:
+    """Construct a dataclass, re-labelling its errors with this file and the full field path."""
+    _reject_nonfinite(table, where, file)
+    try:
+        return cls(**table, **extra)
+    except ShadelabError as e:
+        field = e.field or where
+        if field and "." in field and where:
+            field = where + "." + field.split(".", 1)[1]
+        raise ShadelabError(e.reason, file=file, field=field) from None
+    except TypeError as e:
+        raise ShadelabError(str(e), file=file, field=where) from None
+
+
+def _reject_nonfinite(value: Any, where: str, file: str) -> None:
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ShadelabError(f"must be finite, got {value}", file=file, field=where)
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _reject_nonfinite(v, f"{where}.{k}" if where else str(k), file)
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            _reject_nonfinite(v, f"{where}[{i}]", file)
+
+
+def _integer(table: dict, key: str, where: str, file: str) -> None:
+    if key in table:
+        v = table[key]
+        if isinstance(v, float) and v.is_integer():
+            table[key] = int(v)
+        elif isinstance(v, bool) or not isinstance(v, int):
+            raise ShadelabError(f"expected a whole number, got {v!r}", file=file, field=f"{where}.{key}")
+
+
+def _path(value: Any, base: str, field: str, file: str) -> str:
+    if not isinstance(value, str) or not value:
+        raise ShadelabError(f"expected a file path, got {value!r}", file=file, field=field)
+    return os.path.normpath(os.path.join(base, value))
+
+
+def parse_tree(tree: Any, file: str, base_dir: str) -> Scene:
+    """Turn a parsed TOML/JSON tree into a Scene; ``file`` names the source in errors."""
+    _check_keys(tree, _TOP, "", file)
+    image = dict(_check_keys(tree.get("image", {}), _IMAGE, "image", file))
+    for k in ("width", "height", "samples"):
+        _integer(image, k, "image", file)
+    render = _check_keys(tree.get("render", {}), _RENDER, "render", file)
+    camera = _check_keys(tree.get("camera", {}), _CAMERA, "camera", file)
+    lights_in = tree.get("lights", [])
+    if not isinstance(lights_in, list):
+        raise ShadelabError("expected an array of tables ([[lights]])", file=file, field="lights")
+    objects_in = tree.get("objects", [])
+    if not isinstance(objects_in, list):
+        raise ShadelabError("expected an array of tables ([[objects]])", file=file, field="objects")
+
+    lights = []
+    for i, lt in enumerate(lights_in):
+        where = f"lights[{i}]"
+        _check_keys(lt, _LIGHT, where, file)
+        if "type" not in lt:
+            raise ShadelabError("required: one of directional, point, spot", file=file, field=f"{where}.type")
+        lights.append(_build(Light, lt, where, file))
+
+    objects = []
+    for i, ot in enumerate(objects_in):
+        where = f"objects[{i}]"
+        ot = dict(_check_keys(ot, _OBJECT, where, file))
+        material = None
+        if "material" in ot:
+            mt = dict(_check_keys(ot.pop("material"), _MATERIAL, f"{where}.material", file))
+            for key in ("diffuse_map", "normal_map"):
+                if key in mt:
+                    mt[key] = _path(mt[key], base_dir, f"{where}.material.{key}", file)
+            material = _build(Material, mt, f"{where}.material", file, source=file)
+        if "mesh" in ot:
+            ot["mesh"] = _path(ot["mesh"], base_dir, f"{where}.mesh", file)
+        params = {k: ot.pop(k) for k in PRIMITIVE_PARAMS if k in ot}
+        if params and "primitive" not in ot:
+            raise ShadelabError("size parameters need a primitive", file=file,
+                                field=f"{where}.{next(iter(params))}")
+        for k, v in params.items():
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise ShadelabError(f"expected a number, got {v!r}", file=file, field=f"{where}.{k}")
+        objects.append(_build(Object, ot, where, file, material=material, params=tuple(params.items())))
+
+    return Scene(objects=tuple(objects), lights=tuple(lights),
+                 camera=_build(Camera, camera, "camera", file),
+                 image=_build(ImageSettings, image, "image", file),
+                 render=_build(RenderSettings, render, "render", file),
+                 source=file, base_dir=base_dir)
+
+
+def read_tree(path: str) -> Any:
+    """Read a TOML or JSON file into a tree; syntax errors name the file and the line."""
+    ext = os.path.splitext(path)[1].lower()
+    try:
+        with open(path, "rb") as f:
+            data = f.read()
+    except OSError as e:
+        raise ShadelabError(f"cannot read scene: {e.strerror or e}", file=path) from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ShadelabError("not UTF-8 text", file=path) from None
+    if ext == ".json":
+        try:
+            return json.loads(text, parse_constant=lambda c: float(c))
+        except (json.JSONDecodeError, RecursionError, ValueError) as e:
+            raise ShadelabError(f"invalid JSON: {e}", file=path) from None
+    try:
+        import tomllib
+    except ImportError:  # Python 3.10
+        import tomli as tomllib  # type: ignore[no-redef]
+    try:
+        return tomllib.loads(text)
+    except (tomllib.TOMLDecodeError, RecursionError, ValueError) as e:
+        raise ShadelabError(f"invalid TOML: {e}", file=path) from None
+
+
+def load_scene(path: str) -> Scene:
+    """A scene file, or a mesh file wrapped in a default scene that frames it."""
+    path = os.fspath(path)
+    ext = os.path.splitext(path)[1].lower()
+    if ext in MESH_EXTENSIONS:
+        return scene_for_mesh(path)
+    if ext not in SCENE_EXTENSIONS:
+        raise ShadelabError(f"unknown file type {ext or '(none)'!r}; expected a scene "
+                            f"({', '.join(SCENE_EXTENSIONS)}) or a mesh ({', '.join(MESH_EXTENSIONS)})",
+                            file=path)
+    tree = read_tree(path)
+    return parse_tree(tree, path, os.path.dirname(os.path.abspath(path)))
+
+
+def scene_for_mesh(path: str) -> Scene:
+    """A mesh alone: its own material (or the default), a camera that frames its bounds, one light."""
+    from .io.meshes import load_mesh
+    from .framing import default_camera, default_lights
+    mesh = load_mesh(path)
+    camera = default_camera(mesh.positions)
+    obj = Object(mesh=mesh)
+    return Scene(objects=(obj,), lights=default_lights(camera), camera=camera, source=path,
+                 base_dir=os.path.dirname(os.path.abspath(path)))

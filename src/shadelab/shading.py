@@ -1,0 +1,281 @@
+"""Shading modes: they choose where the lighting of lighting.py is evaluated, nothing more.
+
+- flat: once per face (face normal at the centroid, or the provoking = last vertex)
+- gouraud: once per vertex; emission, ambient+diffuse and specular interpolated apart
+- phong: once per pixel with the interpolated, renormalized normal and position
+
+Every evaluation goes through ``shade_surface``, which also enters tangent space
+(space = "tangent": lights and viewer are carried into the point's T, B, N frame)
+and applies normal maps.  Inputs are the Prepared arrays (prepare.py), in the
+lighting frame; outputs are linear, unclamped RGB.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .lighting import DIFFUSE_MAP, NORMAL_MAP, normalize3, shade_point
+from .lights import DIR, LIGHT_FIELDS, POS
+
+
+@njit(cache=True)
+def sample_texture(tex_data, tex_info, tid, u, v):
+    """Bilinear, repeat-wrapped sample at (u, v); texel (i, j) is centred at ((i+.5)/W, 1-(j+.5)/H)."""
+    off, w, h = tex_info[tid, 0], tex_info[tid, 1], tex_info[tid, 2]
+    x = u * w - 0.5
+    y = (1.0 - v) * h - 0.5
+    fx, fy = math.floor(x), math.floor(y)
+    ax, ay = x - fx, y - fy
+    i0 = int(fx) % w
+    j0 = int(fy) % h
+    i1 = (i0 + 1) % w
+    j1 = (j0 + 1) % h
+    r = g = b = 0.0
+    for jj, wy in ((j0, 1.0 - ay), (j1, ay)):
+        for ii, wx in ((i0, 1.0 - ax), (i1, ax)):
+            k = off + jj * w + ii
+            wgt = wx * wy
+            r += wgt * tex_data[k, 0]
+            g += wgt * tex_data[k, 1]
+            b += wgt * tex_data[k, 2]
+    return r, g, b
+
+
+@njit(cache=True)
+def tangent_frame(nx, ny, nz, tx, ty, tz, w):
+    """Orthonormal (T, B, N) from a normal and a tangent: T re-orthogonalized against N,
+    B = w (N x T).  ok = False where T vanishes (an arbitrary perpendicular T is used)."""
+    nx, ny, nz = normalize3(nx, ny, nz)
+    d = nx * tx + ny * ty + nz * tz
+    tx, ty, tz = normalize3(tx - d * nx, ty - d * ny, tz - d * nz)
+    ok = tx != 0.0 or ty != 0.0 or tz != 0.0
+    if not ok:
+        if abs(nx) < 0.9:
+            tx, ty, tz = normalize3(0.0, nz, -ny)          # N x X
+        else:
+            tx, ty, tz = normalize3(-nz, 0.0, nx)          # N x Y
+        if tx == 0.0 and ty == 0.0 and tz == 0.0:
+            tx = 1.0
+    sgn = 1.0 if w >= 0.0 else -1.0
+    bx, by, bz = sgn * (ny * tz - nz * ty), sgn * (nz * tx - nx * tz), sgn * (nx * ty - ny * tx)
+    return tx, ty, tz, bx, by, bz, nx, ny, nz, ok
+
+
+@njit(cache=True)
+def shade_surface(px, py, pz, nx, ny, nz, tx, ty, tz, tw, u, v, obj, mat, back, tangent_space,
+                  lights, views, dist_scale, params, tex_data, tex_info, scratch):
+    """Light one surface point (frame = the lighting frame; eye space when tangent_space).
+
+    n need not be unit; back = lit from the back (two-sided): the (perturbed) normal is negated.
+    scratch: (L + 1, LIGHT_FIELDS) work space.  Returns (emission, ambient+diffuse, specular), 9 floats.
+    """
+    nmap = int(mat[NORMAL_MAP])
+    if not tangent_space and nmap < 0:
+        nx, ny, nz = normalize3(nx, ny, nz)
+        if back:
+            nx, ny, nz = -nx, -ny, -nz
+        return shade_point(px, py, pz, nx, ny, nz, views[obj], lights[obj], mat, params, dist_scale[obj])
+    Tx, Ty, Tz, Bx, By, Bz, Nx, Ny, Nz, t_ok = tangent_frame(nx, ny, nz, tx, ty, tz, tw)
+    # the shading normal in tangent space
+    ntx, nty, ntz = 0.0, 0.0, 1.0
+    if nmap >= 0 and t_ok:
+        r, g, b = sample_texture(tex_data, tex_info, nmap, u, v)
+        qx, qy, qz = normalize3(2.0 * r - 1.0, 2.0 * g - 1.0, 2.0 * b - 1.0)
+        if qx != 0.0 or qy != 0.0 or qz != 0.0:
+            ntx, nty, ntz = qx, qy, qz
+    if back:
+        ntx, nty, ntz = -ntx, -nty, -ntz
+    if not tangent_space:
+        sx, sy, sz = normalize3(ntx * Tx + nty * Bx + ntz * Nx, ntx * Ty + nty * By + ntz * Ny,
+                                ntx * Tz + nty * Bz + ntz * Nz)
+        return shade_point(px, py, pz, sx, sy, sz, views[obj], lights[obj], mat, params, dist_scale[obj])
+    # tangent space: the point is the origin; rows of the rotation are T, B, N
+    src = lights[obj]
+    for i in range(src.shape[0]):
+        for c in range(LIGHT_FIELDS):
+            scratch[i, c] = src[i, c]
+        dx, dy, dz = src[i, POS] - px, src[i, POS + 1] - py, src[i, POS + 2] - pz
+        scratch[i, POS] = Tx * dx + Ty * dy + Tz * dz
+        scratch[i, POS + 1] = Bx * dx + By * dy + Bz * dz
+        scratch[i, POS + 2] = Nx * dx + Ny * dy + Nz * dz
+        dx, dy, dz = src[i, DIR], src[i, DIR + 1], src[i, DIR + 2]
+        scratch[i, DIR] = Tx * dx + Ty * dy + Tz * dz
+        scratch[i, DIR + 1] = Bx * dx + By * dy + Bz * dz
+        scratch[i, DIR + 2] = Nx * dx + Ny * dy + Nz * dz
+    vw = views[obj]
+    view_t = scratch[src.shape[0]]       # the spare last row holds v (or the eye) in tangent space
+    if params[1] != 0.0:       # local viewer: the eye relative to the point
+        dx, dy, dz = vw[0] - px, vw[1] - py, vw[2] - pz
+    else:
+        dx, dy, dz = vw[0], vw[1], vw[2]
+    view_t[0] = Tx * dx + Ty * dy + Tz * dz
+    view_t[1] = Bx * dx + By * dy + Bz * dz
+    view_t[2] = Nx * dx + Ny * dy + Nz * dz
+    return shade_point(0.0, 0.0, 0.0, ntx, nty, ntz, view_t, scratch[:src.shape[0]], mat, params,
+                       dist_scale[obj])
+
+
+@njit(cache=True)
+def _texel_factor(mat, tex_data, tex_info, u, v):
+    tid = int(mat[DIFFUSE_MAP])
+    if tid < 0:
+        return 1.0, 1.0, 1.0
+    return sample_texture(tex_data, tex_info, tid, u, v)
+
+
+@njit(parallel=True, cache=True)
+def shade_phong(face, bary, faces, p, n, tan, uv, face_obj, face_mat, face_front, materials, lights, views,
+                dist_scale, params, tex_data, tex_info, two_sided, tangent_space, out):
+    """Per pixel: interpolate p, n (vertex normals are unit), T, uv; light; write out (H, W, 3)."""
+    H, W = face.shape
+    L = lights.shape[1]
+    for y in prange(H):
+        scratch = np.empty((L + 1, LIGHT_FIELDS))
+        for x in range(W):
+            f = face[y, x]
+            if f < 0:
+                continue
+            b0, b1, b2 = bary[y, x, 0], bary[y, x, 1], bary[y, x, 2]
+            i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
+            px = b0 * p[i0, 0] + b1 * p[i1, 0] + b2 * p[i2, 0]
+            py = b0 * p[i0, 1] + b1 * p[i1, 1] + b2 * p[i2, 1]
+            pz = b0 * p[i0, 2] + b1 * p[i1, 2] + b2 * p[i2, 2]
+            nx = b0 * n[i0, 0] + b1 * n[i1, 0] + b2 * n[i2, 0]
+            ny = b0 * n[i0, 1] + b1 * n[i1, 1] + b2 * n[i2, 1]
+            nz = b0 * n[i0, 2] + b1 * n[i1, 2] + b2 * n[i2, 2]
+            tx = b0 * tan[i0, 0] + b1 * tan[i1, 0] + b2 * tan[i2, 0]
+            ty = b0 * tan[i0, 1] + b1 * tan[i1, 1] + b2 * tan[i2, 1]
+            tz = b0 * tan[i0, 2] + b1 * tan[i1, 2] + b2 * tan[i2, 2]
+            u = b0 * uv[i0, 0] + b1 * uv[i1, 0] + b2 * uv[i2, 0]
+            v = b0 * uv[i0, 1] + b1 * uv[i1, 1] + b2 * uv[i2, 1]
+            mat = materials[face_mat[f]]
+            back = two_sided and not face_front[f]
+            er, eg, eb, ar, ag, ab, sr, sg, sb = shade_surface(
+                px, py, pz, nx, ny, nz, tx, ty, tz, tan[i0, 3], u, v, face_obj[f], mat, back, tangent_space,
+                lights, views, dist_scale, params, tex_data, tex_info, scratch)
+            tr, tg, tb = _texel_factor(mat, tex_data, tex_info, u, v)
+            out[y, x, 0] = er + tr * ar + sr
+            out[y, x, 1] = eg + tg * ag + sg
+            out[y, x, 2] = eb + tb * ab + sb
+
+
+@njit(parallel=True, cache=True)
+def light_vertices(p, n, tan, uv, vert_obj, vert_mat, materials, lights, views, dist_scale, params,
+                   tex_data, tex_info, back, tangent_space, out):
+    """Per vertex (Gouraud): out (V, 9) = emission, ambient+diffuse, specular; back = lit from behind."""
+    V = p.shape[0]
+    L = lights.shape[1]
+    for i in prange(V):
+        scratch = np.empty((L + 1, LIGHT_FIELDS))
+        res = shade_surface(p[i, 0], p[i, 1], p[i, 2], n[i, 0], n[i, 1], n[i, 2], tan[i, 0], tan[i, 1],
+                            tan[i, 2], tan[i, 3], uv[i, 0], uv[i, 1], vert_obj[i], materials[vert_mat[i]],
+                            back, tangent_space, lights, views, dist_scale, params, tex_data, tex_info, scratch)
+        for c in range(9):
+            out[i, c] = res[c]
+
+
+@njit(parallel=True, cache=True)
+def shade_gouraud(face, bary, faces, uv, face_mat, face_front, materials, front_colors, back_colors,
+                  two_sided, tex_data, tex_info, out):
+    """Per pixel: interpolate the three parts of the vertex colours; the texel multiplies the middle one."""
+    H, W = face.shape
+    for y in prange(H):
+        for x in range(W):
+            f = face[y, x]
+            if f < 0:
+                continue
+            b0, b1, b2 = bary[y, x, 0], bary[y, x, 1], bary[y, x, 2]
+            i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
+            col = back_colors if (two_sided and not face_front[f]) else front_colors
+            mat = materials[face_mat[f]]
+            u = b0 * uv[i0, 0] + b1 * uv[i1, 0] + b2 * uv[i2, 0]
+            v = b0 * uv[i0, 1] + b1 * uv[i1, 1] + b2 * uv[i2, 1]
+            tr, tg, tb = _texel_factor(mat, tex_data, tex_info, u, v)
+            for c in range(3):
+                e = b0 * col[i0, c] + b1 * col[i1, c] + b2 * col[i2, c]
+                a = b0 * col[i0, 3 + c] + b1 * col[i1, 3 + c] + b2 * col[i2, 3 + c]
+                s = b0 * col[i0, 6 + c] + b1 * col[i1, 6 + c] + b2 * col[i2, 6 + c]
+                t = tr if c == 0 else (tg if c == 1 else tb)
+                out[y, x, c] = e + t * a + s
+
+
+@njit(parallel=True, cache=True)
+def light_faces(p, n, tan, uv, faces, face_obj, face_mat, face_front, materials, lights, views, dist_scale,
+                params, tex_data, tex_info, two_sided, tangent_space, provoking, out):
+    """Flat: one colour per face (F, 3), texture included.
+
+    face: the geometric normal (p1 - p0) x (p2 - p0) at the centroid, texel at the centroid's uv.
+    provoking: the last vertex, its normal and its uv (OpenGL's GL_FLAT).
+    """
+    F = faces.shape[0]
+    L = lights.shape[1]
+    for f in prange(F):
+        scratch = np.empty((L + 1, LIGHT_FIELDS))
+        i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
+        mat = materials[face_mat[f]]
+        back = two_sided and not face_front[f]
+        if provoking:
+            px, py, pz = p[i2, 0], p[i2, 1], p[i2, 2]
+            nx, ny, nz = n[i2, 0], n[i2, 1], n[i2, 2]
+            tx, ty, tz = tan[i2, 0], tan[i2, 1], tan[i2, 2]
+            u, v = uv[i2, 0], uv[i2, 1]
+        else:
+            px = (p[i0, 0] + p[i1, 0] + p[i2, 0]) / 3.0
+            py = (p[i0, 1] + p[i1, 1] + p[i2, 1]) / 3.0
+            pz = (p[i0, 2] + p[i1, 2] + p[i2, 2]) / 3.0
+            e1x, e1y, e1z = p[i1, 0] - p[i0, 0], p[i1, 1] - p[i0, 1], p[i1, 2] - p[i0, 2]
+            e2x, e2y, e2z = p[i2, 0] - p[i0, 0], p[i2, 1] - p[i0, 1], p[i2, 2] - p[i0, 2]
+            nx, ny, nz = e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
+            tx = tan[i0, 0] + tan[i1, 0] + tan[i2, 0]
+            ty = tan[i0, 1] + tan[i1, 1] + tan[i2, 1]
+            tz = tan[i0, 2] + tan[i1, 2] + tan[i2, 2]
+            u = (uv[i0, 0] + uv[i1, 0] + uv[i2, 0]) / 3.0
+            v = (uv[i0, 1] + uv[i1, 1] + uv[i2, 1]) / 3.0
+        er, eg, eb, ar, ag, ab, sr, sg, sb = shade_surface(
+            px, py, pz, nx, ny, nz, tx, ty, tz, tan[i0, 3], u, v, face_obj[f], mat, back, tangent_space,
+            lights, views, dist_scale, params, tex_data, tex_info, scratch)
+        tr, tg, tb = _texel_factor(mat, tex_data, tex_info, u, v)
+        out[f, 0] = er + tr * ar + sr
+        out[f, 1] = eg + tg * ag + sg
+        out[f, 2] = eb + tb * ab + sb
+
+
+@njit(parallel=True, cache=True)
+def shade_flat(face, face_colors, out):
+    H, W = face.shape
+    for y in prange(H):
+        for x in range(W):
+            f = face[y, x]
+            if f >= 0:
+                out[y, x, 0] = face_colors[f, 0]
+                out[y, x, 1] = face_colors[f, 1]
+                out[y, x, 2] = face_colors[f, 2]
+
+
+@njit(parallel=True, cache=True)
+def resolve(color, face, background, samples, out):
+    """Box-filter samples x samples blocks; each sample (background too) clamped to [0, 1] first."""
+    H, W = out.shape[0], out.shape[1]
+    inv = 1.0 / (samples * samples)
+    bg0 = min(max(background[0], 0.0), 1.0)
+    bg1 = min(max(background[1], 0.0), 1.0)
+    bg2 = min(max(background[2], 0.0), 1.0)
+    for y in prange(H):
+        for x in range(W):
+            a0 = a1 = a2 = 0.0
+            for j in range(samples):
+                for i in range(samples):
+                    yy, xx = y * samples + j, x * samples + i
+                    if face[yy, xx] < 0:
+                        a0 += bg0
+                        a1 += bg1
+                        a2 += bg2
+                    else:
+                        a0 += min(max(color[yy, xx, 0], 0.0), 1.0)
+                        a1 += min(max(color[yy, xx, 1], 0.0), 1.0)
+                        a2 += min(max(color[yy, xx, 2], 0.0), 1.0)
+            out[y, x, 0] = a0 * inv
+            out[y, x, 1] = a1 * inv
+            out[y, x, 2] = a2 * inv

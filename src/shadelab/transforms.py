@@ -1,0 +1,87 @@
+"""4x4 matrices acting on column vectors, named <to>_from_<from>.
+
+world_from_object (model), view_from_world (look-at), clip_from_view (projection).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def translate(t) -> np.ndarray:
+    m = np.eye(4)
+    m[:3, 3] = t
+    return m
+
+
+def scale(s) -> np.ndarray:
+    return np.diag([s[0], s[1], s[2], 1.0])
+
+
+def rotate_x(deg: float) -> np.ndarray:
+    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+    return np.array([[1, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1.0]])
+
+
+def rotate_y(deg: float) -> np.ndarray:
+    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+    return np.array([[c, 0, s, 0], [0, 1, 0, 0], [-s, 0, c, 0], [0, 0, 0, 1.0]])
+
+
+def rotate_z(deg: float) -> np.ndarray:
+    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+    return np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
+
+
+def world_from_object(obj) -> np.ndarray:
+    """The model matrix: ``matrix`` when given, else T * Rz * Ry * Rx * S."""
+    if obj.matrix is not None:
+        return np.array(obj.matrix, np.float64)
+    rx, ry, rz = obj.rotate
+    return translate(obj.translate) @ rotate_z(rz) @ rotate_y(ry) @ rotate_x(rx) @ scale(obj.scale)
+
+
+def view_from_world(camera) -> np.ndarray:
+    """gluLookAt: eye at the origin looking down -Z, up = +Y."""
+    eye, target, up = (np.asarray(v, np.float64) for v in (camera.eye, camera.target, camera.up))
+    f = target - eye
+    f /= np.linalg.norm(f)
+    s = np.cross(f, up)
+    s /= np.linalg.norm(s)
+    u = np.cross(s, f)
+    m = np.eye(4)
+    m[0, :3], m[1, :3], m[2, :3] = s, u, -f
+    m[:3, 3] = -m[:3, :3] @ eye
+    return m
+
+
+def clip_from_view(camera, aspect: float) -> np.ndarray:
+    """gluPerspective / glOrtho (symmetric, height = camera.height) for width / height = aspect."""
+    n, f = camera.near, camera.far
+    m = np.zeros((4, 4))
+    if camera.projection == "perspective":
+        t = 1.0 / math.tan(math.radians(camera.fov_y) / 2)
+        m[0, 0], m[1, 1] = t / aspect, t
+        m[2, 2], m[2, 3] = (f + n) / (n - f), 2 * f * n / (n - f)
+        m[3, 2] = -1.0
+    else:
+        h = camera.height / 2
+        m[0, 0], m[1, 1] = 1.0 / (h * aspect), 1.0 / h
+        m[2, 2], m[2, 3] = -2.0 / (f - n), -(f + n) / (f - n)
+        m[3, 3] = 1.0
+    return m
+
+
+def normal_matrix(m4: np.ndarray) -> np.ndarray:
+    """The inverse transpose of the upper 3x3 (normals of a frame_from_object transform)."""
+    a = m4[:3, :3]
+    try:
+        return np.linalg.inv(a).T
+    except np.linalg.LinAlgError:
+        return np.zeros((3, 3))
+
+
+def apply_point(m4: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """(N, 3) points -> (N, 3) through an affine 4x4."""
+    return p @ m4[:3, :3].T + m4[:3, 3]
