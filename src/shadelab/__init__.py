@@ -19,7 +19,7 @@ except PackageNotFoundError:  # running from a source tree
 
 def render(scene, backend: str = "cpu", **overrides):
     """Render a Scene or a scene/mesh path to a float32 (height, width, 3) linear image in [0, 1]."""
-    from .render import render as _render
+    from .pipeline import render as _render
     return _render(scene, backend=backend, **overrides)
 
 

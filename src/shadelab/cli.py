@@ -60,7 +60,7 @@ def add_render_args(p: argparse.ArgumentParser) -> None:
 def run_render(a: argparse.Namespace) -> int:
     from .conventions import to_png_bytes
     from .io.images import write_png
-    from .render import render
+    from .pipeline import render
     from .scene import Scene
     out = a.output or os.path.splitext(os.path.basename(a.scene))[0] + ".png"
     scene = Scene.load(a.scene)

@@ -30,7 +30,7 @@ def demo_image(backend: str = "cpu") -> np.ndarray:
     """(PANEL + label, 3 * PANEL, 3) uint8: flat | gouraud | phong, each with its name underneath."""
     from PIL import Image, ImageDraw
     from .conventions import to_png_bytes
-    from .render import render
+    from .pipeline import render
     panels = []
     for shading in ("flat", "gouraud", "phong"):
         img = to_png_bytes(render(demo_scene(shading), backend=backend), "linear")

@@ -1,4 +1,4 @@
-"""render(scene) -> linear float image.  The pipeline, top to bottom:
+"""The pipeline, top to bottom (shadelab.render is pipeline.render):
 
 scene -> prepare (transforms, vertex stage) -> rasterize -> Fragments -> shade -> resolve.
 """
