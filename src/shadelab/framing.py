@@ -12,10 +12,10 @@ VIEW_FROM = np.array([0.35, 0.3, 1.0])
 
 
 def default_camera(positions_world: np.ndarray, fov_y: float = 40.0, aspect: float = 1.0) -> Camera:
-    """A perspective camera whose view holds the bounding sphere of the points, with a 10 % margin."""
+    """A perspective camera whose view holds the points' sphere about their box centre, with a 10 % margin."""
     lo, hi = positions_world.min(axis=0), positions_world.max(axis=0)
     center = (lo + hi) / 2
-    radius = max(float(np.linalg.norm(hi - lo)) / 2, 1e-6)
+    radius = max(float(np.sqrt(((positions_world - center) ** 2).sum(axis=1).max())), 1e-6)
     half = math.radians(fov_y) / 2 * min(1.0, aspect)
     dist = radius * 1.1 / math.sin(half)
     d = VIEW_FROM / np.linalg.norm(VIEW_FROM)

@@ -1,0 +1,88 @@
+"""The Numba rasterizer against the NumPy reference, and the pixel conventions."""
+import numpy as np
+import pytest
+
+from shadelab.raster.kernels import rasterize
+from shadelab.raster.reference import rasterize_reference
+
+
+def _random_clip(rng, n_tris, spread=1.5, near_cross=False):
+    V = 3 * n_tris
+    p = rng.uniform(-spread, spread, (V, 3))
+    w = rng.uniform(0.5, 2.0, (V, 1)) if not near_cross else rng.uniform(-0.5, 2.0, (V, 1))
+    clip = np.concatenate([p[:, :2] * w, p[:, 2:] * np.abs(w) * 0.8, w], 1)
+    faces = np.arange(V).reshape(-1, 3)
+    return clip, faces
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("size", [(37, 29), (64, 64)])
+def test_fast_matches_reference_on_random_triangles(seed, size):
+    rng = np.random.default_rng(seed)
+    clip, faces = _random_clip(rng, 40, near_cross=seed % 2 == 1)
+    a = rasterize(clip, faces, *size)
+    b = rasterize_reference(clip, faces, *size)
+    assert np.array_equal(a.face, b.face)
+    assert np.allclose(a.bary, b.bary, atol=1e-6)
+    assert np.allclose(a.depth, b.depth, atol=1e-6)
+    assert (a.face >= 0).sum() > 0
+
+
+def test_shared_edges_claim_each_pixel_once():
+    # a fan of triangles around a pixel centre, vertices on pixel centres: every pixel inside exactly once
+    W = H = 32
+    centre = np.array([16.5, 16.5])
+    angles = np.linspace(0, 2 * np.pi, 13)[:-1]
+    ring = centre + 10 * np.stack([np.cos(angles), np.sin(angles)], 1)
+    ring = np.floor(ring) + 0.5
+    pts = np.concatenate([[centre], ring])
+    ndc = np.stack([pts[:, 0] / W * 2 - 1, 1 - pts[:, 1] / H * 2], 1)
+    clip = np.concatenate([ndc, np.zeros((len(pts), 1)), np.ones((len(pts), 1))], 1)
+    faces = np.array([[0, 1 + i, 1 + (i + 1) % 12] for i in range(12)])
+    whole = rasterize(clip, faces, W, H).face >= 0
+    count = np.zeros((H, W), int)
+    for f in faces:
+        count += rasterize(clip, f[None], W, H).face >= 0
+    assert count.max() == 1
+    assert np.array_equal(count == 1, whole)
+
+
+def test_barycentrics_are_perspective_correct():
+    # one triangle with different w: attribute = vertex id weights must reproduce clip-space interpolation
+    clip = np.array([[-0.9, -0.9, 0.0, 1.0], [1.8, -1.8, 0.0, 2.0], [0.0, 0.9 * 0.5, 0.0, 0.5]])
+    fr = rasterize(clip, np.array([[0, 1, 2]]), 16, 16)
+    ys, xs = np.nonzero(fr.face >= 0)
+    b = fr.bary[ys, xs].astype(np.float64)
+    # interpolate clip coords with b, divide: must land on the pixel centre
+    c = b @ clip
+    x_ndc, y_ndc = c[:, 0] / c[:, 3], c[:, 1] / c[:, 3]
+    assert np.allclose((x_ndc + 1) * 8, xs + 0.5, atol=5e-3)
+    assert np.allclose((1 - y_ndc) * 8, ys + 0.5, atol=5e-3)
+
+
+def test_row_zero_is_the_top_and_pixel_centres():
+    # a triangle covering only the upper-left corner in NDC (x < 0, y > 0)
+    clip = np.array([[-1.0, 1.0, 0, 1], [0.0, 1.0, 0, 1], [-1.0, 0.0, 0, 1]])
+    fr = rasterize(clip, np.array([[0, 1, 2]]), 8, 8)
+    cov = fr.face >= 0
+    assert cov[0, 0] and not cov[7, 7] and not cov[0, 7]
+    # corners (0,0), (4,0), (0,4) in pixels: centres with x + y + 1 < 4 are inside (6); the four on the
+    # hypotenuse x + y + 1 = 4 lie on a bottom-right edge and are excluded by the top-left rule
+    assert cov.sum() == 6
+    assert not any(cov[y, 3 - y] for y in range(4))
+
+
+def test_near_plane_clipping_keeps_the_visible_part():
+    # a triangle crossing the near plane (w from -1 to 2): the part in front still draws
+    clip = np.array([[-0.5, -0.5, -2.0, -1.0], [0.5, -0.5, 1.0, 2.0], [0.0, 0.8, 1.0, 2.0]])
+    a = rasterize(clip, np.array([[0, 1, 2]]), 32, 32)
+    b = rasterize_reference(clip, np.array([[0, 1, 2]]), 32, 32)
+    assert (a.face >= 0).sum() > 20
+    assert np.array_equal(a.face, b.face)
+    assert np.all(a.bary[a.face >= 0] >= -1e-6)
+
+
+def test_depth_ties_keep_the_earlier_triangle():
+    clip = np.array([[-1, -1, 0, 1], [1, -1, 0, 1], [0, 1, 0, 1.0]] * 2)
+    fr = rasterize(clip, np.array([[0, 1, 2], [3, 4, 5]]), 16, 16)
+    assert set(np.unique(fr.face)) <= {-1, 0}
