@@ -1,0 +1,60 @@
+// shading.shade_surface: light one surface point (the lighting frame; eye space when TANGENT_SPACE).
+// n need not be unit; back = lit from the back (two-sided): the (perturbed) normal is negated.
+// u_views (RGBA32F, one texel per object): (view xyz, dist_scale); view = the eye (local) or unit v.
+#include <shade_point>
+#include <tangent_frame>
+#include <sample_texture>
+uniform sampler2D u_views;
+
+Shade shade_surface(vec3 p, vec3 n, vec3 t, float tw, vec2 uv, int obj, Material mat, bool back) {
+    vec4 vw = texelFetch(u_views, ivec2(0, obj), 0);
+    float dist_scale = vw.w;
+    Light lights[LIGHT_ARRAY];
+    for (int i = 0; i < N_LIGHTS; ++i) {
+        lights[i] = fetch_light(obj, i);
+    }
+    int nmap = mat.normal_map;
+#if !TANGENT_SPACE
+    if (nmap < 0) {
+        n = normalize3(n);
+        if (back) {
+            n = -n;
+        }
+        return shade_point(p, n, vw.xyz, lights, mat, dist_scale);
+    }
+#endif
+    Frame fr = tangent_frame(n, t, tw);
+    // the shading normal in tangent space
+    vec3 nt = vec3(0.0, 0.0, 1.0);
+#if NORMAL_MAPS
+    if (nmap >= 0 && fr.ok) {
+        vec3 c = sample_texture(nmap, uv.x, uv.y);
+        vec3 q = normalize3(2.0 * c - 1.0);
+        if (q.x != 0.0 || q.y != 0.0 || q.z != 0.0) {
+            nt = q;
+        }
+    }
+#endif
+    if (back) {
+        nt = -nt;
+    }
+#if !TANGENT_SPACE
+    vec3 sn = normalize3(nt.x * fr.t + nt.y * fr.b + nt.z * fr.n);
+    return shade_point(p, sn, vw.xyz, lights, mat, dist_scale);
+#else
+    // tangent space: the point is the origin; rows of the rotation are T, B, N
+    for (int i = 0; i < N_LIGHTS; ++i) {
+        vec3 d = lights[i].pos - p;
+        lights[i].pos = vec3(dot(fr.t, d), dot(fr.b, d), dot(fr.n, d));
+        d = lights[i].dir;
+        lights[i].dir = vec3(dot(fr.t, d), dot(fr.b, d), dot(fr.n, d));
+    }
+#if LOCAL_VIEWER
+    vec3 d = vw.xyz - p;       // the eye relative to the point
+#else
+    vec3 d = vw.xyz;
+#endif
+    vec3 view_t = vec3(dot(fr.t, d), dot(fr.b, d), dot(fr.n, d));
+    return shade_point(vec3(0.0), nt, view_t, lights, mat, dist_scale);
+#endif
+}

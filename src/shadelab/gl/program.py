@@ -1,0 +1,106 @@
+"""GLSL programs assembled from the named chunks in ``chunks/*.glsl``.
+
+Each chunk mirrors one Python function of lighting.py / shading.py (same name, same order of
+operations) and pulls in what it needs with ``#include <name>``; every chunk is emitted once, the
+first time it is included, so the result is one self-contained shader.  A program is specialised
+by ``#define`` lines from a hashable :class:`ShadingKey` and compiled once per key per context
+(:class:`ProgramCache`).
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+CHUNK_DIR = Path(__file__).with_name("chunks")
+GLSL_VERSION = "#version 330 core"
+_INCLUDE = re.compile(r'^[ \t]*#[ \t]*include[ \t]*[<"]([A-Za-z0-9_]+)[>"][ \t]*$', re.M)
+
+SHADING_FLAT, SHADING_GOURAUD, SHADING_PHONG = 0, 1, 2   # = prepare.FLAT, GOURAUD, PHONG
+
+
+class ChunkError(LookupError):
+    """An ``#include <name>`` that names no chunk (a bug in the shader sources, not a user's mistake)."""
+
+
+@dataclass(frozen=True)
+class ShadingKey:
+    """Everything that changes the GLSL text.  Values that only change numbers are uniforms/textures."""
+
+    shading: int                 # SHADING_FLAT / SHADING_GOURAUD / SHADING_PHONG
+    blinn: bool = True           # lighting = "blinn-phong"
+    local_viewer: bool = True    # viewer = "local"
+    att_ambient: bool = False    # attenuate_ambient
+    two_sided: bool = False
+    tangent_space: bool = False  # space = "tangent"
+    normal_maps: bool = False    # some material has a normal map (phong only)
+    diffuse_maps: bool = False   # some material has a diffuse map
+    n_lights: int = 0
+
+    def defines(self) -> dict[str, int]:
+        return {
+            "SHADING_FLAT": SHADING_FLAT, "SHADING_GOURAUD": SHADING_GOURAUD, "SHADING_PHONG": SHADING_PHONG,
+            "SHADING": self.shading, "BLINN": int(self.blinn), "LOCAL_VIEWER": int(self.local_viewer),
+            "ATT_AMBIENT": int(self.att_ambient), "TWO_SIDED": int(self.two_sided),
+            "TANGENT_SPACE": int(self.tangent_space), "NORMAL_MAPS": int(self.normal_maps),
+            "DIFFUSE_MAPS": int(self.diffuse_maps), "N_LIGHTS": int(self.n_lights),
+            "LIGHT_ARRAY": max(1, int(self.n_lights)),   # GLSL has no zero-length arrays
+        }
+
+
+def chunk_names() -> list[str]:
+    return sorted(p.stem for p in CHUNK_DIR.glob("*.glsl"))
+
+
+@lru_cache(maxsize=None)
+def load_chunk(name: str) -> str:
+    path = CHUNK_DIR / f"{name}.glsl"
+    if not path.is_file():
+        raise ChunkError(f"#include <{name}>: no chunk {name}.glsl in {CHUNK_DIR} "
+                         f"(known: {', '.join(chunk_names())})")
+    return path.read_text()
+
+
+def resolve_includes(name: str, seen: set[str] | None = None, stack: tuple[str, ...] = ()) -> str:
+    """The chunk's text with its includes expanded depth first, each chunk at most once."""
+    seen = set() if seen is None else seen
+    if name in stack:
+        raise ChunkError(f"#include cycle: {' -> '.join(stack + (name,))}")
+    if name in seen:
+        return ""
+    seen.add(name)
+    text = load_chunk(name)
+
+    def expand(m: re.Match) -> str:
+        return resolve_includes(m.group(1), seen, stack + (name,))
+
+    return _INCLUDE.sub(expand, text)
+
+
+def assemble(main_chunk: str, defines: dict[str, int] | None = None) -> str:
+    """A complete shader: version line, #defines, then ``main_chunk`` with all includes resolved."""
+    head = [GLSL_VERSION]
+    head += [f"#define {k} {v}" for k, v in (defines or {}).items()]
+    return "\n".join(head) + "\n" + resolve_includes(main_chunk)
+
+
+def sources(key: ShadingKey) -> tuple[str, str]:
+    d = key.defines()
+    return assemble("vertex_main", d), assemble("fragment_main", d)
+
+
+class ProgramCache:
+    """Programs of one context, compiled on first use of each ShadingKey."""
+
+    def __init__(self, ctx):
+        self.ctx = ctx
+        self.programs: dict[ShadingKey, object] = {}
+
+    def get(self, key: ShadingKey):
+        prog = self.programs.get(key)
+        if prog is None:
+            vs, fs = sources(key)
+            prog = self.ctx.program(vertex_shader=vs, fragment_shader=fs)
+            self.programs[key] = prog
+        return prog

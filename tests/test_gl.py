@@ -1,0 +1,264 @@
+"""The OpenGL backend (shadelab.gl): parity with the CPU backend, textures, the GLSL assembly, and
+the error when no context can be made.  GL tests skip only when no OpenGL context is available."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import shadelab
+from shadelab import Camera, ImageSettings, Light, Material, Object, RenderSettings, Scene
+from shadelab.errors import ShadelabError
+
+# the conformance tolerance (check.py): at most 0.2 % of pixels with a channel more than 2/255 off,
+# at most 0.1 % of pixels covered in one image and not the other
+MAX_FRAC_GT2 = 0.002
+MAX_COVERAGE_MISMATCH = 0.001
+BACKGROUND = (0.1, 0.2, 0.3)
+
+
+@pytest.fixture(scope="module")
+def gl():
+    from shadelab.gl import backend
+    try:
+        backend.get_context()
+    except ShadelabError as e:
+        pytest.skip(f"no OpenGL context here: {e}")
+    return backend
+
+
+def to_bytes(img: np.ndarray) -> np.ndarray:
+    return np.floor(np.clip(np.asarray(img, np.float64), 0, 1) * 255 + 0.5).astype(np.int16)
+
+
+def differences(a: np.ndarray, b: np.ndarray, background=BACKGROUND) -> tuple[float, float, int]:
+    """(fraction of pixels off by more than 2/255, coverage mismatch fraction, max abs) as check.py measures."""
+    A, B = to_bytes(a), to_bytes(b)
+    bg = to_bytes(np.asarray(background))
+    d = np.abs(A - B)
+    frac_gt2 = float(np.mean(d.max(axis=2) > 2))
+    cov = float(np.mean(np.any(A != bg, axis=2) != np.any(B != bg, axis=2)))
+    return frac_gt2, cov, int(d.max())
+
+
+def assert_parity(scene: Scene):
+    cpu = shadelab.render(scene, backend="cpu")
+    glim = shadelab.render(scene, backend="gl")
+    assert glim.dtype == np.float32 and glim.shape == cpu.shape == (scene.image.height, scene.image.width, 3)
+    assert np.all(glim >= 0) and np.all(glim <= 1)
+    frac, cov, mx = differences(cpu, glim, scene.image.background)
+    assert frac <= MAX_FRAC_GT2 and cov <= MAX_COVERAGE_MISMATCH, (frac, cov, mx)
+    return cpu, glim
+
+
+# --------------------------------------------------------------------------- random scenes
+
+def _rgb(rng, lo=0.0, hi=1.0):
+    return tuple(float(x) for x in rng.uniform(lo, hi, 3))
+
+
+def random_light(rng) -> Light:
+    kind = rng.choice(["directional", "point", "spot"])
+    pos = tuple(float(x) for x in rng.uniform(-3, 3, 3) + np.array([0, 0, 2.5]))
+    att = (1.0, float(rng.uniform(0, 0.3)), float(rng.uniform(0, 0.1))) if rng.random() < 0.6 else (1.0, 0.0, 0.0)
+    common = dict(ambient=_rgb(rng, 0, 0.3) if rng.random() < 0.5 else (0.0, 0.0, 0.0),
+                  diffuse=_rgb(rng, 0.3, 1.0), specular=_rgb(rng, 0.3, 1.0), attenuation=att)
+    if kind == "directional":
+        return Light(type="directional", direction=tuple(float(x) for x in rng.normal(size=3) - [0, 0, 1]),
+                     **common)
+    if kind == "point":
+        return Light(type="point", position=pos, **common)
+    return Light(type="spot", position=pos, direction=tuple(float(x) for x in -np.array(pos)),
+                 spot_cutoff=float(rng.uniform(15, 60)), spot_exponent=float(rng.choice([0, 2, 10])), **common)
+
+
+def random_object(rng, i: int) -> Object:
+    prim = ["sphere", "torus", "cube", "plane"][i % 4] if rng.random() < 0.5 else rng.choice(
+        ["sphere", "torus", "cube", "plane"])
+    params = {"sphere": {"rings": 10, "segments": 16}, "torus": {"rings": 12, "segments": 16},
+              "cube": {}, "plane": {"segments": 3}}[prim]
+    mat = Material(ambient=_rgb(rng, 0, 0.4), diffuse=_rgb(rng, 0.2, 0.9), specular=_rgb(rng, 0, 1),
+                   shininess=float(rng.choice([0, 1, 8, 32, 100, 12.5])),
+                   emission=_rgb(rng, 0, 0.1) if rng.random() < 0.3 else (0.0, 0.0, 0.0))
+    return Object(primitive=prim, params=params, translate=tuple(float(x) for x in rng.uniform(-0.6, 0.6, 3)),
+                  rotate=tuple(float(x) for x in rng.uniform(-180, 180, 3)),
+                  scale=(float(rng.uniform(0.5, 0.9)),) * 3, material=mat)
+
+
+def random_scene(seed: int, size=(96, 96)) -> Scene:
+    rng = np.random.default_rng(seed)
+    render = RenderSettings(
+        shading=str(rng.choice(["flat", "gouraud", "phong"])), lighting=str(rng.choice(["phong", "blinn-phong"])),
+        viewer=str(rng.choice(["local", "infinite"])), space=str(rng.choice(["object", "world", "eye", "tangent"])),
+        flat_normal=str(rng.choice(["face", "provoking"])), global_ambient=_rgb(rng, 0, 0.2),
+        attenuate_ambient=bool(rng.random() < 0.5), blinn_exponent=str(rng.choice(["same", "matched"])),
+        two_sided=bool(rng.random() < 0.5), cull=str(rng.choice(["none", "back", "front"], p=[0.6, 0.3, 0.1])))
+    ortho = rng.random() < 0.3
+    cam = Camera(eye=tuple(float(x) for x in rng.normal(size=3) * 0.8 + [0, 0, 4]), target=(0, 0, 0),
+                 projection="orthographic" if ortho else "perspective", height=3.0, fov_y=float(rng.uniform(35, 60)),
+                 near=0.5, far=20.0)
+    objects = [random_object(rng, i) for i in range(int(rng.integers(1, 3)))]
+    lights = [random_light(rng) for _ in range(int(rng.integers(0, 4)))]
+    image = ImageSettings(width=size[0], height=size[1], background=BACKGROUND, samples=int(rng.choice([1, 1, 2])))
+    return Scene(objects=tuple(objects), lights=tuple(lights), camera=cam, image=image, render=render)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_random_scene_parity(gl, seed):
+    cpu, _ = assert_parity(random_scene(seed))
+    assert np.any(np.any(to_bytes(cpu) != to_bytes(np.asarray(BACKGROUND)), axis=2))   # something drawn
+
+
+@pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
+def test_modes_two_sided_cull_supersampled(gl, shading):
+    """Every shading mode with two-sided lighting on an open surface seen from both sides, 2x2 samples."""
+    objs = (Object(primitive="plane", params={"segments": 4}, rotate=(-60, 20, 0),
+                   material=Material(specular=(0.5, 0.5, 0.5), shininess=16)),
+            Object(primitive="torus", params={"rings": 10, "segments": 14}, rotate=(70, 0, 0), translate=(0, 0, 0.3)))
+    lights = (Light(type="spot", position=(0.5, 2, 2), direction=(-0.5, -2, -2), spot_cutoff=35, spot_exponent=2,
+                    attenuation=(1, 0.1, 0.02)),
+              Light(type="point", position=(-1, -2, 1.5), ambient=(0.1, 0.1, 0.1)))
+    for cull in ("none", "back"):
+        sc = Scene(objects=objs, lights=lights, camera=Camera(eye=(0, 0.5, 3.5)),
+                   image=ImageSettings(width=64, height=64, samples=2, background=BACKGROUND),
+                   render=RenderSettings(shading=shading, two_sided=True, cull=cull, space="tangent"))
+        assert_parity(sc)
+
+
+# --------------------------------------------------------------------------- textures
+
+@pytest.fixture(scope="module")
+def maps(tmp_path_factory):
+    from PIL import Image
+    d = tmp_path_factory.mktemp("maps")
+    rng = np.random.default_rng(7)
+    checker = np.kron((np.indices((4, 8)).sum(0) % 2)[..., None] * [200, 60, 30] + [30, 120, 60],
+                      np.ones((4, 4, 1))).astype(np.uint8)
+    Image.fromarray(checker, "RGB").save(d / "diffuse.png")
+    # smooth random bumps as a tangent-space normal map
+    h = rng.normal(size=(16, 16))
+    gy, gx = np.gradient(np.kron(h, np.ones((2, 2))))
+    n = np.stack([-gx, -gy, np.full_like(gx, 1.5)], -1)
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    Image.fromarray(np.round((n + 1) / 2 * 255).astype(np.uint8), "RGB").save(d / "normal.png")
+    return str(d / "diffuse.png"), str(d / "normal.png")
+
+
+@pytest.mark.parametrize("shading,space,transfer", [("phong", "eye", "linear"), ("phong", "tangent", "srgb"),
+                                                    ("gouraud", "world", "linear"), ("flat", "eye", "srgb")])
+def test_textured_parity(gl, maps, shading, space, transfer):
+    diffuse, normal = maps
+    mat = Material(ambient=(0.3, 0.3, 0.3), diffuse=(0.9, 0.9, 0.9), specular=(0.6, 0.6, 0.6), shininess=24,
+                   emission=(0.02, 0.0, 0.0), diffuse_map=diffuse, normal_map=normal)
+    objs = (Object(primitive="sphere", params={"rings": 12, "segments": 20}, rotate=(20, 30, 0),
+                   translate=(-0.5, 0, 0), scale=(0.8, 0.8, 0.8), material=mat),
+            Object(primitive="plane", params={"segments": 2}, rotate=(-50, 0, 10), translate=(0.6, 0, -0.3),
+                   material=mat))
+    lights = (Light(type="point", position=(1, 1.5, 2.5), attenuation=(1, 0.05, 0.0)),
+              Light(type="directional", direction=(0.3, -0.2, -1), diffuse=(0.4, 0.4, 0.5)))
+    sc = Scene(objects=objs, lights=lights, camera=Camera(eye=(0, 0.3, 3.2)),
+               image=ImageSettings(width=96, height=96, background=BACKGROUND, transfer=transfer),
+               render=RenderSettings(shading=shading, space=space, global_ambient=(0.05, 0.05, 0.05)))
+    cpu, glim = assert_parity(sc)
+    if shading == "phong":        # the normal map changes the image (so it really is sampled in GLSL)
+        plain = Scene(objects=tuple(Object(primitive=o.primitive, params=o.params, rotate=o.rotate,
+                                           translate=o.translate, scale=o.scale,
+                                           material=Material(ambient=mat.ambient, diffuse=mat.diffuse,
+                                                             specular=mat.specular, shininess=mat.shininess,
+                                                             emission=mat.emission, diffuse_map=diffuse))
+                                    for o in objs), lights=lights, camera=sc.camera, image=sc.image,
+                      render=sc.render)
+        assert differences(shadelab.render(plain, backend="gl"), glim)[0] > 0.05
+
+
+def test_texel_centres_exact(gl, tmp_path):
+    """A 4x4 texture on an ortho quad, ambient only: every pixel is the bilinear blend the CPU computes."""
+    from PIL import Image
+    Image.fromarray(np.arange(48, dtype=np.uint8).reshape(4, 4, 3) * 5, "RGB").save(tmp_path / "t.png")
+    sys.path.insert(0, os.path.dirname(__file__))
+    from helpers import ortho_front, quad_mesh
+    mat = Material(ambient=(1, 1, 1), diffuse=(0, 0, 0), diffuse_map=str(tmp_path / "t.png"))
+    sc = Scene(objects=(Object(mesh=quad_mesh(2.0, 1), material=mat),), lights=(), camera=ortho_front(),
+               image=ImageSettings(width=64, height=64),
+               render=RenderSettings(shading="phong", global_ambient=(1, 1, 1)))
+    cpu = shadelab.render(sc, backend="cpu")
+    glim = shadelab.render(sc, backend="gl")
+    assert np.abs(cpu.astype(np.float64) - glim).max() < 1e-5
+
+
+# --------------------------------------------------------------------------- GLSL assembly
+
+def test_chunks_mirror_python_functions():
+    from shadelab.gl import program
+    names = set(program.chunk_names())
+    for fn in ("power", "attenuation", "spot_factor", "lambert", "phong_spec", "blinn_phong_spec", "incident",
+               "light_terms", "view_vector", "normalize3", "shade_point", "shade_surface", "sample_texture",
+               "tangent_frame", "texel_factor"):
+        assert fn in names
+        assert f" {fn}(" in program.load_chunk(fn)        # the chunk defines the function of its name
+
+
+def test_include_resolver():
+    from shadelab.gl import program
+    src = program.assemble("shade_point", {"N_LIGHTS": 2})
+    assert src.startswith("#version 330 core\n#define N_LIGHTS 2\n")
+    assert "#include" not in src.replace("// ", "")
+    assert src.count("float power(") == 1                       # included by three chunks, emitted once
+    with pytest.raises(program.ChunkError, match="no_such_chunk"):
+        program.resolve_includes("no_such_chunk")
+
+
+def test_programs_compiled_once_per_key(gl):
+    from shadelab.gl.program import SHADING_PHONG, ShadingKey
+    ctx, cache = gl.get_context()
+    key = ShadingKey(shading=SHADING_PHONG, n_lights=3, tangent_space=True, normal_maps=True)
+    assert cache.get(key) is cache.get(ShadingKey(shading=SHADING_PHONG, n_lights=3, tangent_space=True,
+                                                  normal_maps=True))
+    assert gl.get_context()[0] is ctx
+
+
+# --------------------------------------------------------------------------- no context
+
+def _scene_file(tmp_path) -> str:
+    p = tmp_path / "s.toml"
+    p.write_text('[image]\nwidth = 16\nheight = 16\n[[objects]]\nprimitive = "cube"\n'
+                 '[[lights]]\ntype = "point"\nposition = [2, 2, 2]\n')
+    return str(p)
+
+
+def test_no_context_is_a_clear_error(monkeypatch, tmp_path):
+    from shadelab import cli
+    from shadelab.gl import backend
+
+    def fail():
+        raise Exception("eglGetDisplay failed")       # what glcontext raises without EGL
+
+    monkeypatch.setattr(backend, "_state", {})
+    monkeypatch.setattr(backend, "_create_context", fail)
+    with pytest.raises(ShadelabError) as e:
+        shadelab.render(_scene_file(tmp_path), backend="gl")
+    msg = str(e.value)
+    assert "\n" not in msg and "no OpenGL context" in msg and "eglGetDisplay failed" in msg
+    assert "apt-get install libegl1" in msg and "shadelab[gl]" in msg
+    out = tmp_path / "o.png"
+    assert cli.main(["render", _scene_file(tmp_path), "-o", str(out), "--backend", "gl"]) == 2
+    assert not out.exists()
+
+
+def test_no_moderngl_is_a_clear_error(monkeypatch, tmp_path):
+    from shadelab.gl import backend
+    monkeypatch.setattr(backend, "_state", {})
+    monkeypatch.setitem(sys.modules, "moderngl", None)       # import moderngl -> ImportError
+    with pytest.raises(ShadelabError, match=r"no OpenGL context.*pip install 'shadelab\[gl\]'"):
+        shadelab.render(_scene_file(tmp_path), backend="gl")
+
+
+def test_cpu_backend_never_imports_moderngl(tmp_path):
+    code = ("import sys, shadelab; shadelab.render(sys.argv[1], backend='cpu'); "
+            "bad = [m for m in sys.modules if m.startswith(('moderngl', 'glcontext', 'shadelab.gl'))]; "
+            "assert not bad, bad")
+    r = subprocess.run([sys.executable, "-c", code, _scene_file(tmp_path)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
