@@ -28,7 +28,7 @@ PARAM_FIELDS = 6
 _MAX_INT_EXPONENT = 4096
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def power(x, alpha):
     """x ** alpha for x >= 0, with 0 ** 0 = 1; by squaring when alpha is a small whole number."""
     if alpha == 0.0:
@@ -48,13 +48,13 @@ def power(x, alpha):
     return x ** alpha
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def attenuation(a, b, c, d):
     """1 / (a + b d + c d^2)."""
     return 1.0 / (a + b * d + c * d * d)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def spot_factor(dot_sl, cos_cutoff, exponent):
     """dot_sl = -l . spot direction.  0 outside the cone, else max(dot_sl, 0) ** exponent."""
     if dot_sl < cos_cutoff:
@@ -62,12 +62,12 @@ def spot_factor(dot_sl, cos_cutoff, exponent):
     return power(max(dot_sl, 0.0), exponent)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def lambert(dot_nl):
     return max(dot_nl, 0.0)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def phong_spec(dot_nl, dot_rv, alpha):
     """Phong's specular factor S: 0 where n.l <= 0, else max(r.v, 0) ** alpha."""
     if dot_nl <= 0.0:
@@ -75,7 +75,7 @@ def phong_spec(dot_nl, dot_rv, alpha):
     return power(max(dot_rv, 0.0), alpha)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def blinn_phong_spec(dot_nl, dot_nh, alpha):
     """Blinn-Phong's specular factor S: 0 where n.l <= 0, else max(n.h, 0) ** alpha."""
     if dot_nl <= 0.0:
@@ -83,7 +83,7 @@ def blinn_phong_spec(dot_nl, dot_nh, alpha):
     return power(max(dot_nh, 0.0), alpha)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def normalize3(x, y, z):
     """(x, y, z) / |(x, y, z)|; the zero vector stays zero."""
     n = math.sqrt(x * x + y * y + z * z)
@@ -92,7 +92,7 @@ def normalize3(x, y, z):
     return 0.0, 0.0, 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def incident(light, px, py, pz, dist_scale):
     """Light arriving at p: (l unit towards the light, A attenuation, spot factor).
 
@@ -113,7 +113,7 @@ def incident(light, px, py, pz, dist_scale):
     return lx, ly, lz, a, s
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def light_terms(light, px, py, pz, nx, ny, nz, vx, vy, vz, alpha, blinn, att_ambient, dist_scale):
     """One light's (ambient, diffuse, specular) factors at p, before the material colours.
 
@@ -135,7 +135,7 @@ def light_terms(light, px, py, pz, nx, ny, nz, vx, vy, vz, alpha, blinn, att_amb
             ks * light[SPE], ks * light[SPE + 1], ks * light[SPE + 2])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def view_vector(px, py, pz, view, local):
     """v: towards the eye at position ``view`` (local viewer) or the constant unit ``view`` (infinite)."""
     if local:
@@ -143,7 +143,7 @@ def view_vector(px, py, pz, view, local):
     return view[0], view[1], view[2]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def shade_point(px, py, pz, nx, ny, nz, view, lights, mat, params, dist_scale):
     """The whole local illumination model at one point, split for texturing.
 

@@ -19,8 +19,9 @@ from .errors import ShadelabError
 from .lighting import (ATT_AMBIENT, BLINN, DIFFUSE_MAP, GLOBAL_AMBIENT, KA, KD, KE, KS, LOCAL_VIEWER,
                        MAT_FIELDS, NORMAL_MAP, PARAM_FIELDS, SHININESS)
 from .lights import LIGHT_FIELDS, lights_to_frame, pack_lights_world
-from .mesh import Mesh, face_normals_unnormalized, normalize_rows
+from .mesh import Mesh
 from .scene import Material, Scene
+from .vertex import face_facing, transform_vertices
 
 FLAT, GOURAUD, PHONG = 0, 1, 2
 _SHADING = {"flat": FLAT, "gouraud": GOURAUD, "phong": PHONG}
@@ -165,44 +166,14 @@ def prepare(scene: Scene) -> Prepared:
         return mat_index[m]
 
     need_tangents = rs.space == "tangent"
-    arrays = {k: [] for k in ("clip", "p", "n", "t", "uv", "vobj", "vmat", "faces", "fobj", "fmat", "front")}
+    parts = []      # per object: (mesh arrays, face materials, vertex materials, matrices)
     lights, views, scales = [], [], []
-    offset = 0
     for oi, obj in enumerate(scene.objects):
-        try:
-            mesh = resolve_mesh(obj, scene.base_dir)
-        except ShadelabError as e:
-            if e.file is None:
-                raise ShadelabError(e.reason, file=scene.source, field=(e.field or "mesh").replace(
-                    "objects.", f"objects[{oi}].")) from None
-            raise
-        try:
-            if obj.material is not None:
-                fmat = np.full(len(mesh.faces), material_id(obj.material), np.int32)
-            else:
-                ids = np.array([material_id(m) for m in mesh.materials] or [material_id(None)], np.int32)
-                fmat = ids[mesh.face_material] if mesh.materials else np.full(len(mesh.faces), ids[0], np.int32)
-        except ShadelabError as e:
-            raise ShadelabError(e.reason, file=e.file or scene.source,
-                                field=f"objects[{oi}].material.{(e.field or '').split('.')[-1]}") from None
+        mesh = _object_mesh(obj, scene, oi)
+        fmat = _face_materials(obj, mesh, material_id, scene, oi)
         uses_normal_map = phong and any(mat_rows[i][NORMAL_MAP] >= 0 for i in np.unique(fmat))
-        positions, faces, normals, uvs = mesh.positions, mesh.faces, mesh.normals, mesh.uvs
         tangents = mesh.vertex_tangents() if (need_tangents or uses_normal_map) else None
-        # a vertex shared by faces of different materials is split, so it has one material
-        vmat = np.zeros(len(positions), np.int32)
-        if len(faces):
-            used = np.unique(fmat)
-            if len(used) > 1:
-                keys = np.stack([faces.reshape(-1), np.repeat(fmat, 3)], 1)
-                uniq, inv = np.unique(keys, axis=0, return_inverse=True)
-                sel = uniq[:, 0]
-                positions, normals = positions[sel], normals[sel]
-                uvs = uvs[sel] if uvs is not None else None
-                tangents = tangents[sel] if tangents is not None else None
-                faces = inv.reshape(-1, 3)
-                vmat = uniq[:, 1].astype(np.int32)
-            else:
-                vmat[:] = used[0]
+        positions, faces, normals, uvs, tangents, vmat = _split_by_material(mesh, fmat, tangents)
         world_from_object = tf.world_from_object(obj)
         if rs.space == "object":
             frame_from_object, frame_from_world = np.eye(4), _inverse(world_from_object, scene, oi)
@@ -210,21 +181,7 @@ def prepare(scene: Scene) -> Prepared:
             frame_from_object, frame_from_world = world_from_object, np.eye(4)
         else:
             frame_from_object, frame_from_world = view_from_world @ world_from_object, view_from_world
-        view_from_object = view_from_world @ world_from_object
-        p_frame = tf.apply_point(frame_from_object, positions)
-        n_frame = normalize_rows(normals @ tf.normal_matrix(frame_from_object).T)
-        t_frame = np.zeros((len(positions), 4))
-        if tangents is not None:
-            t_frame[:, :3] = normalize_rows(tangents[:, :3] @ frame_from_object[:3, :3].T)
-            t_frame[:, 3] = tangents[:, 3]
-        hom = np.concatenate([positions, np.ones((len(positions), 1))], 1)
-        clip = hom @ (clip_from_view @ view_from_object).T
-        p_view = tf.apply_point(view_from_object, positions)
-        fn_view = face_normals_unnormalized(p_view, faces)
-        if cam.projection == "perspective":
-            front = np.einsum("ij,ij->i", fn_view, -p_view[faces[:, 0]]) > 0
-        else:
-            front = fn_view[:, 2] > 0
+        parts.append((positions, faces, normals, uvs, tangents, fmat, vmat, world_from_object, frame_from_object))
         lights.append(lights_to_frame(lights_world, frame_from_world))
         if rs.viewer == "local":
             views.append(tf.apply_point(frame_from_world, np.array([cam.eye]))[0])
@@ -233,24 +190,31 @@ def prepare(scene: Scene) -> Prepared:
             views.append(v / np.linalg.norm(v))
         det = abs(np.linalg.det(frame_from_world[:3, :3]))
         scales.append(1.0 / det ** (1.0 / 3.0) if det > 0 else 1.0)
-        arrays["clip"].append(clip)
-        arrays["p"].append(p_frame)
-        arrays["n"].append(n_frame)
-        arrays["t"].append(t_frame)
-        arrays["uv"].append(uvs if uvs is not None else np.zeros((len(positions), 2)))
-        arrays["vobj"].append(np.full(len(positions), oi, np.int32))
-        arrays["vmat"].append(vmat)
-        arrays["faces"].append(faces + offset)
-        arrays["fobj"].append(np.full(len(faces), oi, np.int32))
-        arrays["fmat"].append(fmat)
-        arrays["front"].append(front)
-        offset += len(positions)
 
-    def cat(key, shape, dtype):
-        parts = arrays[key]
-        return np.ascontiguousarray(np.concatenate(parts) if parts else np.zeros(shape, dtype), dtype)
+    V = sum(len(p[0]) for p in parts)
+    F = sum(len(p[1]) for p in parts)
+    clip, p_frame, n_frame = np.empty((V, 4)), np.empty((V, 3)), np.empty((V, 3))
+    t_frame, uv = np.empty((V, 4)), np.zeros((V, 2))
+    vert_obj, vert_mat = np.empty(V, np.int32), np.empty(V, np.int32)
+    faces_all, face_obj, face_mat = np.empty((F, 3), np.int64), np.empty(F, np.int32), np.empty(F, np.int32)
+    face_front = np.empty(F, np.bool_)
+    vo = fo = 0
+    no_tangents = np.zeros((0, 4))
+    for oi, (positions, faces, normals, uvs, tangents, fmat, vmat, world_from_object, frame_from_object) \
+            in enumerate(parts):
+        nv, nf = len(positions), len(faces)
+        view_from_object = view_from_world @ world_from_object
+        transform_vertices(positions, normals, tangents if tangents is not None else no_tangents,
+                           clip_from_view @ view_from_object, frame_from_object,
+                           tf.normal_matrix(frame_from_object), vo, clip, p_frame, n_frame, t_frame)
+        face_facing(positions, faces, view_from_object, cam.projection == "perspective", fo, face_front)
+        if uvs is not None:
+            uv[vo:vo + nv] = uvs
+        vert_obj[vo:vo + nv], vert_mat[vo:vo + nv] = oi, vmat
+        faces_all[fo:fo + nf] = faces + vo
+        face_obj[fo:fo + nf], face_mat[fo:fo + nf] = oi, fmat
+        vo, fo = vo + nv, fo + nf
 
-    face_front = cat("front", (0,), np.bool_)
     if rs.cull == "back":
         draw = np.nonzero(face_front)[0]
     elif rs.cull == "front":
@@ -270,15 +234,53 @@ def prepare(scene: Scene) -> Prepared:
         width=width, height=height, samples=im.samples, shading=_SHADING[rs.shading],
         provoking=rs.flat_normal == "provoking", two_sided=rs.two_sided, tangent_space=rs.space == "tangent",
         background=np.asarray(im.background, np.float64),
-        clip=cat("clip", (0, 4), np.float64), p=cat("p", (0, 3), np.float64), n=cat("n", (0, 3), np.float64),
-        tangents=cat("t", (0, 4), np.float64), uv=cat("uv", (0, 2), np.float64),
-        vert_obj=cat("vobj", (0,), np.int32), vert_mat=cat("vmat", (0,), np.int32),
-        faces=cat("faces", (0, 3), np.int64), face_obj=cat("fobj", (0,), np.int32),
-        face_mat=cat("fmat", (0,), np.int32), face_front=face_front, draw=draw.astype(np.int64),
+        clip=clip, p=p_frame, n=n_frame, tangents=t_frame, uv=uv, vert_obj=vert_obj, vert_mat=vert_mat,
+        faces=faces_all, face_obj=face_obj, face_mat=face_mat, face_front=face_front, draw=draw.astype(np.int64),
         lights=np.ascontiguousarray(np.array(lights).reshape(len(lights), n_lights, LIGHT_FIELDS)
                                     if lights else np.zeros((0, n_lights, LIGHT_FIELDS))),
         view=np.array(views, np.float64).reshape(-1, 3), dist_scale=np.array(scales, np.float64),
         materials=np.ascontiguousarray(np.array(mat_rows)), tex_data=tex_data, tex_info=tex_info, params=params)
+
+
+def _object_mesh(obj, scene: Scene, oi: int) -> Mesh:
+    try:
+        return resolve_mesh(obj, scene.base_dir)
+    except ShadelabError as e:
+        if e.file is None:
+            raise ShadelabError(e.reason, file=scene.source, field=(e.field or "mesh").replace(
+                "objects.", f"objects[{oi}].")) from None
+        raise
+
+
+def _face_materials(obj, mesh: Mesh, material_id, scene: Scene, oi: int) -> np.ndarray:
+    """(F,) material row of each face: the object's material replaces the mesh's own entirely."""
+    try:
+        if obj.material is not None:
+            return np.full(len(mesh.faces), material_id(obj.material), np.int32)
+        if not mesh.materials:
+            return np.full(len(mesh.faces), material_id(None), np.int32)
+        ids = np.array([material_id(m) for m in mesh.materials], np.int32)
+        return ids[mesh.face_material]
+    except ShadelabError as e:
+        raise ShadelabError(e.reason, file=e.file or scene.source,
+                            field=f"objects[{oi}].material.{(e.field or '').split('.')[-1]}") from None
+
+
+def _split_by_material(mesh: Mesh, fmat: np.ndarray, tangents):
+    """Vertices shared by faces of different materials are split, so each vertex has one material.
+
+    Returns positions, faces, normals, uvs, tangents, vertex materials (V,).
+    """
+    used = np.unique(fmat)
+    if len(used) <= 1:
+        vmat = np.full(len(mesh.positions), used[0] if len(used) else 0, np.int32)
+        return mesh.positions, mesh.faces, mesh.normals, mesh.uvs, tangents, vmat
+    keys = np.stack([mesh.faces.reshape(-1), np.repeat(fmat, 3)], 1)
+    uniq, inv = np.unique(keys, axis=0, return_inverse=True)
+    sel = uniq[:, 0]
+    return (mesh.positions[sel], inv.reshape(-1, 3), mesh.normals[sel],
+            mesh.uvs[sel] if mesh.uvs is not None else None,
+            tangents[sel] if tangents is not None else None, uniq[:, 1].astype(np.int32))
 
 
 def _inverse(m: np.ndarray, scene: Scene, oi: int) -> np.ndarray:
@@ -290,3 +292,4 @@ def _inverse(m: np.ndarray, scene: Scene, oi: int) -> np.ndarray:
         raise ShadelabError("the model transform is singular, so object-space lighting is undefined",
                             file=scene.source, field=f"objects[{oi}].scale")
     return inv
+

@@ -20,7 +20,7 @@ from .lighting import DIFFUSE_MAP, NORMAL_MAP, normalize3, shade_point
 from .lights import DIR, LIGHT_FIELDS, POS
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def sample_texture(tex_data, tex_info, tid, u, v):
     """Bilinear, repeat-wrapped sample at (u, v); texel (i, j) is centred at ((i+.5)/W, 1-(j+.5)/H)."""
     off, w, h = tex_info[tid, 0], tex_info[tid, 1], tex_info[tid, 2]
@@ -43,7 +43,7 @@ def sample_texture(tex_data, tex_info, tid, u, v):
     return r, g, b
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def tangent_frame(nx, ny, nz, tx, ty, tz, w):
     """Orthonormal (T, B, N) from a normal and a tangent: T re-orthogonalized against N,
     B = w (N x T).  ok = False where T vanishes (an arbitrary perpendicular T is used)."""
@@ -63,7 +63,7 @@ def tangent_frame(nx, ny, nz, tx, ty, tz, w):
     return tx, ty, tz, bx, by, bz, nx, ny, nz, ok
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def shade_surface(px, py, pz, nx, ny, nz, tx, ty, tz, tw, u, v, obj, mat, back, tangent_space,
                   lights, views, dist_scale, params, tex_data, tex_info, scratch):
     """Light one surface point (frame = the lighting frame; eye space when tangent_space).
@@ -117,7 +117,7 @@ def shade_surface(px, py, pz, nx, ny, nz, tx, ty, tz, tw, u, v, obj, mat, back, 
                        dist_scale[obj])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _texel_factor(mat, tex_data, tex_info, u, v):
     tid = int(mat[DIFFUSE_MAP])
     if tid < 0:

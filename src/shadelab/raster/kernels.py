@@ -17,7 +17,7 @@ TILE = 32
 HALF = SUBPIXEL // 2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def pixel_bounds(xy, t, width, height):
     """Inclusive pixel range whose centres may lie in triangle t (empty when x0 > x1)."""
     minx = min(xy[t, 0, 0], xy[t, 1, 0], xy[t, 2, 0])
@@ -57,19 +57,19 @@ def _bin(xy, width, height, tiles_x, tiles_y):
     return starts, items
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def is_top_left(ax, ay, bx, by):
     """Edge a -> b of a positively oriented triangle (screen y down) is a top or a left edge."""
     return (ay == by and bx > ax) or (by < ay)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def edge(ax, ay, bx, by, px, py):
     """Edge function of a -> b at p; > 0 on the inside of a positively oriented triangle."""
     return (bx - ax) * (py - ay) - (by - ay) * (px - ax)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _raster_tile(xy, z, items, start, end, x_lo, y_lo, x_hi, y_hi, width, height, depth, tri):
     for it in range(start, end):
         t = items[it]
@@ -113,7 +113,7 @@ def _raster_tile(xy, z, items, start, end, x_lo, y_lo, x_hi, y_hi, width, height
                 w2 += d2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def perspective_bary(xy, invw, t, px, py):
     """Perspective-correct barycentrics of pixel point (px, py) in triangle t's own vertices."""
     ax, ay = xy[t, 0, 0], xy[t, 0, 1]
