@@ -14,10 +14,10 @@ def demo_scene(shading: str) -> Scene:
     gold = Material(ambient=(0.25, 0.2, 0.1), diffuse=(0.8, 0.6, 0.25), specular=(0.7, 0.7, 0.7), shininess=40)
     blue = Material(ambient=(0.05, 0.08, 0.2), diffuse=(0.2, 0.35, 0.85), specular=(0.9, 0.9, 0.9), shininess=80)
     return Scene(
-        objects=(Object(primitive="torus", params=(("rings", 16), ("segments", 32)), rotate=(60, 0, 0),
-                        translate=(0, 0.25, 0), material=gold),
-                 Object(primitive="sphere", params=(("radius", 0.45), ("rings", 10), ("segments", 20)),
-                        translate=(0, -0.75, 0.3), material=blue)),
+        objects=(Object(primitive="torus", params=(("rings", 16), ("segments", 32)), rotate=(55, 0, 0),
+                        translate=(0, 0.38, 0), scale=(0.85, 0.85, 0.85), material=gold),
+                 Object(primitive="sphere", params=(("radius", 0.42), ("rings", 10), ("segments", 20)),
+                        translate=(0, -0.72, 0.35), material=blue)),
         lights=(Light(type="point", position=(2.5, 3.0, 4.0), diffuse=(1, 0.95, 0.9), specular=(1, 1, 1),
                       attenuation=(1, 0.0, 0.01)),
                 Light(type="directional", direction=(1, 0.2, -0.5), diffuse=(0.15, 0.2, 0.4), specular=(0, 0, 0))),
@@ -28,7 +28,7 @@ def demo_scene(shading: str) -> Scene:
 
 def demo_image(backend: str = "cpu") -> np.ndarray:
     """(PANEL + label, 3 * PANEL, 3) uint8: flat | gouraud | phong, each with its name underneath."""
-    from PIL import Image, ImageDraw
+    from PIL import Image, ImageDraw, ImageFont
     from .conventions import to_png_bytes
     from .pipeline import render
     panels = []
@@ -38,8 +38,12 @@ def demo_image(backend: str = "cpu") -> np.ndarray:
         canvas.paste(Image.fromarray(img), (0, 0))
         draw = ImageDraw.Draw(canvas)
         label = {"flat": "flat", "gouraud": "Gouraud", "phong": "Phong"}[shading]
-        w = draw.textlength(label)
-        draw.text(((PANEL - w) / 2, PANEL + 8), label, fill=(230, 230, 230))
+        try:
+            font = ImageFont.load_default(size=18)
+        except TypeError:   # Pillow < 10.1: the small bitmap font
+            font = ImageFont.load_default()
+        w = draw.textlength(label, font=font)
+        draw.text(((PANEL - w) / 2, PANEL + 4), label, fill=(230, 230, 230), font=font)
         panels.append(np.asarray(canvas))
     return np.concatenate(panels, axis=1)
 

@@ -88,7 +88,8 @@ def normalize3(x, y, z):
     """(x, y, z) / |(x, y, z)|; the zero vector stays zero."""
     n = math.sqrt(x * x + y * y + z * z)
     if n > 0.0:
-        return x / n, y / n, z / n
+        inv = 1.0 / n
+        return x * inv, y * inv, z * inv
     return 0.0, 0.0, 0.0
 
 
@@ -104,8 +105,10 @@ def incident(light, px, py, pz, dist_scale):
         return lx, ly, lz, 1.0, 1.0
     dx, dy, dz = light[POS] - px, light[POS + 1] - py, light[POS + 2] - pz
     d = math.sqrt(dx * dx + dy * dy + dz * dz)
-    lx, ly, lz = normalize3(dx, dy, dz)
-    a = attenuation(light[ATT], light[ATT + 1], light[ATT + 2], d * dist_scale)
+    inv = 1.0 / d if d > 0.0 else 0.0
+    lx, ly, lz = dx * inv, dy * inv, dz * inv
+    a = 1.0 if (light[ATT] == 1.0 and light[ATT + 1] == 0.0 and light[ATT + 2] == 0.0) else \
+        attenuation(light[ATT], light[ATT + 1], light[ATT + 2], d * dist_scale)
     s = 1.0
     if light[TYPE] == SPOT:
         dot_sl = -(lx * light[DIR] + ly * light[DIR + 1] + lz * light[DIR + 2])

@@ -29,6 +29,8 @@ class Mesh:
     materials: tuple = ()
     position_id: np.ndarray | None = None
     source: str | None = None
+    #: the file (or caller) supplied the normals; False when they were generated here
+    normals_given: bool | None = None
     _cache: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
@@ -44,6 +46,8 @@ class Mesh:
             self.face_material = np.zeros(len(self.faces), np.int32)
         if self.position_id is None:
             self.position_id = np.arange(n, dtype=np.int64)
+        if self.normals_given is None:
+            self.normals_given = self.normals is not None
         if self.normals is None:
             self.normals = area_weighted_normals(self.positions, self.faces, self.position_id)
         else:
@@ -60,11 +64,17 @@ class Mesh:
         return self.uvs is not None
 
     def welded(self) -> "Mesh":
-        """The same mesh with normals recomputed over all vertices at equal positions (``weld = true``)."""
+        """``weld = true``: generated normals are shared by all vertices at equal positions.
+
+        A mesh whose normals were given keeps them (welding only changes how normals are generated).
+        """
+        if self.normals_given:
+            return self
         if "welded" not in self._cache:
             _, pid = np.unique(self.positions, axis=0, return_inverse=True)
             self._cache["welded"] = Mesh(self.positions, self.faces, None, self.uvs, self.tangents,
-                                         self.face_material, self.materials, pid.reshape(-1), self.source)
+                                         self.face_material, self.materials, pid.reshape(-1), self.source,
+                                         normals_given=False)
         return self._cache["welded"]
 
     def vertex_tangents(self) -> np.ndarray:
