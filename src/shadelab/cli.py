@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import warnings
 
 from .errors import ShadelabError
 
@@ -69,8 +70,8 @@ def run_render(a: argparse.Namespace) -> int:
     image = render(scene, backend=a.backend, max_memory=a.max_memory)
     try:
         write_png(out, to_png_bytes(image, scene.image.transfer))
-    except OSError as e:
-        raise ShadelabError(f"cannot write image: {e.strerror or e}", file=out) from None
+    except (OSError, ValueError) as e:      # ValueError: a path with a NUL byte
+        raise ShadelabError(f"cannot write image: {getattr(e, 'strerror', None) or e}", file=out) from None
     return 0
 
 
@@ -106,9 +107,12 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as e:      # argparse printed its one-line usage error (2) or help (0)
         return int(e.code or 0)
     try:
-        return a.run(a)
+        with warnings.catch_warnings():
+            # numpy's overflow notes, Pillow's and trimesh's warnings: the user gets one line or none
+            warnings.simplefilter("ignore")
+            return a.run(a)
     except ShadelabError as e:
-        print(f"shadelab: error: {e}", file=sys.stderr)
+        print(f"shadelab: error: {one_line(str(e))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("shadelab: interrupted", file=sys.stderr)
@@ -116,6 +120,21 @@ def main(argv: list[str] | None = None) -> int:
     except MemoryError:
         print("shadelab: error: out of memory (try a smaller --size or --samples)", file=sys.stderr)
         return 2
+    except RecursionError:
+        print("shadelab: error: input nested too deeply", file=sys.stderr)
+        return 2
+    except Exception as e:  # noqa: BLE001 - a bug, not the user's mistake: one line, status 1
+        if os.environ.get("SHADELAB_DEBUG"):
+            raise
+        print(f"shadelab: internal error: {one_line(f'{type(e).__name__}: {e}')} (please report it; "
+              "SHADELAB_DEBUG=1 shows the traceback)", file=sys.stderr)
+        return 1
+
+
+def one_line(text: str) -> str:
+    """A message as one printable line: line breaks and control characters (from a user's keys or
+    paths) are shown escaped, so the error stays one line."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 if __name__ == "__main__":

@@ -29,28 +29,57 @@ LIGHT_TYPES = ("directional", "point", "spot")
 PRIMITIVES = ("sphere", "cube", "plane", "torus")
 
 
+#: the largest magnitude a number in a scene may have: beyond it, squares and products in the
+#: lighting and the transforms could overflow float64 to infinity (and then to NaN pixels)
+MAX_MAGNITUDE = 1e30
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
 def _vec(value: Any, name: str, n: int = 3) -> tuple[float, ...]:
+    if isinstance(value, (str, bytes, dict)) or not hasattr(value, "__iter__"):
+        raise ShadelabError(f"expected {n} numbers, got {_short(value)}", field=name)
     try:
-        out = tuple(float(x) for x in value)
-    except (TypeError, ValueError):
-        raise ShadelabError(f"expected {n} numbers, got {value!r}", field=name) from None
+        out = tuple(_num(x, name) for x in value)
+    except ShadelabError:
+        raise ShadelabError(f"expected {n} finite numbers, got {_short(value)}", field=name) from None
     if len(out) != n:
         raise ShadelabError(f"expected {n} numbers, got {len(out)}", field=name)
-    if not all(math.isfinite(x) for x in out):
-        raise ShadelabError(f"must be finite, got {list(out)}", field=name)
     return out
 
 
 def _num(value: Any, name: str) -> float:
-    if isinstance(value, bool):
-        raise ShadelabError(f"expected a number, got {value!r}", field=name)
+    if isinstance(value, (bool, str, bytes)):
+        raise ShadelabError(f"expected a number, got {_short(value)}", field=name)
     try:
         out = float(value)
-    except (TypeError, ValueError):
-        raise ShadelabError(f"expected a number, got {value!r}", field=name) from None
+    except (TypeError, ValueError, OverflowError):
+        raise ShadelabError(f"expected a number, got {_short(value)}", field=name) from None
     if not math.isfinite(out):
         raise ShadelabError(f"must be finite, got {out}", field=name)
+    if abs(out) > MAX_MAGNITUDE:
+        raise ShadelabError(f"must be at most {MAX_MAGNITUDE:g} in magnitude, got {out:g}", field=name)
     return out
+
+
+def check_positions(positions: Any, file: str | None, field: str) -> None:
+    """Vertex coordinates must be finite and at most MAX_MAGNITUDE: with every other number of a scene
+    bounded the same way, no square or product on the way to a pixel can overflow (no NaN pixels)."""
+    import numpy as np
+    try:
+        p = np.asarray(positions, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise ShadelabError(f"expected an (N, 3) array of numbers: {e}", file=file, field=field) from None
+    if p.size == 0:
+        return
+    with np.errstate(invalid="ignore"):
+        worst = float(np.max(np.abs(p)))
+    if not worst <= MAX_MAGNITUDE:     # NaN fails too
+        raise ShadelabError(f"vertex coordinates reach {worst:.3g}; at most {MAX_MAGNITUDE:g} in magnitude "
+                            "is supported (scale the mesh down)", file=file, field=field)
 
 
 def _choice(value: Any, name: str, choices: tuple[str, ...]) -> str:
@@ -241,6 +270,11 @@ class Object:
             raise ShadelabError("give exactly one of mesh or primitive", field="objects.mesh")
         if self.primitive is not None:
             _choice(self.primitive, "objects.primitive", PRIMITIVES)
+        if not isinstance(self.mesh, (str, type(None))) and hasattr(self.mesh, "faces"):
+            # a Mesh or trimesh.Trimesh given in code (files are checked when they are read)
+            source = getattr(self.mesh, "source", None)
+            check_positions(self.mesh.positions if hasattr(self.mesh, "positions") else self.mesh.vertices,
+                            source if isinstance(source, str) else None, "objects.mesh")
         for name in ("translate", "rotate", "scale"):
             _setv(self, name, _vec(getattr(self, name), f"objects.{name}"))
         if self.matrix is not None:

@@ -78,10 +78,14 @@ def _integer(table: dict, key: str, where: str, file: str) -> None:
             raise ShadelabError(f"expected a whole number, got {v!r}", file=file, field=f"{where}.{key}")
 
 
-def _path(value: Any, base: str, field: str, file: str) -> str:
-    if not isinstance(value, str) or not value:
+def _path(value: Any, base: str, field: str, file: str, must_exist: bool = False) -> str:
+    if not isinstance(value, str) or not value or "\0" in value:
         raise ShadelabError(f"expected a file path, got {value!r}", file=file, field=field)
-    return os.path.normpath(os.path.join(base, value))
+    path = os.path.normpath(os.path.join(base, value))
+    if must_exist and not os.path.isfile(path):
+        why = "is a folder" if os.path.isdir(path) else "no such file"
+        raise ShadelabError(f"{why}: {path}", file=file, field=field)
+    return path
 
 
 def parse_tree(tree: Any, file: str, base_dir: str) -> Scene:
@@ -119,7 +123,7 @@ def parse_tree(tree: Any, file: str, base_dir: str) -> Scene:
                     mt[key] = _path(mt[key], base_dir, f"{where}.material.{key}", file)
             material = _build(Material, mt, f"{where}.material", file, source=file)
         if "mesh" in ot:
-            ot["mesh"] = _path(ot["mesh"], base_dir, f"{where}.mesh", file)
+            ot["mesh"] = _path(ot["mesh"], base_dir, f"{where}.mesh", file, must_exist=True)
         params = {k: ot.pop(k) for k in PRIMITIVE_PARAMS if k in ot}
         if params and "primitive" not in ot:
             raise ShadelabError("size parameters need a primitive", file=file,
@@ -182,7 +186,13 @@ def scene_for_mesh(path: str) -> Scene:
     from .io.meshes import load_mesh
     from .framing import default_camera, default_lights
     mesh = load_mesh(path)
-    camera = default_camera(mesh.positions)
+    if len(mesh.faces) == 0 or len(mesh.positions) == 0:
+        raise ShadelabError("no triangles in the file", file=path, field="faces")
+    try:
+        camera = default_camera(mesh.positions)
+        lights = default_lights(camera)
+    except ShadelabError as e:      # a camera that frames it would sit beyond the supported range
+        raise ShadelabError(f"cannot frame the mesh: {e.reason}", file=path, field="vertices") from None
     obj = Object(mesh=mesh)
-    return Scene(objects=(obj,), lights=default_lights(camera), camera=camera, source=path,
+    return Scene(objects=(obj,), lights=lights, camera=camera, source=path,
                  base_dir=os.path.dirname(os.path.abspath(path)))

@@ -19,8 +19,9 @@ def read_texture(path: str, referenced_by: str | None, field: str) -> np.ndarray
     """
     try:
         st = os.stat(path)
-    except OSError as e:
-        raise ShadelabError(f"cannot read {field} {path!r}: {e.strerror or e}", file=referenced_by, field=field) from None
+    except (OSError, ValueError) as e:       # ValueError: a path with a NUL byte
+        raise ShadelabError(f"cannot read {field} {path!r}: {getattr(e, 'strerror', None) or e}",
+                            file=referenced_by, field=field) from None
     key = (path, st.st_size, st.st_mtime_ns)
     if key in _cache:
         return _cache[key]
@@ -29,8 +30,12 @@ def read_texture(path: str, referenced_by: str | None, field: str) -> np.ndarray
         with Image.open(path) as im:
             im.load()
             arr = _to_rgb_float(im)
-    except (OSError, ValueError, SyntaxError, Image.DecompressionBombError) as e:
-        raise ShadelabError(f"cannot read {field} {path!r}: {e}", file=referenced_by, field=field) from None
+    except MemoryError:
+        raise ShadelabError(f"cannot read {field} {path!r}: not enough memory", file=referenced_by,
+                            field=field) from None
+    except Exception as e:  # noqa: BLE001 - Pillow's decoders fail in many ways on broken files
+        raise ShadelabError(f"cannot read {field} {path!r}: {type(e).__name__}: {e}", file=referenced_by,
+                            field=field) from None
     _cache[key] = arr
     return arr
 
@@ -38,7 +43,11 @@ def read_texture(path: str, referenced_by: str | None, field: str) -> np.ndarray
 def image_channels(path: str) -> int:
     """How many colour channels (alpha not counted) the image at path has: 1 or 3."""
     from PIL import Image
-    with Image.open(path) as im:
+    try:
+        im = Image.open(path)
+    except Exception as e:  # noqa: BLE001 - read_texture has read it already; changed since?
+        raise ShadelabError(f"cannot read {path!r}: {type(e).__name__}: {e}", file=path) from None
+    with im:
         return 1 if im.mode in ("1", "L", "LA", "I", "I;16", "I;16B", "I;16L", "F", "P") and \
             (im.mode != "P" or _palette_is_grey(im)) else 3
 
@@ -66,6 +75,7 @@ def _to_rgb_float(im) -> np.ndarray:
         a = a.astype(np.float64) / scale
     if a.shape[0] < 1 or a.shape[1] < 1:
         raise ValueError("image has no pixels")
+    a = np.nan_to_num(a, nan=0.0, posinf=1.0, neginf=0.0)    # float ("F") images may hold NaN
     return np.ascontiguousarray(np.clip(a, 0.0, 1.0), dtype=np.float32)
 
 

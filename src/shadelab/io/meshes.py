@@ -19,11 +19,14 @@ def load_mesh(path: str) -> Mesh:
     """Load (and cache by path, size and mtime) a mesh file."""
     try:
         st = os.stat(path)
-    except OSError as e:
-        raise ShadelabError(f"cannot read mesh: {e.strerror or e}", file=path) from None
+    except (OSError, ValueError) as e:       # ValueError: a path with a NUL byte
+        raise ShadelabError(f"cannot read mesh: {getattr(e, 'strerror', None) or e}", file=path) from None
     key = (os.path.abspath(path), st.st_size, st.st_mtime_ns)
     if key not in _cache:
-        _cache[key] = _load_uncached(path)
+        from ..scene import check_positions
+        mesh = _load_uncached(path)
+        check_positions(mesh.positions, path, "vertices")
+        _cache[key] = mesh
     return _cache[key]
 
 
@@ -44,10 +47,20 @@ def _load_uncached(path: str) -> Mesh:
             return load_gltf(path)
     except ShadelabError:
         raise
-    except (ValueError, IndexError, KeyError, TypeError, AttributeError, OSError, EOFError,
-            UnicodeDecodeError, OverflowError, MemoryError, AssertionError, RuntimeError) as e:
-        raise ShadelabError(f"cannot read mesh: {type(e).__name__}: {e}".strip(), file=path) from None
+    except MemoryError:
+        raise ShadelabError("cannot read mesh: not enough memory (does the file declare a huge count?)",
+                            file=path) from None
+    except Exception as e:  # noqa: BLE001 - the parsers (ours, trimesh's) fail in many ways on broken files
+        raise ShadelabError(f"cannot read mesh: {_describe(e)}", file=path) from None
     raise ShadelabError(f"unknown mesh type {ext!r}", file=path)
+
+
+def _describe(e: BaseException) -> str:
+    """One short line for a parser's exception."""
+    text = " ".join(str(e).split())
+    if len(text) > 160:
+        text = text[:157] + "..."
+    return f"{type(e).__name__}: {text}" if text else type(e).__name__
 
 
 def _load_trimesh_single(path: str, ext: str) -> Mesh:
