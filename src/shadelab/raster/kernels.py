@@ -31,30 +31,54 @@ def pixel_bounds(xy, t, width, height):
     return x0, x1, y0, y1
 
 
-@njit(cache=True)
-def _bin(xy, width, height, tiles_x, tiles_y):
+BIN_CHUNKS = 16   # triangles are binned in this many chunks in parallel; the lists keep submission order
+
+
+@njit(parallel=True, cache=True)
+def _bin(xy, face, width, height, tiles_x, tiles_y):
+    """Per tile, the raster triangles whose pixel range meets it, in submission order.
+
+    Returns (starts (tiles + 1,), items): tile k's triangles are items[starts[k]:starts[k + 1]].
+    """
     T = xy.shape[0]
-    counts = np.zeros(tiles_x * tiles_y + 1, np.int64)
-    for t in range(T):
-        x0, x1, y0, y1 = pixel_bounds(xy, t, width, height)
-        if x0 > x1 or y0 > y1:
-            continue
-        for ty in range(y0 // TILE, y1 // TILE + 1):
-            for tx in range(x0 // TILE, x1 // TILE + 1):
-                counts[ty * tiles_x + tx + 1] += 1
-    starts = np.cumsum(counts)
-    fill = starts[:-1].copy()
-    items = np.empty(starts[-1], np.int64)
-    for t in range(T):
-        x0, x1, y0, y1 = pixel_bounds(xy, t, width, height)
-        if x0 > x1 or y0 > y1:
-            continue
-        for ty in range(y0 // TILE, y1 // TILE + 1):
-            for tx in range(x0 // TILE, x1 // TILE + 1):
-                k = ty * tiles_x + tx
-                items[fill[k]] = t
-                fill[k] += 1
-    return starts, items
+    n_tiles = tiles_x * tiles_y
+    bounds = np.empty((T, 4), np.int64)
+    counts = np.zeros((BIN_CHUNKS, n_tiles), np.int64)
+    chunk = (T + BIN_CHUNKS - 1) // BIN_CHUNKS
+    for c in prange(BIN_CHUNKS):
+        for t in range(c * chunk, min(T, (c + 1) * chunk)):
+            x0, x1, y0, y1 = pixel_bounds(xy, t, width, height)
+            if face[t] < 0:
+                x0, x1 = 1, 0
+            bounds[t, 0], bounds[t, 1], bounds[t, 2], bounds[t, 3] = x0, x1, y0, y1
+            if x0 > x1 or y0 > y1:
+                continue
+            for ty in range(y0 // TILE, y1 // TILE + 1):
+                for tx in range(x0 // TILE, x1 // TILE + 1):
+                    counts[c, ty * tiles_x + tx] += 1
+    # offsets: tile-major, then chunk order, so each tile's list is in triangle order
+    offsets = np.empty((BIN_CHUNKS, n_tiles), np.int64)
+    starts = np.empty(n_tiles + 1, np.int64)
+    total = 0
+    for k in range(n_tiles):
+        starts[k] = total
+        for c in range(BIN_CHUNKS):
+            offsets[c, k] = total
+            total += counts[c, k]
+    starts[n_tiles] = total
+    items = np.empty(total, np.int64)
+    for c in prange(BIN_CHUNKS):
+        fill = offsets[c]
+        for t in range(c * chunk, min(T, (c + 1) * chunk)):
+            x0, x1, y0, y1 = bounds[t, 0], bounds[t, 1], bounds[t, 2], bounds[t, 3]
+            if x0 > x1 or y0 > y1:
+                continue
+            for ty in range(y0 // TILE, y1 // TILE + 1):
+                for tx in range(x0 // TILE, x1 // TILE + 1):
+                    k = ty * tiles_x + tx
+                    items[fill[k]] = t
+                    fill[k] += 1
+    return starts, items, bounds
 
 
 @njit(cache=True, inline="always")
@@ -70,7 +94,7 @@ def edge(ax, ay, bx, by, px, py):
 
 
 @njit(cache=True, inline="always")
-def _raster_tile(xy, z, items, start, end, x_lo, y_lo, x_hi, y_hi, width, height, depth, tri):
+def _raster_tile(xy, z, bounds, items, start, end, x_lo, y_lo, x_hi, y_hi, depth, tri):
     for it in range(start, end):
         t = items[it]
         ax, ay = xy[t, 0, 0], xy[t, 0, 1]
@@ -87,9 +111,8 @@ def _raster_tile(xy, z, items, start, end, x_lo, y_lo, x_hi, y_hi, width, height
         bias0 = 1.0 if is_top_left(bx, by, cx, cy) else 0.0   # edge b->c, opposite a
         bias1 = 1.0 if is_top_left(cx, cy, ax, ay) else 0.0   # edge c->a, opposite b
         bias2 = 1.0 if is_top_left(ax, ay, bx, by) else 0.0   # edge a->b, opposite c
-        x0, x1, y0, y1 = pixel_bounds(xy, t, width, height)
-        x0, x1 = max(x0, x_lo), min(x1, x_hi)
-        y0, y1 = max(y0, y_lo), min(y1, y_hi)
+        x0, x1 = max(bounds[t, 0], x_lo), min(bounds[t, 1], x_hi)
+        y0, y1 = max(bounds[t, 2], y_lo), min(bounds[t, 3], y_hi)
         inv_area = 1.0 / area
         for y in range(y0, y1 + 1):
             py = y * SUBPIXEL + HALF
@@ -102,7 +125,7 @@ def _raster_tile(xy, z, items, start, end, x_lo, y_lo, x_hi, y_hi, width, height
             d2 = -(by - ay) * SUBPIXEL
             row = (y - y_lo) * TILE
             for x in range(x0, x1 + 1):
-                if w0 + bias0 > 0.0 and w1 + bias1 > 0.0 and w2 + bias2 > 0.0:
+                if (w0 + bias0 > 0.0) & (w1 + bias1 > 0.0) & (w2 + bias2 > 0.0):
                     zz = (w0 * za + w1 * zb + w2 * zc) * inv_area
                     k = row + x - x_lo
                     if zz < depth[k]:
@@ -119,34 +142,37 @@ def perspective_bary(xy, invw, t, px, py):
     ax, ay = xy[t, 0, 0], xy[t, 0, 1]
     bx, by = xy[t, 1, 0], xy[t, 1, 1]
     cx, cy = xy[t, 2, 0], xy[t, 2, 1]
-    area = edge(ax, ay, bx, by, cx, cy)
-    b0 = edge(bx, by, cx, cy, px, py) / area * invw[t, 0]
-    b1 = edge(cx, cy, ax, ay, px, py) / area * invw[t, 1]
-    b2 = edge(ax, ay, bx, by, px, py) / area * invw[t, 2]
-    s = b0 + b1 + b2
-    return b0 / s, b1 / s, b2 / s
+    # screen barycentrics are E_i / area; the area cancels in the perspective normalization
+    q0 = edge(bx, by, cx, cy, px, py) * invw[t, 0]
+    q1 = edge(cx, cy, ax, ay, px, py) * invw[t, 1]
+    q2 = edge(ax, ay, bx, by, px, py) * invw[t, 2]
+    r = 1.0 / (q0 + q1 + q2)
+    return q0 * r, q1 * r, q2 * r
 
 
 @njit(parallel=True, cache=True)
 def rasterize_kernel(xy, z, invw, face, clip_index, clip_bary, width, height):
     tiles_x = (width + TILE - 1) // TILE
     tiles_y = (height + TILE - 1) // TILE
-    starts, items = _bin(xy, width, height, tiles_x, tiles_y)
-    out_face = np.full((height, width), -1, np.int32)
-    out_bary = np.zeros((height, width, 3), np.float32)
-    out_depth = np.ones((height, width), np.float32)
+    starts, items, bounds = _bin(xy, face, width, height, tiles_x, tiles_y)
+    out_face = np.empty((height, width), np.int32)     # every tile writes all its pixels
+    out_bary = np.empty((height, width, 3), np.float32)
+    out_depth = np.empty((height, width), np.float32)
     for k in prange(tiles_x * tiles_y):
         ty, tx = k // tiles_x, k % tiles_x
         x_lo, y_lo = tx * TILE, ty * TILE
         x_hi, y_hi = min(x_lo + TILE, width) - 1, min(y_lo + TILE, height) - 1
         depth = np.full(TILE * TILE, np.inf)
         tri = np.full(TILE * TILE, -1, np.int64)
-        _raster_tile(xy, z, items, starts[k], starts[k + 1], x_lo, y_lo, x_hi, y_hi, width, height, depth, tri)
+        _raster_tile(xy, z, bounds, items, starts[k], starts[k + 1], x_lo, y_lo, x_hi, y_hi, depth, tri)
         for y in range(y_lo, y_hi + 1):
             for x in range(x_lo, x_hi + 1):
                 j = (y - y_lo) * TILE + (x - x_lo)
                 t = tri[j]
                 if t < 0:
+                    out_face[y, x] = -1
+                    out_bary[y, x, 0] = out_bary[y, x, 1] = out_bary[y, x, 2] = 0.0
+                    out_depth[y, x] = 1.0
                     continue
                 b0, b1, b2 = perspective_bary(xy, invw, t, x * SUBPIXEL + HALF, y * SUBPIXEL + HALF)
                 c = clip_index[t]

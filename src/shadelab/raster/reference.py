@@ -28,6 +28,8 @@ def rasterize_reference(clip: np.ndarray, faces: np.ndarray, width: int, height:
     depth = np.full((height, width), np.inf)
     tri = np.full((height, width), -1, np.int64)
     for t in range(len(xy)):
+        if face[t] < 0:          # an unused slot of a clipped face
+            continue
         (ax, ay), (bx, by), (cx, cy) = xy[t]
         za, zb, zc = z[t]
         area = _edge(ax, ay, bx, by, cx, cy)
@@ -58,11 +60,11 @@ def rasterize_reference(clip: np.ndarray, faces: np.ndarray, width: int, height:
     t = tri[ys, xs]
     px, py = xs * float(SUBPIXEL) + HALF, ys * float(SUBPIXEL) + HALF
     a, b, c = xy[t, 0], xy[t, 1], xy[t, 2]
-    area = _edge(a[:, 0], a[:, 1], b[:, 0], b[:, 1], c[:, 0], c[:, 1])
-    q = np.stack([_edge(b[:, 0], b[:, 1], c[:, 0], c[:, 1], px, py) / area * invw[t, 0],
-                  _edge(c[:, 0], c[:, 1], a[:, 0], a[:, 1], px, py) / area * invw[t, 1],
-                  _edge(a[:, 0], a[:, 1], b[:, 0], b[:, 1], px, py) / area * invw[t, 2]], 1)
-    bary = q / q.sum(1, keepdims=True)
+    # screen barycentrics E_i / area, times 1/w, normalized (the area cancels)
+    q = np.stack([_edge(b[:, 0], b[:, 1], c[:, 0], c[:, 1], px, py) * invw[t, 0],
+                  _edge(c[:, 0], c[:, 1], a[:, 0], a[:, 1], px, py) * invw[t, 1],
+                  _edge(a[:, 0], a[:, 1], b[:, 0], b[:, 1], px, py) * invw[t, 2]], 1)
+    bary = q * (1.0 / q.sum(1, keepdims=True))
     clipped = clip_index[t] >= 0
     if np.any(clipped):
         bary[clipped] = np.einsum("nk,nkc->nc", bary[clipped], clip_bary[clip_index[t[clipped]]])

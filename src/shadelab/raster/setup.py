@@ -4,14 +4,14 @@ Input: clip-space vertices (V, 4) (OpenGL: visible when -w <= x, y, z <= w) and 
 Output, per raster triangle t (after clipping a face may give several):
   xy (T, 3, 2) float64 screen coordinates in units of 1/SUBPIXEL pixel, snapped to integers
   z (T, 3) window depth, invw (T, 3) 1 / w_clip
-  face (T,) int64 the face it came from
+  face (T,) int64 the face it came from (-1: an unused slot, to be skipped)
   clip_bary (T, 3, 3) rows = barycentrics of its vertices w.r.t. the face's vertices
     (only where clip_index[t] >= 0; unclipped triangles map to the face's own vertices).
 """
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from ..conventions import SUBPIXEL
 
@@ -19,7 +19,7 @@ from ..conventions import SUBPIXEL
 GUARD_PIXELS = 32768.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _outcode(x, y, z, w, gx, gy):
     c = 0
     if z < -w:
@@ -37,7 +37,7 @@ def _outcode(x, y, z, w, gx, gy):
     return c
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _plane_dist(k, x, y, z, w, gx, gy):
     if k == 0:
         return z + w
@@ -52,108 +52,112 @@ def _plane_dist(k, x, y, z, w, gx, gy):
     return gy * w + y
 
 
+@njit(cache=True, inline="always")
+def _snap_vertex(x, y, z, w, width, height, out_xy, out_z, out_invw, t, k):
+    """Perspective divide, viewport, snap to 1/SUBPIXEL pixel (see conventions.py)."""
+    iw = 1.0 / w
+    xn, yn, zn = x * iw, y * iw, z * iw
+    out_xy[t, k, 0] = np.floor((xn + 1.0) * 0.5 * width * SUBPIXEL + 0.5)
+    out_xy[t, k, 1] = np.floor((1.0 - yn) * 0.5 * height * SUBPIXEL + 0.5)
+    out_z[t, k] = min(max((zn + 1.0) * 0.5, 0.0), 1.0)
+    out_invw[t, k] = iw
+
+
 @njit(cache=True)
-def _emit(xs, ys, zs, ws, width, height, out_xy, out_z, out_invw, t):
+def _clip_face(clip, faces, f, code_or, gx, gy, width, height, xy, z, invw, face, clip_index, clip_bary,
+               t0, b0):
+    """Clip face f against the planes in code_or; write its fan at slots t0.. (at most MAX_PIECES)."""
+    # polygon buffers: up to 3 + 6 vertices, each clip xyzw and barycentrics w.r.t. the face
+    P = np.empty((12, 7))
+    Q = np.empty((12, 7))
+    n = 3
     for k in range(3):
-        iw = 1.0 / ws[k]
-        xn, yn, zn = xs[k] * iw, ys[k] * iw, zs[k] * iw
-        out_xy[t, k, 0] = np.floor((xn + 1.0) * 0.5 * width * SUBPIXEL + 0.5)
-        out_xy[t, k, 1] = np.floor((1.0 - yn) * 0.5 * height * SUBPIXEL + 0.5)
-        out_z[t, k] = min(max((zn + 1.0) * 0.5, 0.0), 1.0)
-        out_invw[t, k] = iw
+        v = faces[f, k]
+        for c in range(4):
+            P[k, c] = clip[v, c]
+        for c in range(3):
+            P[k, 4 + c] = 1.0 if c == k else 0.0
+    for plane in range(6):
+        if not (code_or >> plane) & 1:
+            continue
+        m = 0
+        for i in range(n):
+            j = (i + 1) % n
+            di = _plane_dist(plane, P[i, 0], P[i, 1], P[i, 2], P[i, 3], gx, gy)
+            dj = _plane_dist(plane, P[j, 0], P[j, 1], P[j, 2], P[j, 3], gx, gy)
+            if di >= 0.0:
+                for c in range(7):
+                    Q[m, c] = P[i, c]
+                m += 1
+            if (di >= 0.0) != (dj >= 0.0):
+                s = di / (di - dj)
+                for c in range(7):
+                    Q[m, c] = P[i, c] + s * (P[j, c] - P[i, c])
+                m += 1
+        n = m
+        for i in range(n):
+            for c in range(7):
+                P[i, c] = Q[i, c]
+        if n < 3:
+            break
+    pieces = max(n - 2, 0)
+    for k in range(pieces):                 # fan of the clipped polygon
+        t = t0 + k
+        for q in range(3):
+            i = 0 if q == 0 else k + q
+            _snap_vertex(P[i, 0], P[i, 1], P[i, 2], P[i, 3], width, height, xy, z, invw, t, q)
+            for c in range(3):
+                clip_bary[b0 + k, q, c] = P[i, 4 + c]
+        face[t] = f
+        clip_index[t] = b0 + k
+    for k in range(pieces, MAX_PIECES):     # unused slots
+        face[t0 + k] = -1
 
 
-@njit(cache=True)
+MAX_PIECES = 7   # a triangle clipped by 6 planes has at most 9 vertices: 7 fan triangles
+
+
+@njit(parallel=True, cache=True)
 def setup_triangles(clip, faces, width, height):
-    """See module docstring.  Returns (xy, z, invw, face, clip_index, clip_bary)."""
+    """See module docstring.  Returns (xy, z, invw, face, clip_index, clip_bary).
+
+    Raster triangles stay in face order (a clipped face takes MAX_PIECES slots; unused
+    slots have face = -1), so depth ties resolve the same on any thread count.
+    """
     F = faces.shape[0]
     gx = GUARD_PIXELS / (0.5 * width)
     gy = GUARD_PIXELS / (0.5 * height)
-    codes_and = np.empty(F, np.int64)
-    codes_or = np.empty(F, np.int64)
-    n_clip = 0
-    n_plain = 0
-    for f in range(F):
+    code_or = np.empty(F, np.int64)
+    slots = np.empty(F, np.int64)
+    clipped = np.empty(F, np.int64)
+    for f in prange(F):
         ca, co = 63, 0
         for k in range(3):
             v = faces[f, k]
             c = _outcode(clip[v, 0], clip[v, 1], clip[v, 2], clip[v, 3], gx, gy)
             ca &= c
             co |= c
-        codes_and[f], codes_or[f] = ca, co
-        if ca != 0:
-            continue
-        if co == 0:
-            n_plain += 1
-        else:
-            n_clip += 1
-    T = n_plain + 7 * n_clip
+        code_or[f] = co
+        slots[f] = 0 if ca != 0 else (1 if co == 0 else MAX_PIECES)
+        clipped[f] = 1 if (ca == 0 and co != 0) else 0
+    start = np.cumsum(slots) - slots
+    cstart = (np.cumsum(clipped) - clipped) * MAX_PIECES
+    T = start[-1] + slots[-1] if F > 0 else 0
+    n_clip = (cstart[-1] // MAX_PIECES + clipped[-1]) if F > 0 else 0
     xy = np.empty((T, 3, 2))
     z = np.empty((T, 3))
     invw = np.empty((T, 3))
     face = np.empty(T, np.int64)
     clip_index = np.full(T, -1, np.int64)
-    clip_bary = np.empty((7 * n_clip, 3, 3))
-    xs = np.empty(3)
-    ys = np.empty(3)
-    zs = np.empty(3)
-    ws = np.empty(3)
-    # polygon buffers: up to 3 + 6 vertices, each with clip coords and barycentrics
-    P = np.empty((12, 7))
-    Q = np.empty((12, 7))
-    t = 0
-    nb = 0
-    for f in range(F):
-        if codes_and[f] != 0:
-            continue
-        if codes_or[f] == 0:
+    clip_bary = np.empty((MAX_PIECES * n_clip, 3, 3))
+    for f in prange(F):
+        if slots[f] == 1:
+            t = start[f]
             for k in range(3):
                 v = faces[f, k]
-                xs[k], ys[k], zs[k], ws[k] = clip[v, 0], clip[v, 1], clip[v, 2], clip[v, 3]
-            _emit(xs, ys, zs, ws, width, height, xy, z, invw, t)
+                _snap_vertex(clip[v, 0], clip[v, 1], clip[v, 2], clip[v, 3], width, height, xy, z, invw, t, k)
             face[t] = f
-            t += 1
-            continue
-        n = 3
-        for k in range(3):
-            v = faces[f, k]
-            for c in range(4):
-                P[k, c] = clip[v, c]
-            for c in range(3):
-                P[k, 4 + c] = 1.0 if c == k else 0.0
-        for plane in range(6):
-            if not (codes_or[f] >> plane) & 1:
-                continue
-            m = 0
-            for i in range(n):
-                j = (i + 1) % n
-                di = _plane_dist(plane, P[i, 0], P[i, 1], P[i, 2], P[i, 3], gx, gy)
-                dj = _plane_dist(plane, P[j, 0], P[j, 1], P[j, 2], P[j, 3], gx, gy)
-                if di >= 0.0:
-                    for c in range(7):
-                        Q[m, c] = P[i, c]
-                    m += 1
-                if (di >= 0.0) != (dj >= 0.0):
-                    s = di / (di - dj)
-                    for c in range(7):
-                        Q[m, c] = P[i, c] + s * (P[j, c] - P[i, c])
-                    m += 1
-            n = m
-            for i in range(n):
-                for c in range(7):
-                    P[i, c] = Q[i, c]
-            if n < 3:
-                break
-        for k in range(1, n - 1):                   # fan of the clipped polygon
-            idx = (0, k, k + 1)
-            for q in range(3):
-                i = idx[q]
-                xs[q], ys[q], zs[q], ws[q] = P[i, 0], P[i, 1], P[i, 2], P[i, 3]
-                for c in range(3):
-                    clip_bary[nb, q, c] = P[i, 4 + c]
-            _emit(xs, ys, zs, ws, width, height, xy, z, invw, t)
-            face[t] = f
-            clip_index[t] = nb
-            t += 1
-            nb += 1
-    return xy[:t], z[:t], invw[:t], face[:t], clip_index[:t], clip_bary[:nb]
+        elif slots[f] == MAX_PIECES:
+            _clip_face(clip, faces, f, code_or[f], gx, gy, width, height, xy, z, invw, face, clip_index,
+                       clip_bary, start[f], cstart[f])
+    return xy, z, invw, face, clip_index, clip_bary
