@@ -6,15 +6,20 @@
     python benchmarks/bm_scaling.py --quick           # smoke run (small cells, 1 repeat)
     python benchmarks/bm_scaling.py --shading flat --gl
 
-Every cell runs in a fresh subprocess, which
+A first process fills the Numba cache; then every cell runs in a fresh subprocess, which
   1. imports shadelab and loads the mesh (a geodesic sphere written once by the parent as .npy),
-  2. renders a tiny sphere (32x32, same shading) so every Numba kernel is loaded from the cache / compiled
-     and the thread pool is up, then reads its peak RSS (the baseline: interpreter, Numba/LLVM, mesh arrays),
-  3. times --repeat frames of shadelab.render(scene) and reads its peak RSS again.
-Memory is the child's own high-water mark getrusage(RUSAGE_SELF).ru_maxrss (Linux: KiB) - real resident
-pages, so it also counts what Numba's allocator and the kernels allocate (tracemalloc would miss those).
-"delta" = peak - baseline is the frame's working set on top of the loaded scene.  (RUSAGE_CHILDREN in the
-parent is a maximum over all children so far, so it cannot separate cells; the child reports its own.)
+  2. renders a tiny sphere (32x32, same shading) so every Numba kernel is loaded from the cache (or
+     compiled, when src/ changed) and the thread pool is up,
+  3. calls malloc_trim(0), resets its peak-RSS mark to its current RSS (/proc/self/clear_refs <- 5) and reads VmRSS ("base":
+     interpreter, Numba/LLVM, the mesh arrays),
+  4. times --repeat frames of shadelab.render(scene) and reads VmHWM ("peak").
+Memory is real resident pages (/proc/self/status, KiB), so it also counts what Numba's allocator and the
+kernels allocate (tracemalloc would miss those); "delta" = peak - base is the frames' working set on top of
+the loaded scene.  Without the reset (an LLVM compile during warm-up can peak above any frame) a plain
+getrusage(RUSAGE_SELF).ru_maxrss would hide it; the child falls back to that only where clear_refs is
+not writable (flagged "maxrss" in the table).  RUSAGE_CHILDREN in the parent is a maximum over all
+children so far, so it cannot separate cells; each child reports its own.  "proc MiB" is the child's
+whole-life ru_maxrss (imports, compile, mesh, frames).
 With --gl the child then also times llvmpipe (moderngl, EGL) on the same scene, after the memory reading.
 
 ns/tri and ns/px are median frame time divided by triangles and by pixels: in the triangle sweep ns/tri
@@ -36,6 +41,26 @@ sys.path.insert(0, HERE)
 import _common as C  # noqa: E402
 
 
+def vm(field: str) -> int:
+    """A /proc/self/status memory field in KiB (VmRSS: resident now, VmHWM: peak resident)."""
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith(field + ":"):
+                return int(line.split()[1])
+    raise KeyError(field)
+
+
+def reset_hwm() -> bool:
+    """Reset the peak-RSS mark to the current RSS (Linux >= 4.0: write 5 to /proc/self/clear_refs), so
+    the peak measured afterwards is the frames' own and not that of imports or a Numba compile."""
+    try:
+        with open("/proc/self/clear_refs", "w") as f:
+            f.write("5")
+        return vm("VmHWM") <= vm("VmRSS") + 1024
+    except (OSError, KeyError):
+        return False
+
+
 def child(a) -> int:
     import numpy as np
     t_imp = time.perf_counter()
@@ -49,15 +74,24 @@ def child(a) -> int:
     # warm-up on a tiny scene: loads/compiles the same kernel specializations, starts the thread pool
     wp, wf, wn = C.geodesic_sphere(4, C.sphere_radius())
     shadelab.render(C.shadelab_scene(wp, wf, wn, model, 32, a.shading))
-    base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    if a.warm_only:
+        return 0
+    try:                      # give freed heap (e.g. from a compile) back, so frames cannot reuse it unseen
+        import ctypes
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):
+        pass
+    hwm_reset = reset_hwm()
+    base = vm("VmRSS") if hwm_reset else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     scene = C.shadelab_scene(pos, faces, nrm, model, a.size, a.shading, mesh=mesh)
     ts = []
     for _ in range(a.repeat):
         t = time.perf_counter()
         img = shadelab.render(scene)
         ts.append(time.perf_counter() - t)
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    res = dict(times=ts, base_kib=base, peak_kib=peak, import_s=t_imp,
+    peak = vm("VmHWM") if hwm_reset else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    res = dict(times=ts, base_kib=base, peak_kib=peak, import_s=t_imp, hwm_reset=hwm_reset,
+               maxrss_kib=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
                coverage=float((img.max(axis=2) > 0).mean()))
     del img
     if a.gl:
@@ -88,6 +122,7 @@ def main(argv=None) -> int:
     # internal: run one cell
     p.add_argument("--child", help=argparse.SUPPRESS)
     p.add_argument("--size", type=int, help=argparse.SUPPRESS)
+    p.add_argument("--warm-only", action="store_true", help=argparse.SUPPRESS)
     a = p.parse_args(argv)
     if a.child:
         a.repeat = a.repeat or 3
@@ -105,8 +140,8 @@ def main(argv=None) -> int:
 
     print(f"# bm_scaling: shadelab {a.shading} shading, {repeat} timed frames per cell, one fresh process per cell")
     print(f"# {C.env_line()}")
-    print("# memory: child's getrusage(RUSAGE_SELF).ru_maxrss; base = after imports, mesh load and a tiny warm-up "
-          "render; delta = peak - base")
+    print("# memory: per child, VmHWM after resetting it (clear_refs) once imports, mesh load and a tiny warm-up "
+          "render are done; base = VmRSS then; delta = peak - base; proc = whole-life ru_maxrss")
     with tempfile.TemporaryDirectory(prefix="shadelab-bm-") as tmp:
         mesh_dirs = {}
         for name in sorted({c[1] for c in cells}, key=lambda n: C.SPHERE_FREQ[n]):
@@ -120,8 +155,13 @@ def main(argv=None) -> int:
             mesh_dirs[name] = (d, len(faces))
             print(f"# sphere-{name}: {len(faces)} triangles, {len(pos)} vertices (generated in "
                   f"{time.perf_counter() - t:.1f} s)")
+        # fill the Numba cache once (a compile in a cell's child would be slow and distort its memory)
+        t = time.perf_counter()
+        subprocess.run([sys.executable, os.path.abspath(__file__), "--child", mesh_dirs[cells[0][1]][0], "--size", "32",
+                        "--shading", a.shading, "--warm-only"], capture_output=True, timeout=a.timeout)
+        print(f"# warm-up process (Numba cache): {time.perf_counter() - t:.1f} s")
         hdr = (f"{'sweep':<10}{'tris':>9}{'size':>6}{'pixels':>10}{'median ms':>11}{'min ms':>9}{'ns/tri':>8}"
-               f"{'ns/px':>7}{'peak MiB':>9}{'base MiB':>9}{'delta MiB':>10}{'B/px':>6}{'B/tri':>6}")
+               f"{'ns/px':>7}{'peak MiB':>9}{'base MiB':>9}{'delta MiB':>10}{'B/px':>6}{'B/tri':>6}{'proc MiB':>9}")
         if a.gl:
             hdr += f"{'llvmpipe ms':>12}{'ratio':>7}"
         print()
@@ -149,7 +189,8 @@ def main(argv=None) -> int:
             delta = peak - base
             row = (f"{sweep:<10}{ntri:>9}{size:>6}{px:>10}{med:>11.1f}{ts[0] * 1e3:>9.1f}{med * 1e6 / ntri:>8.0f}"
                    f"{med * 1e6 / px:>7.0f}{peak:>9.0f}{base:>9.0f}{delta:>10.0f}{delta * 2 ** 20 / px:>6.0f}"
-                   f"{delta * 2 ** 20 / ntri:>6.0f}")
+                   f"{delta * 2 ** 20 / ntri:>6.0f}{res['maxrss_kib'] / 1024:>9.0f}"
+                   + ("" if res.get("hwm_reset") else " maxrss"))
             if a.gl:
                 if "gl_times" in res:
                     g = float(np.median(res["gl_times"])) * 1e3
