@@ -174,6 +174,62 @@ def test_textured_parity(gl, maps, shading, space, transfer):
         assert differences(shadelab.render(plain, backend="gl"), glim)[0] > 0.05
 
 
+def _both_sides_scene(diffuse, normal, **render) -> Scene:
+    """Two open planes, one showing its front and one its back, and a torus; textured when diffuse is given."""
+    mat = Material(ambient=(0.3, 0.25, 0.2), diffuse=(0.9, 0.8, 0.7), specular=(0.6, 0.6, 0.6), shininess=20,
+                   emission=(0.03, 0.0, 0.01), diffuse_map=diffuse, normal_map=normal)
+    objs = (Object(primitive="plane", params={"segments": 3}, rotate=(-55, 25, 0), translate=(-0.7, 0.3, 0),
+                   scale=(0.7, 0.7, 0.7), material=mat),
+            Object(primitive="plane", params={"segments": 3}, rotate=(125, -20, 0), translate=(0.7, 0.3, 0),
+                   scale=(0.7, 0.7, 0.7), material=mat),
+            Object(primitive="torus", params={"rings": 10, "segments": 14}, rotate=(60, 10, 0),
+                   translate=(0, -0.6, 0.2), scale=(0.6, 0.6, 0.6), material=mat))
+    lights = (Light(type="spot", position=(0.5, 2, 2.5), direction=(-0.5, -2, -2.5), spot_cutoff=50,
+                    spot_exponent=2, attenuation=(1, 0.1, 0.02), ambient=(0.05, 0.05, 0.05)),
+              Light(type="point", position=(0.5, -0.5, -2.5), diffuse=(0.7, 0.8, 1.0)),     # lights the backs
+              Light(type="directional", direction=(0.3, -0.2, -1), diffuse=(0.4, 0.4, 0.5)))
+    return Scene(objects=objs, lights=lights, camera=Camera(eye=(0, 0.3, 3.4)),
+                 image=ImageSettings(width=96, height=96, background=BACKGROUND, transfer="srgb"),
+                 render=RenderSettings(global_ambient=(0.05, 0.05, 0.05), **render))
+
+
+@pytest.mark.parametrize("textured", [True, False], ids=["textured", "plain"])
+@pytest.mark.parametrize("render", [
+    dict(shading="flat", flat_normal="face", space="eye"),
+    dict(shading="flat", flat_normal="face", space="tangent", lighting="phong", viewer="infinite"),
+    dict(shading="flat", flat_normal="provoking", space="world"),
+    dict(shading="flat", flat_normal="provoking", space="tangent", attenuate_ambient=True),
+    dict(shading="gouraud", space="tangent"),
+    dict(shading="gouraud", space="object", lighting="phong", viewer="infinite", attenuate_ambient=True),
+], ids=["flat-face-eye", "flat-face-tangent", "flat-provoking-world", "flat-provoking-tangent",
+        "gouraud-tangent", "gouraud-object"])
+def test_flat_gouraud_two_sided_parity(gl, maps, render, textured):
+    """Flat (face and provoking) and Gouraud, lit in GLSL, against the CPU: two-sided, every space, maps."""
+    diffuse, normal = maps if textured else (None, None)
+    sc = _both_sides_scene(diffuse, normal, two_sided=True, **render)
+    cpu, glim = assert_parity(sc)
+    one_sided = shadelab.render(_both_sides_scene(diffuse, normal, two_sided=False, **render), backend="gl")
+    assert differences(one_sided, glim)[0] > 0.02          # the back faces really are lit from behind
+    if textured:                                             # and the diffuse map really is applied
+        untextured = shadelab.render(_both_sides_scene(None, None, two_sided=True, **render), backend="gl")
+        assert differences(untextured, glim)[0] > 0.05
+
+
+@pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
+def test_gl_lights_nothing_on_the_cpu(gl, maps, monkeypatch, shading):
+    """With backend = "gl" no lighting kernel of shading.py runs: every evaluation is in GLSL."""
+    from shadelab import shading as sh
+
+    def forbidden(*args, **kwargs):
+        raise AssertionError("a CPU lighting kernel ran for the GL backend")
+
+    for name in ("light_faces", "light_vertices", "shade_flat", "shade_gouraud", "shade_phong", "shade_surface"):
+        monkeypatch.setattr(sh, name, forbidden)
+    sc = _both_sides_scene(*maps, shading=shading, two_sided=True, space="tangent")
+    img = shadelab.render(sc, backend="gl")
+    assert np.any(np.any(to_bytes(img) != to_bytes(np.asarray(BACKGROUND)), axis=2))
+
+
 def test_texel_centres_exact(gl, tmp_path):
     """A 4x4 texture on an ortho quad, ambient only: every pixel is the bilinear blend the CPU computes."""
     from PIL import Image

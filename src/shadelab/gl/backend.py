@@ -1,15 +1,19 @@
 """render_gl(scene): the OpenGL backend, through moderngl on a headless EGL context.
 
 What runs where:
-- CPU (shared with the CPU backend): the whole vertex stage, ``prepare.prepare`` (transforms,
-  clip-space positions, normals/tangents in the lighting frame, lights and viewer carried into each
-  object's frame, materials, texture atlas).  For flat shading the per-face colours
-  (``shading.light_faces``) and for Gouraud the per-vertex colour parts (``shading.light_vertices``)
-  are computed by the very same Numba functions the CPU backend uses.
-- GL: clipping, rasterization (GL's own coverage rules), the depth test, perspective-correct
-  interpolation, two-sided facing (``gl_FrontFacing``), the per-pixel diffuse-map sampling for
-  Gouraud and Phong, and, for Phong shading, the whole per-pixel lighting (the GLSL chunks in
-  chunks/, which mirror lighting.py / shading.py function for function, in float32).
+- CPU (shared with the CPU backend): the vertex stage, ``prepare.prepare`` (transforms, clip-space
+  positions, normals/tangents in the lighting frame, lights and viewer carried into each object's
+  frame, culling, the facing of each face, materials, texture atlas).  Then, geometry only, the
+  surface point each vertex of the expanded (3 per face) triangle list is lit at: for flat shading
+  the face's centroid, geometric normal, summed tangent and centroid uv (or its last vertex, for
+  `provoking`), as ``shading.light_faces`` chooses them.  No lighting is evaluated on the CPU.
+- GL, all the lighting, in the GLSL chunks of chunks/ (which mirror lighting.py / shading.py
+  function for function, in float32): in the vertex shader for flat (once per face, the colour with
+  its texel passed ``flat``) and Gouraud (per vertex: emission, ambient + diffuse and specular as
+  three perspective-correct varyings), in the fragment shader for Phong (per pixel).  Also clipping,
+  rasterization (GL's own coverage rules), the depth test, perspective-correct interpolation and
+  the per-pixel diffuse-map sampling for Gouraud and Phong.  Two-sided lighting picks the back
+  side from ``prep.face_front`` (the CPU's facing), not ``gl_FrontFacing``.
 - CPU again: the resolve of the supersamples (``shading.resolve``: clamp each sample, box filter),
   from the raw float32 samples read back from the framebuffer.
 
@@ -68,7 +72,7 @@ def shading_key(prep) -> ShadingKey:
     return ShadingKey(
         shading=int(prep.shading), blinn=bool(prep.params[BLINN]), local_viewer=bool(prep.params[LOCAL_VIEWER]),
         att_ambient=bool(prep.params[ATT_AMBIENT]), two_sided=bool(prep.two_sided),
-        tangent_space=bool(prep.tangent_space) and prep.shading == PHONG,
+        tangent_space=bool(prep.tangent_space),
         normal_maps=bool(prep.shading == PHONG and np.any(mats[:, NORMAL_MAP] >= 0)),
         diffuse_maps=bool(np.any(mats[:, DIFFUSE_MAP] >= 0)),
         n_lights=int(prep.lights.shape[1]))
@@ -78,42 +82,44 @@ def _f4(a) -> np.ndarray:
     return np.ascontiguousarray(a, np.float32)
 
 
-def _vertex_attributes(prep, key: ShadingKey) -> dict[str, tuple[np.ndarray, str]]:
-    """Per-vertex data of the drawn faces, expanded to 3 vertices per face: name -> (array, format)."""
-    from .. import shading as sh
-    from ..prepare import FLAT, GOURAUD
+def _vertex_attributes(prep) -> dict[str, tuple[np.ndarray, str]]:
+    """Per-vertex data of the drawn faces, expanded to 3 vertices per face: name -> (array, format).
+
+    Geometry only, no lighting: the surface point each vertex is lit at (in the lighting frame), in
+    float64 here and rounded to float32 once.  phong and gouraud: each vertex's own data (phong takes
+    the tangent's w from the face's first vertex).  flat: the same point on all 3 vertices, as
+    shading.light_faces picks it (the centroid with the geometric normal, the summed tangent and the
+    centroid's uv; or the last vertex for `provoking`), w from the face's first vertex.
+    """
+    from ..prepare import FLAT, PHONG
     faces = prep.faces[prep.draw]
     idx = faces.reshape(-1)
-    attrs = {"in_clip": (_f4(prep.clip[idx]), "4f")}
-    common = (prep.materials, prep.lights, prep.view, prep.dist_scale, prep.params, prep.tex_data, prep.tex_info)
     if prep.shading == FLAT:
-        colors = np.zeros((len(prep.faces), 3))
-        sh.light_faces(prep.p, prep.n, prep.tangents, prep.uv, prep.faces, prep.face_obj, prep.face_mat,
-                       prep.face_front, *common, prep.two_sided, prep.tangent_space, prep.provoking, colors)
-        attrs["in_color"] = (_f4(np.repeat(colors[prep.draw], 3, axis=0)), "3f")
-    elif prep.shading == GOURAUD:
-        for back, prefix in ((False, "in_"), (True, "in_b")):
-            if back and not prep.two_sided:
-                break
-            parts = np.zeros((len(prep.p), 9))
-            sh.light_vertices(prep.p, prep.n, prep.tangents, prep.uv, prep.vert_obj, prep.vert_mat, *common,
-                              back, prep.tangent_space, parts)
-            parts = parts[idx]
-            attrs[prefix + "e"] = (_f4(parts[:, 0:3]), "3f")
-            attrs[prefix + "ad"] = (_f4(parts[:, 3:6]), "3f")
-            attrs[prefix + "s"] = (_f4(parts[:, 6:9]), "3f")
-        attrs["in_uv"] = (_f4(prep.uv[idx]), "2f")
-        attrs["in_mat"] = (np.ascontiguousarray(np.repeat(prep.face_mat[prep.draw], 3), np.int32), "1i")
+        i0, i1, i2 = faces[:, 0], faces[:, 1], faces[:, 2]
+        if prep.provoking:
+            p, n, t, uv = prep.p[i2], prep.n[i2], np.array(prep.tangents[i2], np.float64), prep.uv[i2]
+        else:
+            p0, p1, p2 = prep.p[i0], prep.p[i1], prep.p[i2]
+            p = (p0 + p1 + p2) / 3.0
+            n = np.cross(p1 - p0, p2 - p0)
+            length = np.linalg.norm(n, axis=1, keepdims=True)    # unit before float32: no underflow
+            n = np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+            t = prep.tangents[i0] + prep.tangents[i1] + prep.tangents[i2]
+            uv = (prep.uv[i0] + prep.uv[i1] + prep.uv[i2]) / 3.0
+        t[:, 3] = prep.tangents[i0, 3]
+        p, n, t, uv = (np.repeat(a, 3, axis=0) for a in (p, n, t, uv))
     else:
-        t = np.array(prep.tangents[idx], np.float64)
-        t[:, 3] = np.repeat(prep.tangents[faces[:, 0], 3], 3)      # w from the face's first vertex
-        attrs["in_p"] = (_f4(prep.p[idx]), "3f")
-        attrs["in_n"] = (_f4(prep.n[idx]), "3f")
-        attrs["in_t"] = (_f4(t), "4f")
-        attrs["in_uv"] = (_f4(prep.uv[idx]), "2f")
-        attrs["in_obj"] = (np.ascontiguousarray(np.repeat(prep.face_obj[prep.draw], 3), np.int32), "1i")
-        attrs["in_mat"] = (np.ascontiguousarray(np.repeat(prep.face_mat[prep.draw], 3), np.int32), "1i")
-    return attrs
+        p, n, t, uv = prep.p[idx], prep.n[idx], np.array(prep.tangents[idx], np.float64), prep.uv[idx]
+        if prep.shading == PHONG:
+            t[:, 3] = np.repeat(prep.tangents[faces[:, 0], 3], 3)      # w from the face's first vertex
+    back = np.logical_and(prep.two_sided, ~prep.face_front[prep.draw])
+
+    def per_face_int(a):
+        return np.ascontiguousarray(np.repeat(a, 3), np.int32), "1i"
+
+    return {"in_clip": (_f4(prep.clip[idx]), "4f"), "in_p": (_f4(p), "3f"), "in_n": (_f4(n), "3f"),
+            "in_t": (_f4(t), "4f"), "in_uv": (_f4(uv), "2f"), "in_obj": per_face_int(prep.face_obj[prep.draw]),
+            "in_mat": per_face_int(prep.face_mat[prep.draw]), "in_back": per_face_int(back)}
 
 
 def _table_texture(ctx, rows: np.ndarray, components: int = 1, dtype: str = "f4"):
@@ -200,7 +206,7 @@ def render_samples(prep):
                 prog["u_global_ambient"].value = tuple(float(x) for x in
                                                        prep.params[GLOBAL_AMBIENT:GLOBAL_AMBIENT + 3])
             content = []
-            for name, (arr, fmt) in _vertex_attributes(prep, key).items():
+            for name, (arr, fmt) in _vertex_attributes(prep).items():
                 if name in prog:
                     buf = ctx.buffer(arr.tobytes())
                     owned.append(buf)

@@ -1,5 +1,6 @@
 // The fragment shader: writes the unclamped linear colour and alpha = 1 (coverage) to a float32 target.
-// flat: the face's colour; gouraud: e + t * ad + s from the interpolated parts (t per pixel);
+// flat: the face's colour, lit in the vertex shader; gouraud: e + t * ad + s from the parts lit per
+// vertex in the vertex shader and interpolated (the texel t sampled here, per pixel);
 // phong: shading.shade_phong's body, the lighting evaluated here per pixel.
 // (Chunks are included unconditionally: an include emits a chunk once, so it must not sit in an #if.)
 #include <shade_surface>
@@ -11,11 +12,6 @@ flat in vec3 v_color;
 in vec3 v_e;
 in vec3 v_ad;
 in vec3 v_s;
-#if TWO_SIDED
-in vec3 v_be;
-in vec3 v_bad;
-in vec3 v_bs;
-#endif
 #if DIFFUSE_MAPS
 in vec2 v_uv;
 flat in int v_mat;
@@ -28,32 +24,23 @@ flat in float v_tw;
 in vec2 v_uv;
 flat in int v_obj;
 flat in int v_mat;
+flat in int v_back;
 #endif
 
 void main() {
 #if SHADING == SHADING_FLAT
     frag = vec4(v_color, 1.0);
 #elif SHADING == SHADING_GOURAUD
-    vec3 e = v_e;
-    vec3 ad = v_ad;
-    vec3 s = v_s;
-#if TWO_SIDED
-    if (!gl_FrontFacing) {
-        e = v_be;
-        ad = v_bad;
-        s = v_bs;
-    }
-#endif
     vec3 t = vec3(1.0);
 #if DIFFUSE_MAPS
     t = texel_factor(fetch_material(v_mat), v_uv);
 #endif
-    frag = vec4(e + t * ad + s, 1.0);
+    frag = vec4(v_e + t * v_ad + v_s, 1.0);
 #else
     Material mat = fetch_material(v_mat);
     bool back = false;
 #if TWO_SIDED
-    back = !gl_FrontFacing;
+    back = v_back != 0;
 #endif
     Shade sh = shade_surface(v_p, v_n, v_t, v_tw, v_uv, v_obj, mat, back);
     vec3 t = texel_factor(mat, v_uv);

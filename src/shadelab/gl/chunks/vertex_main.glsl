@@ -1,38 +1,38 @@
 // The vertex shader.  Positions arrive already in clip space (prepare.py's vertex stage, shared with the
-// CPU path); everything else is passed through for GL to interpolate perspective-correctly.
-// Triangles are drawn non-indexed, so per-face data rides along as flat attributes.
+// CPU path).  Triangles are drawn non-indexed (3 vertices per face), so per-face data rides along as
+// attributes repeated on a face's 3 vertices.  The surface point's geometry arrives in the lighting
+// frame, computed on the CPU without any lighting:
+//   phong:   each vertex's own position, unit normal, tangent (w of the face's first vertex), uv;
+//            passed on for GL to interpolate perspective-correctly (the lighting runs per pixel).
+//   gouraud: each vertex's own position, unit normal, tangent and w, uv; lit here, per vertex
+//            (shading.light_vertices' body), and the three parts interpolated perspective-correctly.
+//   flat:    the same point on all 3 vertices of a face (shading.light_faces' inputs): the centroid,
+//            the geometric normal (p1 - p0) x (p2 - p0), the summed tangent and the centroid's uv
+//            (`face`), or the last vertex's position, normal, tangent and uv (`provoking`); w of the
+//            face's first vertex.  Lit here with the texel applied; the colour is passed `flat`.
+// in_back = 1 where two_sided and the face is a back face (prep.face_front, as the CPU decides).
+// (Chunks are included unconditionally: an include emits a chunk once, so it must not sit in an #if.)
+#include <shade_surface>
+#include <texel_factor>
 in vec4 in_clip;
+in vec3 in_p;
+in vec3 in_n;
+in vec4 in_t;
+in vec2 in_uv;
+in int in_obj;
+in int in_mat;
+in int in_back;
 #if SHADING == SHADING_FLAT
-in vec3 in_color;              // shading.light_faces, computed on the CPU
 flat out vec3 v_color;
 #elif SHADING == SHADING_GOURAUD
-in vec3 in_e;                  // shading.light_vertices (front), computed on the CPU
-in vec3 in_ad;
-in vec3 in_s;
 out vec3 v_e;
 out vec3 v_ad;
 out vec3 v_s;
-#if TWO_SIDED
-in vec3 in_be;                 // light_vertices with back = True
-in vec3 in_bad;
-in vec3 in_bs;
-out vec3 v_be;
-out vec3 v_bad;
-out vec3 v_bs;
-#endif
 #if DIFFUSE_MAPS
-in vec2 in_uv;
-in int in_mat;
 out vec2 v_uv;
 flat out int v_mat;
 #endif
 #else
-in vec3 in_p;                  // position and unit normal in the lighting frame
-in vec3 in_n;
-in vec4 in_t;                  // unit tangent xyz; w = the handedness of the face's first vertex
-in vec2 in_uv;
-in int in_obj;
-in int in_mat;
 out vec3 v_p;
 out vec3 v_n;
 out vec3 v_t;
@@ -40,26 +40,12 @@ flat out float v_tw;
 out vec2 v_uv;
 flat out int v_obj;
 flat out int v_mat;
+flat out int v_back;
 #endif
 
 void main() {
     gl_Position = in_clip;
-#if SHADING == SHADING_FLAT
-    v_color = in_color;
-#elif SHADING == SHADING_GOURAUD
-    v_e = in_e;
-    v_ad = in_ad;
-    v_s = in_s;
-#if TWO_SIDED
-    v_be = in_be;
-    v_bad = in_bad;
-    v_bs = in_bs;
-#endif
-#if DIFFUSE_MAPS
-    v_uv = in_uv;
-    v_mat = in_mat;
-#endif
-#else
+#if SHADING == SHADING_PHONG
     v_p = in_p;
     v_n = in_n;
     v_t = in_t.xyz;
@@ -67,5 +53,25 @@ void main() {
     v_uv = in_uv;
     v_obj = in_obj;
     v_mat = in_mat;
+    v_back = in_back;
+#else
+    Material mat = fetch_material(in_mat);
+    bool back = false;
+#if TWO_SIDED
+    back = in_back != 0;
+#endif
+    Shade sh = shade_surface(in_p, in_n, in_t.xyz, in_t.w, in_uv, in_obj, mat, back);
+#if SHADING == SHADING_FLAT
+    vec3 t = texel_factor(mat, in_uv);
+    v_color = sh.e + t * sh.ad + sh.s;
+#else
+    v_e = sh.e;
+    v_ad = sh.ad;
+    v_s = sh.s;
+#if DIFFUSE_MAPS
+    v_uv = in_uv;
+    v_mat = in_mat;
+#endif
+#endif
 #endif
 }
