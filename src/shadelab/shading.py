@@ -128,7 +128,12 @@ def _texel_factor(mat, tex_data, tex_info, u, v):
 @njit(parallel=True, cache=True)
 def shade_phong(face, bary, faces, p, n, tan, uv, face_obj, face_mat, face_front, materials, lights, views,
                 dist_scale, params, tex_data, tex_info, two_sided, tangent_space, out):
-    """Per pixel: interpolate p, n (vertex normals are unit), T, uv; light; write out (H, W, 3)."""
+    """Per pixel: interpolate p, n (vertex normals are unit), T, uv; light; write out (H, W, 3).
+
+    T and uv are interpolated only where something reads them (tangent space, maps).
+    """
+    use_tangents = tangent_space or np.any(materials[:, NORMAL_MAP] >= 0)
+    use_uv = np.any(materials[:, NORMAL_MAP] >= 0) or np.any(materials[:, DIFFUSE_MAP] >= 0)
     H, W = face.shape
     L = lights.shape[1]
     for y in prange(H):
@@ -145,11 +150,14 @@ def shade_phong(face, bary, faces, p, n, tan, uv, face_obj, face_mat, face_front
             nx = b0 * n[i0, 0] + b1 * n[i1, 0] + b2 * n[i2, 0]
             ny = b0 * n[i0, 1] + b1 * n[i1, 1] + b2 * n[i2, 1]
             nz = b0 * n[i0, 2] + b1 * n[i1, 2] + b2 * n[i2, 2]
-            tx = b0 * tan[i0, 0] + b1 * tan[i1, 0] + b2 * tan[i2, 0]
-            ty = b0 * tan[i0, 1] + b1 * tan[i1, 1] + b2 * tan[i2, 1]
-            tz = b0 * tan[i0, 2] + b1 * tan[i1, 2] + b2 * tan[i2, 2]
-            u = b0 * uv[i0, 0] + b1 * uv[i1, 0] + b2 * uv[i2, 0]
-            v = b0 * uv[i0, 1] + b1 * uv[i1, 1] + b2 * uv[i2, 1]
+            tx = ty = tz = u = v = 0.0
+            if use_tangents:
+                tx = b0 * tan[i0, 0] + b1 * tan[i1, 0] + b2 * tan[i2, 0]
+                ty = b0 * tan[i0, 1] + b1 * tan[i1, 1] + b2 * tan[i2, 1]
+                tz = b0 * tan[i0, 2] + b1 * tan[i1, 2] + b2 * tan[i2, 2]
+            if use_uv:
+                u = b0 * uv[i0, 0] + b1 * uv[i1, 0] + b2 * uv[i2, 0]
+                v = b0 * uv[i0, 1] + b1 * uv[i1, 1] + b2 * uv[i2, 1]
             mat = materials[face_mat[f]]
             back = two_sided and not face_front[f]
             er, eg, eb, ar, ag, ab, sr, sg, sb = shade_surface(
