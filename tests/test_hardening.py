@@ -244,6 +244,8 @@ def jittered_grids(draw):
             d, e = a + cols + 1, b + cols + 1
             tris = [(a, b, e), (a, e, d)] if draw(st.booleans()) else [(a, b, d), (b, e, d)]
             for t in tris:
+                a2 = np.cross(pos[t[1]] - pos[t[0]], pos[t[2]] - pos[t[0]])[2]
+                assume(a2 > 0)      # jitter or snapping folded the grid: its triangles would overlap
                 faces.append(t[::-1] if flips[len(faces)] else t)
     return Mesh(pos, np.array(faces)), w, h
 
