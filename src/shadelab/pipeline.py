@@ -45,31 +45,38 @@ def render(scene: Scene | str | os.PathLike, backend: str = "cpu", max_memory: i
     if backend != "cpu":
         raise ShadelabError(f"unknown backend {backend!r}; expected cpu or gl", field="backend")
     from .prepare import prepare
+    from .workspace import default
+    ws = default()
     prep = prepare(scene)
-    frags = rasterize(prep)
-    color = shade(prep, frags)
+    frags = rasterize(prep, ws)
+    color = shade(prep, frags, ws)
     out = np.empty((scene.image.height, scene.image.width, 3), np.float32)
     from .shading import resolve
     resolve(color, frags.face, prep.background, prep.samples, out)
     return out
 
 
-def rasterize(prep):
-    """Fragments of the prepared faces that survive culling (face ids index prep.faces)."""
+def rasterize(prep, ws=None):
+    """Fragments of the prepared faces that survive culling (face ids index prep.faces).
+
+    ws: a workspace.Workspace to reuse buffers from (the Fragments live there until its next frame).
+    """
     from .raster.kernels import rasterize as raster
-    frags = raster(prep.clip, prep.faces[prep.draw], prep.width, prep.height)
-    if len(prep.draw) != len(prep.faces):
+    culled = len(prep.draw) != len(prep.faces)
+    frags = raster(prep.clip, prep.faces[prep.draw] if culled else prep.faces, prep.width, prep.height, ws)
+    if culled:
         face = np.where(frags.face >= 0, prep.draw[np.maximum(frags.face, 0)], -1).astype(np.int32)
         frags = type(frags)(face, frags.bary, frags.depth)
     return frags
 
 
-def shade(prep, frags) -> np.ndarray:
-    """Colour every covered sample: (H, W, 3) float32 linear, unclamped (uncovered left 0)."""
+def shade(prep, frags, ws=None) -> np.ndarray:
+    """Colour every covered sample: (H, W, 3) float32 linear, unclamped (uncovered samples undefined)."""
     from . import shading as sh
     from .prepare import FLAT, GOURAUD
+    from .workspace import fresh
     H, W = frags.face.shape
-    out = np.zeros((H, W, 3), np.float32)
+    out = (ws or fresh()).get("color", (H, W, 3), np.float32)
     common = (prep.materials, prep.lights, prep.view, prep.dist_scale, prep.params, prep.tex_data, prep.tex_info)
     if prep.shading == FLAT:
         colors = np.zeros((len(prep.faces), 3))

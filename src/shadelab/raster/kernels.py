@@ -35,16 +35,11 @@ BIN_CHUNKS = 16   # triangles are binned in this many chunks in parallel; the li
 
 
 @njit(parallel=True, cache=True)
-def _bin(xy, face, width, height, tiles_x, tiles_y):
-    """Per tile, the raster triangles whose pixel range meets it, in submission order.
-
-    Returns (starts (tiles + 1,), items): tile k's triangles are items[starts[k]:starts[k + 1]].
-    """
+def bin_count(xy, face, width, height, tiles_x, bounds, counts):
+    """Pixel bounds of every raster triangle, and per chunk of triangles how many meet each tile."""
     T = xy.shape[0]
-    n_tiles = tiles_x * tiles_y
-    bounds = np.empty((T, 4), np.int64)
-    counts = np.zeros((BIN_CHUNKS, n_tiles), np.int64)
     chunk = (T + BIN_CHUNKS - 1) // BIN_CHUNKS
+    counts[:] = 0
     for c in prange(BIN_CHUNKS):
         for t in range(c * chunk, min(T, (c + 1) * chunk)):
             x0, x1, y0, y1 = pixel_bounds(xy, t, width, height)
@@ -56,17 +51,25 @@ def _bin(xy, face, width, height, tiles_x, tiles_y):
             for ty in range(y0 // TILE, y1 // TILE + 1):
                 for tx in range(x0 // TILE, x1 // TILE + 1):
                     counts[c, ty * tiles_x + tx] += 1
-    # offsets: tile-major, then chunk order, so each tile's list is in triangle order
-    offsets = np.empty((BIN_CHUNKS, n_tiles), np.int64)
-    starts = np.empty(n_tiles + 1, np.int64)
+
+
+@njit(cache=True)
+def bin_offsets(counts, offsets, starts):
+    """Tile-major, then chunk order, so each tile's list is in triangle order.  Returns the total."""
     total = 0
-    for k in range(n_tiles):
+    for k in range(counts.shape[1]):
         starts[k] = total
-        for c in range(BIN_CHUNKS):
+        for c in range(counts.shape[0]):
             offsets[c, k] = total
             total += counts[c, k]
-    starts[n_tiles] = total
-    items = np.empty(total, np.int64)
+    starts[counts.shape[1]] = total
+    return total
+
+
+@njit(parallel=True, cache=True)
+def bin_fill(bounds, tiles_x, offsets, items):
+    T = bounds.shape[0]
+    chunk = (T + BIN_CHUNKS - 1) // BIN_CHUNKS
     for c in prange(BIN_CHUNKS):
         fill = offsets[c]
         for t in range(c * chunk, min(T, (c + 1) * chunk)):
@@ -78,7 +81,6 @@ def _bin(xy, face, width, height, tiles_x, tiles_y):
                     k = ty * tiles_x + tx
                     items[fill[k]] = t
                     fill[k] += 1
-    return starts, items, bounds
 
 
 @njit(cache=True, inline="always")
@@ -151,13 +153,11 @@ def perspective_bary(xy, invw, t, px, py):
 
 
 @njit(parallel=True, cache=True)
-def rasterize_kernel(xy, z, invw, face, clip_index, clip_bary, width, height):
-    tiles_x = (width + TILE - 1) // TILE
+def raster_tiles(xy, z, invw, face, clip_index, clip_bary, bounds, starts, items, tiles_x,
+                 out_face, out_bary, out_depth):
+    """Rasterize every tile (in parallel) and resolve its winners; writes every pixel of the outputs."""
+    height, width = out_face.shape
     tiles_y = (height + TILE - 1) // TILE
-    starts, items, bounds = _bin(xy, face, width, height, tiles_x, tiles_y)
-    out_face = np.empty((height, width), np.int32)     # every tile writes all its pixels
-    out_bary = np.empty((height, width, 3), np.float32)
-    out_depth = np.empty((height, width), np.float32)
     for k in prange(tiles_x * tiles_y):
         ty, tx = k // tiles_x, k % tiles_x
         x_lo, y_lo = tx * TILE, ty * TILE
@@ -186,13 +186,31 @@ def rasterize_kernel(xy, z, invw, face, clip_index, clip_bary, width, height):
                 out_bary[y, x, 1] = b1
                 out_bary[y, x, 2] = b2
                 out_depth[y, x] = depth[j]
-    return out_face, out_bary, out_depth
 
 
-def rasterize(clip: np.ndarray, faces: np.ndarray, width: int, height: int) -> Fragments:
-    """Clip-space vertices (V, 4) and faces (F, 3) -> Fragments of a width x height frame."""
+def rasterize(clip: np.ndarray, faces: np.ndarray, width: int, height: int, ws=None) -> Fragments:
+    """Clip-space vertices (V, 4) and faces (F, 3) -> Fragments of a width x height frame.
+
+    ws: a workspace.Workspace for the buffers; the Fragments then live in it until its next
+    frame.  Default: fresh arrays.
+    """
+    from ..workspace import fresh
     from .setup import setup_triangles
+    ws = ws or fresh()
     xy, z, invw, face, ci, cb = setup_triangles(np.ascontiguousarray(clip, np.float64),
-                                                np.ascontiguousarray(faces, np.int64), width, height)
-    f, b, d = rasterize_kernel(xy, z, invw, face, ci, cb, width, height)
-    return Fragments(f, b, d)
+                                                np.ascontiguousarray(faces, np.int64), width, height, ws)
+    tiles_x, tiles_y = (width + TILE - 1) // TILE, (height + TILE - 1) // TILE
+    n_tiles = tiles_x * tiles_y
+    bounds = ws.get("bin.bounds", (len(xy), 4), np.int64)
+    counts = ws.get("bin.counts", (BIN_CHUNKS, n_tiles), np.int64)
+    bin_count(xy, face, width, height, tiles_x, bounds, counts)
+    offsets = ws.get("bin.offsets", (BIN_CHUNKS, n_tiles), np.int64)
+    starts = ws.get("bin.starts", (n_tiles + 1,), np.int64)
+    total = bin_offsets(counts, offsets, starts)
+    items = ws.get("bin.items", (total,), np.int64)
+    bin_fill(bounds, tiles_x, offsets, items)
+    out = Fragments(ws.get("frag.face", (height, width), np.int32),
+                    ws.get("frag.bary", (height, width, 3), np.float32),
+                    ws.get("frag.depth", (height, width), np.float32))
+    raster_tiles(xy, z, invw, face, ci, cb, bounds, starts, items, tiles_x, out.face, out.bary, out.depth)
+    return out

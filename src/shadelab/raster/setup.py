@@ -118,19 +118,11 @@ MAX_PIECES = 7   # a triangle clipped by 6 planes has at most 9 vertices: 7 fan 
 
 
 @njit(parallel=True, cache=True)
-def setup_triangles(clip, faces, width, height):
-    """See module docstring.  Returns (xy, z, invw, face, clip_index, clip_bary).
-
-    Raster triangles stay in face order (a clipped face takes MAX_PIECES slots; unused
-    slots have face = -1), so depth ties resolve the same on any thread count.
-    """
-    F = faces.shape[0]
+def classify_faces(clip, faces, width, height, code_or, slots):
+    """Per face: the OR of its vertices' outcodes and its raster slots (0 outside, 1, or MAX_PIECES)."""
     gx = GUARD_PIXELS / (0.5 * width)
     gy = GUARD_PIXELS / (0.5 * height)
-    code_or = np.empty(F, np.int64)
-    slots = np.empty(F, np.int64)
-    clipped = np.empty(F, np.int64)
-    for f in prange(F):
+    for f in prange(faces.shape[0]):
         ca, co = 63, 0
         for k in range(3):
             v = faces[f, k]
@@ -139,25 +131,52 @@ def setup_triangles(clip, faces, width, height):
             co |= c
         code_or[f] = co
         slots[f] = 0 if ca != 0 else (1 if co == 0 else MAX_PIECES)
-        clipped[f] = 1 if (ca == 0 and co != 0) else 0
-    start = np.cumsum(slots) - slots
-    cstart = (np.cumsum(clipped) - clipped) * MAX_PIECES
-    T = start[-1] + slots[-1] if F > 0 else 0
-    n_clip = (cstart[-1] // MAX_PIECES + clipped[-1]) if F > 0 else 0
-    xy = np.empty((T, 3, 2))
-    z = np.empty((T, 3))
-    invw = np.empty((T, 3))
-    face = np.empty(T, np.int64)
-    clip_index = np.full(T, -1, np.int64)
-    clip_bary = np.empty((MAX_PIECES * n_clip, 3, 3))
-    for f in prange(F):
+
+
+@njit(parallel=True, cache=True)
+def emit_triangles(clip, faces, width, height, code_or, slots, start, cstart, xy, z, invw, face, clip_index,
+                   clip_bary):
+    """Write every face's raster triangle(s) at its slot start[f] (clipped ones at cstart[f] too)."""
+    gx = GUARD_PIXELS / (0.5 * width)
+    gy = GUARD_PIXELS / (0.5 * height)
+    for f in prange(faces.shape[0]):
         if slots[f] == 1:
             t = start[f]
             for k in range(3):
                 v = faces[f, k]
                 _snap_vertex(clip[v, 0], clip[v, 1], clip[v, 2], clip[v, 3], width, height, xy, z, invw, t, k)
             face[t] = f
+            clip_index[t] = -1
         elif slots[f] == MAX_PIECES:
             _clip_face(clip, faces, f, code_or[f], gx, gy, width, height, xy, z, invw, face, clip_index,
                        clip_bary, start[f], cstart[f])
+
+
+def setup_triangles(clip, faces, width, height, ws=None):
+    """See module docstring.  Returns (xy, z, invw, face, clip_index, clip_bary).
+
+    Raster triangles stay in face order (a clipped face takes MAX_PIECES slots; unused
+    slots have face = -1), so depth ties resolve the same on any thread count.
+    ws: a workspace.Workspace to take the buffers from (default: fresh arrays).
+    """
+    from ..workspace import fresh
+    ws = ws or fresh()
+    F = len(faces)
+    code_or = ws.get("setup.code_or", (F,), np.int64)
+    slots = ws.get("setup.slots", (F,), np.int64)
+    classify_faces(clip, faces, width, height, code_or, slots)
+    ends = np.cumsum(slots)
+    start = ends - slots
+    clipped = slots == MAX_PIECES
+    cstart = (np.cumsum(clipped) - clipped) * MAX_PIECES
+    T = int(ends[-1]) if F else 0
+    n_clip = int(np.count_nonzero(clipped))
+    xy = ws.get("setup.xy", (T, 3, 2), np.float64)
+    z = ws.get("setup.z", (T, 3), np.float64)
+    invw = ws.get("setup.invw", (T, 3), np.float64)
+    face = ws.get("setup.face", (T,), np.int64)
+    clip_index = ws.get("setup.clip_index", (T,), np.int64)
+    clip_bary = ws.get("setup.clip_bary", (MAX_PIECES * n_clip, 3, 3), np.float64)
+    emit_triangles(clip, faces, width, height, code_or, slots, start, cstart, xy, z, invw, face, clip_index,
+                   clip_bary)
     return xy, z, invw, face, clip_index, clip_bary
