@@ -137,5 +137,18 @@ def one_line(text: str) -> str:
     return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
+def entry() -> None:
+    """The ``shadelab`` console script: main(), then a fast exit.
+
+    Everything the command writes is complete (the PNG is renamed into place) before
+    main returns; skipping the interpreter's teardown (Numba's and trimesh's atexit
+    work, about 0.3-0.4 s here) only makes the process end sooner.
+    """
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
     sys.exit(main())

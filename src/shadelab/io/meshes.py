@@ -1,4 +1,5 @@
-"""Mesh files -> Mesh.  OBJ/MTL by io.obj; PLY, STL, OFF, glTF/GLB through trimesh.
+"""Mesh files -> Mesh.  OBJ/MTL by io.obj; PLY, STL, OFF, glTF/GLB through trimesh
+(simple binary PLY files by io.ply's NumPy fast path, which needs no trimesh import).
 
 Normals: a file's own normals are used as given; otherwise area-weighted over
 faces sharing a position (OBJ ``v`` index, PLY/OFF vertex index, STL welded position).
@@ -64,12 +65,20 @@ def _describe(e: BaseException) -> str:
 
 
 def _load_trimesh_single(path: str, ext: str) -> Mesh:
-    import trimesh
     with open(path, "rb") as f:
         data = f.read()
     if not data:
         raise ShadelabError("empty file", file=path)
+    if ext == ".ply":
+        from .ply import read_binary_ply
+        fast = read_binary_ply(data)
+        if fast is not None:
+            positions, faces, normals, uvs = fast
+            if len(faces) == 0:
+                raise ShadelabError("no triangles in the file", file=path, field="faces")
+            return Mesh(positions, faces, normals, uvs, None, None, (), None, path)
     import io
+    import trimesh
     loaded = trimesh.load(io.BytesIO(data), file_type=ext[1:], process=False, force="mesh")
     if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
         raise ShadelabError("no triangles in the file", file=path, field="faces")
@@ -80,7 +89,10 @@ def _load_trimesh_single(path: str, ext: str) -> Mesh:
     pid = None
     if ext == ".ply":
         raw = loaded.metadata.get("_ply_raw", {}).get("vertex", {}).get("data")
-        names = raw.dtype.names if raw is not None and hasattr(raw, "dtype") and raw.dtype.names else ()
+        if isinstance(raw, dict):                      # ASCII PLY: a dict of columns
+            names = tuple(raw)
+        else:                                          # binary PLY: a structured array
+            names = raw.dtype.names if raw is not None and hasattr(raw, "dtype") and raw.dtype.names else ()
         if {"nx", "ny", "nz"} <= set(names):
             normals = np.stack([raw[k] for k in ("nx", "ny", "nz")], -1).astype(np.float64).reshape(-1, 3)
         for u, v in (("s", "t"), ("u", "v"), ("texture_u", "texture_v"), ("texture_s", "texture_t")):
