@@ -142,3 +142,29 @@ def test_real_assets_load_when_present():
     assert len(m.faces) == 69451
     img = render(str(bunny), size=(96, 96))
     assert (img.sum(axis=2) > 0).mean() > 0.15        # the default camera frames it
+
+
+@pytest.mark.parametrize("encoding", ["binary", "ascii"])
+def test_ply_normals_and_fast_path_agree_with_trimesh(tmp_path, encoding):
+    from shadelab.io.ply import read_binary_ply
+    m = trimesh.creation.icosphere(2)
+    n = np.tile([0.0, 0.6, 0.8], (len(m.vertices), 1))
+    t = trimesh.Trimesh(m.vertices, m.faces, vertex_normals=n, process=False)
+    path = tmp_path / f"n_{encoding}.ply"
+    path.write_bytes(trimesh.exchange.ply.export_ply(t, vertex_normal=True, encoding=encoding))
+    fast = read_binary_ply(path.read_bytes())
+    assert (fast is not None) == (encoding == "binary")        # ASCII goes through trimesh
+    mesh = load_mesh(str(path))
+    assert mesh.normals_given and np.allclose(mesh.normals, n, atol=1e-6)
+    assert np.allclose(mesh.positions, m.vertices, atol=1e-6) and np.array_equal(mesh.faces, m.faces)
+
+
+def test_ply_fast_path_declines_polygons(tmp_path):
+    from shadelab.io.ply import read_binary_ply
+    import struct
+    header = (b"ply\nformat binary_little_endian 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
+              b"property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n")
+    body = struct.pack("<12f", 0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0) + struct.pack("<B4i", 4, 0, 1, 2, 3)
+    (tmp_path / "q.ply").write_bytes(header + body)
+    assert read_binary_ply(header + body) is None
+    assert len(load_mesh(str(tmp_path / "q.ply")).faces) == 2    # trimesh splits the quad
