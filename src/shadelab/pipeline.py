@@ -1,6 +1,11 @@
 """The pipeline, top to bottom (shadelab.render is pipeline.render):
 
 scene -> prepare (transforms, vertex stage) -> rasterize -> Fragments -> shade -> resolve.
+
+render() runs it fused per tile (tiles.render_tiles: each tile is rasterized and its
+winners shaded while in cache).  render_via_fragments() runs the same stages one after
+the other through whole-frame Fragments, with the Numba or the NumPy reference
+rasterizer; tests check that all of them give the same image.
 """
 from __future__ import annotations
 
@@ -45,13 +50,78 @@ def render(scene: Scene | str | os.PathLike, backend: str = "cpu", max_memory: i
     if backend != "cpu":
         raise ShadelabError(f"unknown backend {backend!r}; expected cpu or gl", field="backend")
     from .prepare import prepare
+    from .raster.kernels import setup_and_bin
+    from .shading import resolve
+    from .tiles import render_tiles
     from .workspace import default
     ws = default()
-    prep = prepare(scene)
-    frags = rasterize(prep, ws)
-    color = shade(prep, frags, ws)
+    prep = prepare(scene, ws)
+    H, W = prep.height, prep.width
+    setup = list(setup_and_bin(prep.clip, _drawn_faces(prep), W, H, ws))
+    setup[3] = _face_ids(prep, setup[3])
+    face_colors, front, back = light_stage(prep)
+    final = prep.samples == 1
     out = np.empty((scene.image.height, scene.image.width, 3), np.float32)
+    color = out if final else ws.get("color", (H, W, 3), np.float32)
+    face = ws.get("frag.face", (H, W), np.int32)
+    render_tiles(*setup, prep.shading, prep.faces, prep.p, prep.n, prep.tangents, prep.uv, prep.face_obj,
+                 prep.face_mat, prep.face_front, prep.materials, prep.lights, prep.view, prep.dist_scale,
+                 prep.params, prep.tex_data, prep.tex_info, prep.two_sided, prep.tangent_space,
+                 face_colors, front, back, prep.background, final, color, face)
+    if not final:
+        resolve(color, face, prep.background, prep.samples, out)
+    return out
+
+
+def _drawn_faces(prep) -> np.ndarray:
+    return prep.faces[prep.draw] if len(prep.draw) != len(prep.faces) else prep.faces
+
+
+def _face_ids(prep, raster_face: np.ndarray) -> np.ndarray:
+    """Raster triangles' face numbers in the drawn list -> prep.faces numbers (-1 stays)."""
+    if len(prep.draw) == len(prep.faces):
+        return raster_face
+    return np.where(raster_face >= 0, prep.draw[np.maximum(raster_face, 0)], -1)
+
+
+def light_stage(prep):
+    """The lighting done before rasterizing: (face colours (F, 3) for flat, front and back vertex
+    colours (V, 9) for Gouraud); arrays of no rows where the mode does not use them."""
+    from . import shading as sh
+    from .prepare import FLAT, GOURAUD
+    common = (prep.materials, prep.lights, prep.view, prep.dist_scale, prep.params, prep.tex_data, prep.tex_info)
+    face_colors = np.zeros((0, 3))
+    front = back = np.zeros((0, 9))
+    if prep.shading == FLAT:
+        face_colors = np.empty((len(prep.faces), 3))
+        sh.light_faces(prep.p, prep.n, prep.tangents, prep.uv, prep.faces, prep.face_obj, prep.face_mat,
+                       prep.face_front, *common, prep.two_sided, prep.tangent_space, prep.provoking, face_colors)
+    elif prep.shading == GOURAUD:
+        front = np.empty((len(prep.p), 9))
+        sh.light_vertices(prep.p, prep.n, prep.tangents, prep.uv, prep.vert_obj, prep.vert_mat, *common,
+                          False, prep.tangent_space, front)
+        back = front
+        if prep.two_sided:
+            back = np.empty((len(prep.p), 9))
+            sh.light_vertices(prep.p, prep.n, prep.tangents, prep.uv, prep.vert_obj, prep.vert_mat, *common,
+                              True, prep.tangent_space, back)
+    return face_colors, front, back
+
+
+def render_via_fragments(scene: Scene, reference: bool = False) -> np.ndarray:
+    """The same image as render(), stage by stage through Fragments (reference: the NumPy rasterizer)."""
+    from .prepare import prepare
     from .shading import resolve
+    prep = prepare(scene)
+    if reference:
+        from .raster.reference import rasterize_reference
+        frags = rasterize_reference(prep.clip, _drawn_faces(prep), prep.width, prep.height)
+        face = np.where(frags.face >= 0, _face_ids(prep, np.arange(len(prep.draw)))[np.maximum(frags.face, 0)], -1)
+        frags = type(frags)(face.astype(np.int32), frags.bary, frags.depth)
+    else:
+        frags = rasterize(prep)
+    color = shade(prep, frags)
+    out = np.empty((scene.image.height, scene.image.width, 3), np.float32)
     resolve(color, frags.face, prep.background, prep.samples, out)
     return out
 
@@ -62,9 +132,8 @@ def rasterize(prep, ws=None):
     ws: a workspace.Workspace to reuse buffers from (the Fragments live there until its next frame).
     """
     from .raster.kernels import rasterize as raster
-    culled = len(prep.draw) != len(prep.faces)
-    frags = raster(prep.clip, prep.faces[prep.draw] if culled else prep.faces, prep.width, prep.height, ws)
-    if culled:
+    frags = raster(prep.clip, _drawn_faces(prep), prep.width, prep.height, ws)
+    if len(prep.draw) != len(prep.faces):
         face = np.where(frags.face >= 0, prep.draw[np.maximum(frags.face, 0)], -1).astype(np.int32)
         frags = type(frags)(face, frags.bary, frags.depth)
     return frags
@@ -77,21 +146,11 @@ def shade(prep, frags, ws=None) -> np.ndarray:
     from .workspace import fresh
     H, W = frags.face.shape
     out = (ws or fresh()).get("color", (H, W, 3), np.float32)
+    face_colors, front, back = light_stage(prep)
     common = (prep.materials, prep.lights, prep.view, prep.dist_scale, prep.params, prep.tex_data, prep.tex_info)
     if prep.shading == FLAT:
-        colors = np.zeros((len(prep.faces), 3))
-        sh.light_faces(prep.p, prep.n, prep.tangents, prep.uv, prep.faces, prep.face_obj, prep.face_mat,
-                       prep.face_front, *common, prep.two_sided, prep.tangent_space, prep.provoking, colors)
-        sh.shade_flat(frags.face, colors, out)
+        sh.shade_flat(frags.face, face_colors, out)
     elif prep.shading == GOURAUD:
-        front = np.zeros((len(prep.p), 9))
-        sh.light_vertices(prep.p, prep.n, prep.tangents, prep.uv, prep.vert_obj, prep.vert_mat, *common,
-                          False, prep.tangent_space, front)
-        back = front
-        if prep.two_sided:
-            back = np.zeros((len(prep.p), 9))
-            sh.light_vertices(prep.p, prep.n, prep.tangents, prep.uv, prep.vert_obj, prep.vert_mat, *common,
-                              True, prep.tangent_space, back)
         sh.shade_gouraud(frags.face, frags.bary, prep.faces, prep.uv, prep.face_mat, prep.face_front,
                          prep.materials, front, back, prep.two_sided, prep.tex_data, prep.tex_info, out)
     else:

@@ -145,7 +145,11 @@ def _material_row(m: Material, exponent_scale: float, textures: _Textures, phong
     return row
 
 
-def prepare(scene: Scene) -> Prepared:
+def prepare(scene: Scene, ws=None) -> Prepared:
+    """The vertex stage for a scene.  ws: a workspace.Workspace to take the big arrays from
+    (they then live until its next frame); default: fresh arrays."""
+    from .workspace import fresh
+    ws = ws or fresh()
     rs, im, cam = scene.render, scene.image, scene.camera
     width, height = im.width * im.samples, im.height * im.samples
     view_from_world = tf.view_from_world(cam)
@@ -170,10 +174,10 @@ def prepare(scene: Scene) -> Prepared:
     lights, views, scales = [], [], []
     for oi, obj in enumerate(scene.objects):
         mesh = _object_mesh(obj, scene, oi)
-        fmat = _face_materials(obj, mesh, material_id, scene, oi)
-        uses_normal_map = phong and any(mat_rows[i][NORMAL_MAP] >= 0 for i in np.unique(fmat))
+        fmat, used = _face_materials(obj, mesh, material_id, scene, oi)
+        uses_normal_map = phong and any(mat_rows[i][NORMAL_MAP] >= 0 for i in used)
         tangents = mesh.vertex_tangents() if (need_tangents or uses_normal_map) else None
-        positions, faces, normals, uvs, tangents, vmat = _split_by_material(mesh, fmat, tangents)
+        positions, faces, normals, uvs, tangents, vmat = _split_by_material(mesh, fmat, used, tangents)
         world_from_object = tf.world_from_object(obj)
         if rs.space == "object":
             frame_from_object, frame_from_world = np.eye(4), _inverse(world_from_object, scene, oi)
@@ -193,11 +197,12 @@ def prepare(scene: Scene) -> Prepared:
 
     V = sum(len(p[0]) for p in parts)
     F = sum(len(p[1]) for p in parts)
-    clip, p_frame, n_frame = np.empty((V, 4)), np.empty((V, 3)), np.empty((V, 3))
-    t_frame, uv = np.empty((V, 4)), np.zeros((V, 2))
-    vert_obj, vert_mat = np.empty(V, np.int32), np.empty(V, np.int32)
-    faces_all, face_obj, face_mat = np.empty((F, 3), np.int64), np.empty(F, np.int32), np.empty(F, np.int32)
-    face_front = np.empty(F, np.bool_)
+    clip, p_frame = ws.get("prep.clip", (V, 4), np.float64), ws.get("prep.p", (V, 3), np.float64)
+    n_frame, t_frame = ws.get("prep.n", (V, 3), np.float64), ws.get("prep.t", (V, 4), np.float64)
+    uv = ws.get("prep.uv", (V, 2), np.float64)
+    vert_obj, vert_mat = ws.get("prep.vobj", (V,), np.int32), ws.get("prep.vmat", (V,), np.int32)
+    faces_all, face_obj = ws.get("prep.faces", (F, 3), np.int64), ws.get("prep.fobj", (F,), np.int32)
+    face_mat, face_front = ws.get("prep.fmat", (F,), np.int32), ws.get("prep.front", (F,), np.bool_)
     vo = fo = 0
     no_tangents = np.zeros((0, 4))
     for oi, (positions, faces, normals, uvs, tangents, fmat, vmat, world_from_object, frame_from_object) \
@@ -208,8 +213,7 @@ def prepare(scene: Scene) -> Prepared:
                            clip_from_view @ view_from_object, frame_from_object,
                            tf.normal_matrix(frame_from_object), vo, clip, p_frame, n_frame, t_frame)
         face_facing(positions, faces, view_from_object, cam.projection == "perspective", fo, face_front)
-        if uvs is not None:
-            uv[vo:vo + nv] = uvs
+        uv[vo:vo + nv] = uvs if uvs is not None else 0.0
         vert_obj[vo:vo + nv], vert_mat[vo:vo + nv] = oi, vmat
         faces_all[fo:fo + nf] = faces + vo
         face_obj[fo:fo + nf], face_mat[fo:fo + nf] = oi, fmat
@@ -252,26 +256,26 @@ def _object_mesh(obj, scene: Scene, oi: int) -> Mesh:
         raise
 
 
-def _face_materials(obj, mesh: Mesh, material_id, scene: Scene, oi: int) -> np.ndarray:
-    """(F,) material row of each face: the object's material replaces the mesh's own entirely."""
+def _face_materials(obj, mesh: Mesh, material_id, scene: Scene, oi: int):
+    """((F,) material row of each face, the rows used): the object's material replaces the mesh's own."""
     try:
-        if obj.material is not None:
-            return np.full(len(mesh.faces), material_id(obj.material), np.int32)
-        if not mesh.materials:
-            return np.full(len(mesh.faces), material_id(None), np.int32)
+        if obj.material is not None or not mesh.materials:
+            m = material_id(obj.material)
+            return np.full(len(mesh.faces), m, np.int32), np.array([m], np.int32)
         ids = np.array([material_id(m) for m in mesh.materials], np.int32)
-        return ids[mesh.face_material]
+        if "used_materials" not in mesh._cache:
+            mesh._cache["used_materials"] = np.unique(mesh.face_material)
+        return ids[mesh.face_material], np.unique(ids[mesh._cache["used_materials"]])
     except ShadelabError as e:
         raise ShadelabError(e.reason, file=e.file or scene.source,
                             field=f"objects[{oi}].material.{(e.field or '').split('.')[-1]}") from None
 
 
-def _split_by_material(mesh: Mesh, fmat: np.ndarray, tangents):
+def _split_by_material(mesh: Mesh, fmat: np.ndarray, used: np.ndarray, tangents):
     """Vertices shared by faces of different materials are split, so each vertex has one material.
 
     Returns positions, faces, normals, uvs, tangents, vertex materials (V,).
     """
-    used = np.unique(fmat)
     if len(used) <= 1:
         vmat = np.full(len(mesh.positions), used[0] if len(used) else 0, np.int32)
         return mesh.positions, mesh.faces, mesh.normals, mesh.uvs, tangents, vmat

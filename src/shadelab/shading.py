@@ -125,48 +125,84 @@ def _texel_factor(mat, tex_data, tex_info, u, v):
     return sample_texture(tex_data, tex_info, tid, u, v)
 
 
+@njit(cache=True, inline="always")
+def phong_pixel(f, b0, b1, b2, faces, p, n, tan, uv, face_obj, face_mat, face_front, materials, lights, views,
+                dist_scale, params, tex_data, tex_info, two_sided, tangent_space, use_tangents, use_uv, scratch):
+    """Phong at one sample of face f with perspective-correct barycentrics b: interpolate p, n
+    (vertex normals are unit), T and uv (only where something reads them), light.  Returns rgb."""
+    i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
+    px = b0 * p[i0, 0] + b1 * p[i1, 0] + b2 * p[i2, 0]
+    py = b0 * p[i0, 1] + b1 * p[i1, 1] + b2 * p[i2, 1]
+    pz = b0 * p[i0, 2] + b1 * p[i1, 2] + b2 * p[i2, 2]
+    nx = b0 * n[i0, 0] + b1 * n[i1, 0] + b2 * n[i2, 0]
+    ny = b0 * n[i0, 1] + b1 * n[i1, 1] + b2 * n[i2, 1]
+    nz = b0 * n[i0, 2] + b1 * n[i1, 2] + b2 * n[i2, 2]
+    tx = ty = tz = u = v = 0.0
+    if use_tangents:
+        tx = b0 * tan[i0, 0] + b1 * tan[i1, 0] + b2 * tan[i2, 0]
+        ty = b0 * tan[i0, 1] + b1 * tan[i1, 1] + b2 * tan[i2, 1]
+        tz = b0 * tan[i0, 2] + b1 * tan[i1, 2] + b2 * tan[i2, 2]
+    if use_uv:
+        u = b0 * uv[i0, 0] + b1 * uv[i1, 0] + b2 * uv[i2, 0]
+        v = b0 * uv[i0, 1] + b1 * uv[i1, 1] + b2 * uv[i2, 1]
+    mat = materials[face_mat[f]]
+    back = two_sided and not face_front[f]
+    er, eg, eb, ar, ag, ab, sr, sg, sb = shade_surface(
+        px, py, pz, nx, ny, nz, tx, ty, tz, tan[i0, 3], u, v, face_obj[f], mat, back, tangent_space,
+        lights, views, dist_scale, params, tex_data, tex_info, scratch)
+    tr, tg, tb = _texel_factor(mat, tex_data, tex_info, u, v)
+    return er + tr * ar + sr, eg + tg * ag + sg, eb + tb * ab + sb
+
+
+@njit(cache=True, inline="always")
+def gouraud_pixel(f, b0, b1, b2, faces, uv, face_mat, face_front, materials, front_colors, back_colors,
+                  two_sided, tex_data, tex_info):
+    """Gouraud at one sample: the three parts of the vertex colours interpolated apart; the texel
+    multiplies the middle one.  Returns rgb."""
+    i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
+    col = back_colors if (two_sided and not face_front[f]) else front_colors
+    mat = materials[face_mat[f]]
+    tr = tg = tb = 1.0
+    if mat[DIFFUSE_MAP] >= 0:
+        u = b0 * uv[i0, 0] + b1 * uv[i1, 0] + b2 * uv[i2, 0]
+        v = b0 * uv[i0, 1] + b1 * uv[i1, 1] + b2 * uv[i2, 1]
+        tr, tg, tb = _texel_factor(mat, tex_data, tex_info, u, v)
+    r = (b0 * col[i0, 0] + b1 * col[i1, 0] + b2 * col[i2, 0]
+         + tr * (b0 * col[i0, 3] + b1 * col[i1, 3] + b2 * col[i2, 3])
+         + b0 * col[i0, 6] + b1 * col[i1, 6] + b2 * col[i2, 6])
+    g = (b0 * col[i0, 1] + b1 * col[i1, 1] + b2 * col[i2, 1]
+         + tg * (b0 * col[i0, 4] + b1 * col[i1, 4] + b2 * col[i2, 4])
+         + b0 * col[i0, 7] + b1 * col[i1, 7] + b2 * col[i2, 7])
+    b = (b0 * col[i0, 2] + b1 * col[i1, 2] + b2 * col[i2, 2]
+         + tb * (b0 * col[i0, 5] + b1 * col[i1, 5] + b2 * col[i2, 5])
+         + b0 * col[i0, 8] + b1 * col[i1, 8] + b2 * col[i2, 8])
+    return r, g, b
+
+
+@njit(cache=True)
+def uses_maps(materials, tangent_space):
+    """(use_tangents, use_uv): whether any material reads tangents or texture coordinates."""
+    nmap = np.any(materials[:, NORMAL_MAP] >= 0)
+    return tangent_space or nmap, nmap or np.any(materials[:, DIFFUSE_MAP] >= 0)
+
+
 @njit(parallel=True, cache=True)
 def shade_phong(face, bary, faces, p, n, tan, uv, face_obj, face_mat, face_front, materials, lights, views,
                 dist_scale, params, tex_data, tex_info, two_sided, tangent_space, out):
-    """Per pixel: interpolate p, n (vertex normals are unit), T, uv; light; write out (H, W, 3).
-
-    T and uv are interpolated only where something reads them (tangent space, maps).
-    """
-    use_tangents = tangent_space or np.any(materials[:, NORMAL_MAP] >= 0)
-    use_uv = np.any(materials[:, NORMAL_MAP] >= 0) or np.any(materials[:, DIFFUSE_MAP] >= 0)
+    """Per covered sample of Fragments (face, bary): phong_pixel into out (H, W, 3)."""
     H, W = face.shape
     L = lights.shape[1]
+    use_tangents, use_uv = uses_maps(materials, tangent_space)
     for y in prange(H):
         scratch = np.empty((L + 1, LIGHT_FIELDS))
         for x in range(W):
             f = face[y, x]
             if f < 0:
                 continue
-            b0, b1, b2 = bary[y, x, 0], bary[y, x, 1], bary[y, x, 2]
-            i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
-            px = b0 * p[i0, 0] + b1 * p[i1, 0] + b2 * p[i2, 0]
-            py = b0 * p[i0, 1] + b1 * p[i1, 1] + b2 * p[i2, 1]
-            pz = b0 * p[i0, 2] + b1 * p[i1, 2] + b2 * p[i2, 2]
-            nx = b0 * n[i0, 0] + b1 * n[i1, 0] + b2 * n[i2, 0]
-            ny = b0 * n[i0, 1] + b1 * n[i1, 1] + b2 * n[i2, 1]
-            nz = b0 * n[i0, 2] + b1 * n[i1, 2] + b2 * n[i2, 2]
-            tx = ty = tz = u = v = 0.0
-            if use_tangents:
-                tx = b0 * tan[i0, 0] + b1 * tan[i1, 0] + b2 * tan[i2, 0]
-                ty = b0 * tan[i0, 1] + b1 * tan[i1, 1] + b2 * tan[i2, 1]
-                tz = b0 * tan[i0, 2] + b1 * tan[i1, 2] + b2 * tan[i2, 2]
-            if use_uv:
-                u = b0 * uv[i0, 0] + b1 * uv[i1, 0] + b2 * uv[i2, 0]
-                v = b0 * uv[i0, 1] + b1 * uv[i1, 1] + b2 * uv[i2, 1]
-            mat = materials[face_mat[f]]
-            back = two_sided and not face_front[f]
-            er, eg, eb, ar, ag, ab, sr, sg, sb = shade_surface(
-                px, py, pz, nx, ny, nz, tx, ty, tz, tan[i0, 3], u, v, face_obj[f], mat, back, tangent_space,
-                lights, views, dist_scale, params, tex_data, tex_info, scratch)
-            tr, tg, tb = _texel_factor(mat, tex_data, tex_info, u, v)
-            out[y, x, 0] = er + tr * ar + sr
-            out[y, x, 1] = eg + tg * ag + sg
-            out[y, x, 2] = eb + tb * ab + sb
+            out[y, x, 0], out[y, x, 1], out[y, x, 2] = phong_pixel(
+                f, bary[y, x, 0], bary[y, x, 1], bary[y, x, 2], faces, p, n, tan, uv, face_obj, face_mat,
+                face_front, materials, lights, views, dist_scale, params, tex_data, tex_info, two_sided,
+                tangent_space, use_tangents, use_uv, scratch)
 
 
 @njit(parallel=True, cache=True)
@@ -187,26 +223,16 @@ def light_vertices(p, n, tan, uv, vert_obj, vert_mat, materials, lights, views, 
 @njit(parallel=True, cache=True)
 def shade_gouraud(face, bary, faces, uv, face_mat, face_front, materials, front_colors, back_colors,
                   two_sided, tex_data, tex_info, out):
-    """Per pixel: interpolate the three parts of the vertex colours; the texel multiplies the middle one."""
+    """Per covered sample of Fragments (face, bary): gouraud_pixel into out (H, W, 3)."""
     H, W = face.shape
     for y in prange(H):
         for x in range(W):
             f = face[y, x]
             if f < 0:
                 continue
-            b0, b1, b2 = bary[y, x, 0], bary[y, x, 1], bary[y, x, 2]
-            i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
-            col = back_colors if (two_sided and not face_front[f]) else front_colors
-            mat = materials[face_mat[f]]
-            u = b0 * uv[i0, 0] + b1 * uv[i1, 0] + b2 * uv[i2, 0]
-            v = b0 * uv[i0, 1] + b1 * uv[i1, 1] + b2 * uv[i2, 1]
-            tr, tg, tb = _texel_factor(mat, tex_data, tex_info, u, v)
-            for c in range(3):
-                e = b0 * col[i0, c] + b1 * col[i1, c] + b2 * col[i2, c]
-                a = b0 * col[i0, 3 + c] + b1 * col[i1, 3 + c] + b2 * col[i2, 3 + c]
-                s = b0 * col[i0, 6 + c] + b1 * col[i1, 6 + c] + b2 * col[i2, 6 + c]
-                t = tr if c == 0 else (tg if c == 1 else tb)
-                out[y, x, c] = e + t * a + s
+            out[y, x, 0], out[y, x, 1], out[y, x, 2] = gouraud_pixel(
+                f, bary[y, x, 0], bary[y, x, 1], bary[y, x, 2], faces, uv, face_mat, face_front, materials,
+                front_colors, back_colors, two_sided, tex_data, tex_info)
 
 
 @njit(parallel=True, cache=True)

@@ -152,6 +152,20 @@ def perspective_bary(xy, invw, t, px, py):
     return q0 * r, q1 * r, q2 * r
 
 
+@njit(cache=True, inline="always")
+def winner_bary(xy, invw, clip_index, clip_bary, t, px, py):
+    """Perspective-correct barycentrics of pixel point (px, py) w.r.t. the vertices of the *face*
+    raster triangle t came from (through its clip barycentrics when it was clipped)."""
+    b0, b1, b2 = perspective_bary(xy, invw, t, px, py)
+    c = clip_index[t]
+    if c >= 0:
+        cb = clip_bary[c]
+        b0, b1, b2 = (b0 * cb[0, 0] + b1 * cb[1, 0] + b2 * cb[2, 0],
+                      b0 * cb[0, 1] + b1 * cb[1, 1] + b2 * cb[2, 1],
+                      b0 * cb[0, 2] + b1 * cb[1, 2] + b2 * cb[2, 2])
+    return b0, b1, b2
+
+
 @njit(parallel=True, cache=True)
 def raster_tiles(xy, z, invw, face, clip_index, clip_bary, bounds, starts, items, tiles_x,
                  out_face, out_bary, out_depth):
@@ -174,13 +188,8 @@ def raster_tiles(xy, z, invw, face, clip_index, clip_bary, bounds, starts, items
                     out_bary[y, x, 0] = out_bary[y, x, 1] = out_bary[y, x, 2] = 0.0
                     out_depth[y, x] = 1.0
                     continue
-                b0, b1, b2 = perspective_bary(xy, invw, t, x * SUBPIXEL + HALF, y * SUBPIXEL + HALF)
-                c = clip_index[t]
-                if c >= 0:
-                    cb = clip_bary[c]
-                    b0, b1, b2 = (b0 * cb[0, 0] + b1 * cb[1, 0] + b2 * cb[2, 0],
-                                  b0 * cb[0, 1] + b1 * cb[1, 1] + b2 * cb[2, 1],
-                                  b0 * cb[0, 2] + b1 * cb[1, 2] + b2 * cb[2, 2])
+                b0, b1, b2 = winner_bary(xy, invw, clip_index, clip_bary, t, x * SUBPIXEL + HALF,
+                                         y * SUBPIXEL + HALF)
                 out_face[y, x] = face[t]
                 out_bary[y, x, 0] = b0
                 out_bary[y, x, 1] = b1
@@ -188,15 +197,10 @@ def raster_tiles(xy, z, invw, face, clip_index, clip_bary, bounds, starts, items
                 out_depth[y, x] = depth[j]
 
 
-def rasterize(clip: np.ndarray, faces: np.ndarray, width: int, height: int, ws=None) -> Fragments:
-    """Clip-space vertices (V, 4) and faces (F, 3) -> Fragments of a width x height frame.
-
-    ws: a workspace.Workspace for the buffers; the Fragments then live in it until its next
-    frame.  Default: fresh arrays.
-    """
-    from ..workspace import fresh
+def setup_and_bin(clip: np.ndarray, faces: np.ndarray, width: int, height: int, ws):
+    """Triangle setup and tile lists: (xy, z, invw, face, clip_index, clip_bary, bounds, starts, items,
+    tiles_x), the inputs of raster_tiles and tiles.render_tiles."""
     from .setup import setup_triangles
-    ws = ws or fresh()
     xy, z, invw, face, ci, cb = setup_triangles(np.ascontiguousarray(clip, np.float64),
                                                 np.ascontiguousarray(faces, np.int64), width, height, ws)
     tiles_x, tiles_y = (width + TILE - 1) // TILE, (height + TILE - 1) // TILE
@@ -209,8 +213,20 @@ def rasterize(clip: np.ndarray, faces: np.ndarray, width: int, height: int, ws=N
     total = bin_offsets(counts, offsets, starts)
     items = ws.get("bin.items", (total,), np.int64)
     bin_fill(bounds, tiles_x, offsets, items)
+    return xy, z, invw, face, ci, cb, bounds, starts, items, tiles_x
+
+
+def rasterize(clip: np.ndarray, faces: np.ndarray, width: int, height: int, ws=None) -> Fragments:
+    """Clip-space vertices (V, 4) and faces (F, 3) -> Fragments of a width x height frame.
+
+    ws: a workspace.Workspace for the buffers; the Fragments then live in it until its next
+    frame.  Default: fresh arrays.
+    """
+    from ..workspace import fresh
+    ws = ws or fresh()
+    setup = setup_and_bin(clip, faces, width, height, ws)
     out = Fragments(ws.get("frag.face", (height, width), np.int32),
                     ws.get("frag.bary", (height, width, 3), np.float32),
                     ws.get("frag.depth", (height, width), np.float32))
-    raster_tiles(xy, z, invw, face, ci, cb, bounds, starts, items, tiles_x, out.face, out.bary, out.depth)
+    raster_tiles(*setup, out.face, out.bary, out.depth)
     return out

@@ -152,6 +152,21 @@ def emit_triangles(clip, faces, width, height, code_or, slots, start, cstart, xy
                        clip_bary, start[f], cstart[f])
 
 
+@njit(cache=True)
+def slot_starts(slots, start, cstart):
+    """Prefix sums: each face's first raster slot and first clip-barycentric row.
+    Returns (total slots, clipped faces)."""
+    t = 0
+    c = 0
+    for f in range(slots.shape[0]):
+        start[f] = t
+        cstart[f] = c * MAX_PIECES
+        t += slots[f]
+        if slots[f] == MAX_PIECES:
+            c += 1
+    return t, c
+
+
 def setup_triangles(clip, faces, width, height, ws=None):
     """See module docstring.  Returns (xy, z, invw, face, clip_index, clip_bary).
 
@@ -165,12 +180,9 @@ def setup_triangles(clip, faces, width, height, ws=None):
     code_or = ws.get("setup.code_or", (F,), np.int64)
     slots = ws.get("setup.slots", (F,), np.int64)
     classify_faces(clip, faces, width, height, code_or, slots)
-    ends = np.cumsum(slots)
-    start = ends - slots
-    clipped = slots == MAX_PIECES
-    cstart = (np.cumsum(clipped) - clipped) * MAX_PIECES
-    T = int(ends[-1]) if F else 0
-    n_clip = int(np.count_nonzero(clipped))
+    start = ws.get("setup.start", (F,), np.int64)
+    cstart = ws.get("setup.cstart", (F,), np.int64)
+    T, n_clip = slot_starts(slots, start, cstart)
     xy = ws.get("setup.xy", (T, 3, 2), np.float64)
     z = ws.get("setup.z", (T, 3), np.float64)
     invw = ws.get("setup.invw", (T, 3), np.float64)
