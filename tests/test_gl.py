@@ -318,3 +318,56 @@ def test_cpu_backend_never_imports_moderngl(tmp_path):
             "assert not bad, bad")
     r = subprocess.run([sys.executable, "-c", code, _scene_file(tmp_path)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
+
+
+# --------------------------------------------------------------------------- the resident scene
+
+def test_changed_scene_never_shows_a_stale_image(gl, maps):
+    """Render A, then a modified copy B (camera, a light, a material, shading), then A again: every
+    frame matches the CPU, so data kept on the GPU for A is never shown for B or vice versa."""
+    import dataclasses
+    from shadelab.mesh import primitive
+    mesh = primitive("sphere", {"rings": 12, "segments": 20})
+    mat = Material(diffuse=(0.8, 0.3, 0.2), specular=(0.5, 0.5, 0.5), shininess=20)
+    a = Scene(objects=(Object(mesh=mesh, material=mat),
+                       Object(primitive="cube", translate=(0.9, 0.0, -0.5), scale=(0.4, 0.4, 0.4))),
+              lights=(Light(type="point", position=(1, 1.5, 2.5)),),
+              camera=Camera(eye=(0, 0.3, 3.2)), image=ImageSettings(width=80, height=64, background=BACKGROUND),
+              render=RenderSettings(shading="phong"))
+    b_light = dataclasses.replace(a, lights=(Light(type="point", position=(-1.5, 0.5, 2.0), diffuse=(0.3, 0.9, 0.4)),))
+    b_mat = dataclasses.replace(a, objects=(Object(mesh=mesh, material=dataclasses.replace(mat, diffuse=(0.1, 0.2, 0.9))),
+                                            a.objects[1]))
+    b_cam = dataclasses.replace(a, camera=Camera(eye=(0.8, 0.0, 3.0)))
+    b_mesh = dataclasses.replace(a, objects=(Object(mesh=primitive("torus", {"rings": 10, "segments": 14}),
+                                                    material=mat), a.objects[1]))
+    b_tex = dataclasses.replace(a, objects=(Object(mesh=mesh, material=dataclasses.replace(mat, diffuse_map=maps[0])),
+                                            a.objects[1]))
+    b_flat = dataclasses.replace(a, render=RenderSettings(shading="flat"))
+    b_size = dataclasses.replace(a, image=ImageSettings(width=48, height=48, samples=2, background=BACKGROUND))
+    a_img = None
+    for b in (b_light, b_mat, b_cam, b_mesh, b_tex, b_flat, b_size):
+        first, _ = assert_parity(a)
+        _, b_img = assert_parity(b)
+        again = shadelab.render(a, backend="gl")
+        assert differences(first, again)[0] <= MAX_FRAC_GT2
+        if b_img.shape == again.shape:
+            assert differences(b_img, again)[0] > 0.001                # B really differs from A
+        a_img = again if a_img is None else a_img
+        assert np.array_equal(a_img, again)                             # A is the same image every time
+
+
+def test_changed_texture_file_is_reread(gl, tmp_path):
+    """A map file rewritten between two frames of an equal Scene: the second frame shows the new map."""
+    from PIL import Image
+    path = tmp_path / "m.png"
+    Image.fromarray(np.full((4, 4, 3), 250, np.uint8), "RGB").save(path)
+    sc = Scene(objects=(Object(primitive="plane", params={"segments": 2}, rotate=(70, 0, 0),
+                               material=Material(diffuse_map=str(path))),),
+               lights=(Light(type="directional", direction=(0, -0.3, -1)),), camera=Camera(eye=(0, 0, 3)),
+               image=ImageSettings(width=48, height=48, background=BACKGROUND))
+    _, bright = assert_parity(sc)
+    st = os.stat(path)
+    Image.fromarray(np.full((4, 4, 3), 20, np.uint8), "RGB").save(path)
+    os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))         # a new mtime even on coarse clocks
+    _, dark = assert_parity(sc)
+    assert differences(bright, dark)[0] > 0.05

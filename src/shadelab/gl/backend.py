@@ -55,7 +55,13 @@ def get_context():
 
 
 def release_context() -> None:
-    """Drop the cached context (the next render makes a new one)."""
+    """Drop the cached context and everything on it (the next render makes a new one)."""
+    try:
+        _drop_scene()
+        _release_target()
+    except Exception:  # noqa: BLE001
+        _state.pop("scene", None)
+        _state.pop("target", None)
     ctx = _state.pop("ctx", None)
     _state.pop("programs", None)
     if ctx is not None:
@@ -122,6 +128,26 @@ def _vertex_attributes(prep) -> dict[str, tuple[np.ndarray, str]]:
             "in_mat": per_face_int(prep.face_mat[prep.draw]), "in_back": per_face_int(back)}
 
 
+# RGBA texel layouts of a material / light row (the chunks material.glsl and light.glsl read them):
+# each texel is 4 fields of the packed row, -1 = a zero pad.
+def _texel_layout():
+    from ..lighting import DIFFUSE_MAP, KA, KD, KE, KS, NORMAL_MAP, SHININESS
+    from ..lights import AMB, ATT, COS_CUTOFF, DIF, DIR, POS, SPE, SPOT_EXP, TYPE
+    mat = [KA, KA + 1, KA + 2, SHININESS, KD, KD + 1, KD + 2, DIFFUSE_MAP,
+           KS, KS + 1, KS + 2, NORMAL_MAP, KE, KE + 1, KE + 2, -1]
+    light = [POS, POS + 1, POS + 2, TYPE, DIR, DIR + 1, DIR + 2, COS_CUTOFF, AMB, AMB + 1, AMB + 2, SPOT_EXP,
+             DIF, DIF + 1, DIF + 2, -1, SPE, SPE + 1, SPE + 2, -1, ATT, ATT + 1, ATT + 2, -1]
+    return np.array(mat), np.array(light)
+
+
+def _repack(rows: np.ndarray, layout: np.ndarray) -> np.ndarray:
+    """rows (R, fields) -> (R, len(layout)): column k is field layout[k], or 0 where layout[k] < 0."""
+    rows = np.asarray(rows, np.float64)
+    out = rows[:, np.maximum(layout, 0)]
+    out[:, layout < 0] = 0.0
+    return out
+
+
 def _table_texture(ctx, rows: np.ndarray, components: int = 1, dtype: str = "f4"):
     """A 2D texture holding one row per record (at least 1 x 1), read with texelFetch."""
     rows = np.asarray(rows)
@@ -164,19 +190,148 @@ def _atlas_texture(ctx, tex_data: np.ndarray):
     return tex
 
 
-def render_samples(prep):
+def _pow2(n: int) -> int:
+    return 1 << max(0, int(n) - 1).bit_length()
+
+
+def _uniform_budget(ctx) -> int:
+    """vec4s of uniform storage the tables may take in each stage (well under what GL guarantees)."""
+    info = ctx.info
+    have = min(int(info.get("GL_MAX_VERTEX_UNIFORM_VECTORS", 256)), int(info.get("GL_MAX_FRAGMENT_UNIFORM_VECTORS", 256)))
+    return min(1024, have - 64)
+
+
+def _tables(prep) -> dict[str, np.ndarray]:
+    """The per-object / per-material lookup tables, float32, one row per record (texel layouts above)."""
+    mat_layout, light_layout = _texel_layout()
+    return {"lights": _f4(_repack(prep.lights.reshape(-1, prep.lights.shape[-1]), light_layout)),
+            "materials": _f4(_repack(prep.materials, mat_layout)),
+            "views": _f4(np.concatenate([prep.view, prep.dist_scale[:, None]], 1))}
+
+
+def shading_key(prep, uniform_budget: int = 0) -> ShadingKey:
+    """The program for prep.  uniform_budget: vec4s the tables may take as uniform arrays (0: textures)."""
+    from ..lighting import ATT_AMBIENT, BLINN, DIFFUSE_MAP, LOCAL_VIEWER, NORMAL_MAP
+    from ..prepare import PHONG
+    mats = prep.materials
+    n_obj, n_lights = int(prep.lights.shape[0]), int(prep.lights.shape[1])
+    light_rows, mat_rows, view_rows = _pow2(6 * n_obj * n_lights), _pow2(4 * len(mats)), _pow2(n_obj)
+    uniform = light_rows + mat_rows + view_rows <= uniform_budget
+    return ShadingKey(
+        shading=int(prep.shading), blinn=bool(prep.params[BLINN]), local_viewer=bool(prep.params[LOCAL_VIEWER]),
+        att_ambient=bool(prep.params[ATT_AMBIENT]), two_sided=bool(prep.two_sided),
+        tangent_space=bool(prep.tangent_space),
+        normal_maps=bool(prep.shading == PHONG and np.any(mats[:, NORMAL_MAP] >= 0)),
+        diffuse_maps=bool(np.any(mats[:, DIFFUSE_MAP] >= 0)),
+        n_lights=n_lights, uniform_tables=uniform,
+        light_rows=light_rows if uniform else 0, mat_rows=mat_rows if uniform else 0,
+        view_rows=view_rows if uniform else 0, one_object=n_obj == 1, one_material=len(mats) == 1)
+
+
+class _Resident:
+    """What one prepared scene leaves on the GPU: its program, the vertex buffers and their vertex
+    array, and the lookup tables (as textures, or as arrays written into the program's uniforms).
+    Built once per prepared scene and reused for its later frames; release() frees it."""
+
+    UNITS = ("u_lights", "u_materials", "u_views", "u_tex_info", "u_tex_data")
+
+    def __init__(self, ctx, programs, prep):
+        self.prep = prep
+        self.key = shading_key(prep, _uniform_budget(ctx))
+        self.owned = []
+        self.vao = None
+        self.n_vertices = 3 * len(prep.draw)
+        if not self.n_vertices:
+            return
+        self.prog = prog = programs.get(self.key)
+        tables = _tables(prep)
+        self.uniforms = {}          # uniform array name -> float32 bytes (rewritten every frame: programs are shared)
+        self.textures = []          # (unit, texture, sampler name)
+        if self.key.uniform_tables:
+            for name, table in (("u_light_rows", tables["lights"]), ("u_material_rows", tables["materials"]),
+                                ("u_view_rows", tables["views"])):
+                if name in prog:
+                    n = prog[name].array_length          # the active length (the compiler may trim unused tail)
+                    data = np.zeros((n, 4), np.float32)
+                    flat = table.reshape(-1, 4)[:n]
+                    data[:len(flat)] = flat
+                    self.uniforms[name] = data.tobytes()
+        units = {"u_lights": (tables["lights"], 4, "f4"), "u_materials": (tables["materials"], 4, "f4"),
+                 "u_views": (tables["views"], 4, "f4"),
+                 "u_tex_info": (np.concatenate([prep.tex_info, np.zeros((len(prep.tex_info), 1))], 1)
+                                .astype(np.int32), 4, "i4")}
+        for unit, name in enumerate(self.UNITS):
+            if name not in prog:
+                continue
+            tex = _atlas_texture(ctx, prep.tex_data) if name == "u_tex_data" else _table_texture(ctx, *units[name])
+            self.owned.append(tex)
+            self.textures.append((unit, tex, name))
+        from ..lighting import GLOBAL_AMBIENT
+        self.global_ambient = tuple(float(x) for x in prep.params[GLOBAL_AMBIENT:GLOBAL_AMBIENT + 3])
+        content = []
+        for name, (arr, fmt) in _vertex_attributes(prep).items():
+            if name in prog:
+                buf = ctx.buffer(arr)
+                self.owned.append(buf)
+                content.append((buf, fmt, name))
+        self.vao = ctx.vertex_array(prog, content)
+        self.owned.append(self.vao)
+
+    def draw(self):
+        import moderngl
+        if self.vao is None:
+            return
+        prog = self.prog
+        for unit, tex, name in self.textures:
+            tex.use(location=unit)
+            prog[name].value = unit
+        for name, data in self.uniforms.items():
+            prog[name].write(data)
+        if "u_global_ambient" in prog:
+            prog["u_global_ambient"].value = self.global_ambient
+        self.vao.render(moderngl.TRIANGLES, vertices=self.n_vertices)
+
+    def release(self):
+        for obj in reversed(self.owned):
+            obj.release()
+        self.owned = []
+        self.vao = None
+
+
+def _target(ctx, W: int, H: int):
+    """The framebuffer (RGBA32F colour + depth) of size W x H, kept across frames of that size."""
+    fb = _state.get("target")
+    if fb is not None and fb[0] == (W, H):
+        return fb[1]
+    _release_target()
+    color_rb = ctx.renderbuffer((W, H), components=4, dtype="f4")
+    depth_rb = ctx.depth_renderbuffer((W, H))
+    fbo = ctx.framebuffer(color_attachments=[color_rb], depth_attachment=depth_rb)
+    _state["target"] = ((W, H), fbo, (fbo, depth_rb, color_rb))
+    return fbo
+
+
+def _release_target():
+    fb = _state.pop("target", None)
+    if fb is not None:
+        for obj in fb[2]:
+            obj.release()
+
+
+def render_samples(prep, resident: _Resident | None = None):
     """Rasterize and shade prep on the GPU: (colour (H, W, 3) float32 unclamped, coverage (H, W) bool),
-    row 0 at the top, H x W = prep.height x prep.width (the supersampled raster)."""
+    row 0 at the top, H x W = prep.height x prep.width (the supersampled raster).
+
+    resident: prep's data already on the GPU (from an earlier frame); default: uploaded for this
+    frame and released after it."""
     import moderngl
     ctx, programs = get_context()
-    key = shading_key(prep)
     W, H = int(prep.width), int(prep.height)
-    owned = []
+    own = resident is None
+    if own:
+        resident = _Resident(ctx, programs, prep)
     try:
-        color_rb = ctx.renderbuffer((W, H), components=4, dtype="f4")
-        depth_rb = ctx.depth_renderbuffer((W, H))
-        fbo = ctx.framebuffer(color_attachments=[color_rb], depth_attachment=depth_rb)
-        owned += [color_rb, depth_rb, fbo]
+        fbo = _target(ctx, W, H)
         fbo.use()
         ctx.viewport = (0, 0, W, H)
         ctx.disable(moderngl.CULL_FACE | moderngl.BLEND)   # culling: only prep.draw faces are drawn
@@ -184,50 +339,91 @@ def render_samples(prep):
         ctx.depth_func = "<"            # at equal depth the earlier triangle stays
         ctx.front_face = "ccw"
         fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-        if len(prep.draw):
-            prog = programs.get(key)
-            units = {"u_lights": (prep.lights.reshape(-1, prep.lights.shape[-1]), 1, "f4"),
-                     "u_materials": (prep.materials, 1, "f4"),
-                     "u_views": (np.concatenate([prep.view, prep.dist_scale[:, None]], 1), 4, "f4"),
-                     "u_tex_info": (np.concatenate([prep.tex_info, np.zeros((len(prep.tex_info), 1))], 1)
-                                    .astype(np.int32), 4, "i4")}
-            for unit, name in enumerate(("u_lights", "u_materials", "u_views", "u_tex_info", "u_tex_data")):
-                if name not in prog:
-                    continue
-                if name == "u_tex_data":
-                    tex = _atlas_texture(ctx, prep.tex_data)
-                else:
-                    tex = _table_texture(ctx, *units[name])
-                owned.append(tex)
-                tex.use(location=unit)
-                prog[name].value = unit
-            if "u_global_ambient" in prog:
-                from ..lighting import GLOBAL_AMBIENT
-                prog["u_global_ambient"].value = tuple(float(x) for x in
-                                                       prep.params[GLOBAL_AMBIENT:GLOBAL_AMBIENT + 3])
-            content = []
-            for name, (arr, fmt) in _vertex_attributes(prep).items():
-                if name in prog:
-                    buf = ctx.buffer(arr.tobytes())
-                    owned.append(buf)
-                    content.append((buf, fmt, name))
-            vao = ctx.vertex_array(prog, content)
-            owned.append(vao)
-            vao.render(moderngl.TRIANGLES, vertices=3 * len(prep.draw))
+        resident.draw()
         raw = np.frombuffer(fbo.read(components=4, dtype="f4"), np.float32).reshape(H, W, 4)[::-1]
     finally:
-        for obj in reversed(owned):
-            obj.release()
+        if own:
+            resident.release()
     return np.ascontiguousarray(raw[..., :3]), raw[..., 3] > 0.5
 
 
-def render_gl(scene) -> np.ndarray:
-    """The scene rendered on the GPU: float32 (height, width, 3) linear in [0, 1], like the CPU path."""
+# ---------------------------------------------------------------- the scene cache
+def _file_stamp(path) -> tuple:
+    import os
+    try:
+        st = os.stat(path)
+        return (path, st.st_size, st.st_mtime_ns)
+    except (OSError, ValueError, TypeError):
+        return (path, None)
+
+
+def _cache_token(scene):
+    """A key under which the scene's prepared arrays and GPU data may be reused, or None (never reuse).
+
+    Reused only while the Scene compares equal (a frozen dataclass: every field; meshes given as
+    shadelab.Mesh objects by identity) and every map file it names has the same size and mtime.
+    Scenes with meshes read from files or given as trimesh objects (mutable) are never reused.
+    A Mesh is taken to be unchanged while it is the same object (as Mesh's own caches assume:
+    its arrays are not edited in place)."""
+    from ..mesh import Mesh
+    stamps = []
+    for obj in scene.objects:
+        mats = [obj.material]
+        if obj.primitive is None:
+            if not isinstance(obj.mesh, Mesh):
+                return None
+            if obj.material is None:
+                mats += list(obj.mesh.materials)
+        for m in mats:
+            if m is not None:
+                for p in (m.diffuse_map, m.normal_map):
+                    if p:
+                        stamps.append(_file_stamp(p))
+    try:
+        hash(scene)
+    except TypeError:
+        return None
+    return (scene, tuple(stamps))
+
+
+def _resident_for(scene):
+    """(prep, _Resident) for scene: the previous frame's when its cache token matches, else new
+    (the previous scene's GPU data is released first: one scene is kept at a time)."""
     from ..prepare import prepare
+    ctx, programs = get_context()
+    token = _cache_token(scene)
+    cached = _state.get("scene")
+    if cached is not None and token is not None and cached[0] == token:
+        return cached[1].prep, cached[1]
+    _drop_scene()
+    prep = prepare(scene)
+    resident = _Resident(ctx, programs, prep)
+    if token is None:
+        return prep, resident
+    _state["scene"] = (token, resident)
+    return prep, resident
+
+
+def _drop_scene():
+    cached = _state.pop("scene", None)
+    if cached is not None:
+        cached[1].release()
+
+
+def render_gl(scene) -> np.ndarray:
+    """The scene rendered on the GPU: float32 (height, width, 3) linear in [0, 1], like the CPU path.
+
+    The last scene rendered stays resident (prepared arrays, vertex buffers, tables; see _cache_token
+    for when it is reused), and so does the framebuffer of the last size; every frame still clears,
+    draws, reads back and resolves."""
     from ..shading import resolve
     get_context()               # fail early, before the CPU work, when there is no context
-    prep = prepare(scene)
-    color, covered = render_samples(prep)
+    prep, resident = _resident_for(scene)
+    try:
+        color, covered = render_samples(prep, resident)
+    finally:
+        if _state.get("scene", (None, None))[1] is not resident:
+            resident.release()
     face = np.where(covered, 0, -1).astype(np.int32)
     out = np.empty((scene.image.height, scene.image.width, 3), np.float32)
     resolve(color, face, prep.background, prep.samples, out)

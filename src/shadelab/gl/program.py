@@ -37,6 +37,13 @@ class ShadingKey:
     normal_maps: bool = False    # some material has a normal map (phong only)
     diffuse_maps: bool = False   # some material has a diffuse map
     n_lights: int = 0
+    # small tables as uniform arrays (sizes in vec4s, rounded up to powers of two); 0 = textures
+    uniform_tables: bool = False
+    light_rows: int = 0
+    mat_rows: int = 0
+    view_rows: int = 0
+    one_object: bool = False     # one object: the light/view rows are at constant indices
+    one_material: bool = False   # one material row: fetched at a constant index
 
     def defines(self) -> dict[str, int]:
         return {
@@ -46,6 +53,9 @@ class ShadingKey:
             "TANGENT_SPACE": int(self.tangent_space), "NORMAL_MAPS": int(self.normal_maps),
             "DIFFUSE_MAPS": int(self.diffuse_maps), "N_LIGHTS": int(self.n_lights),
             "LIGHT_ARRAY": max(1, int(self.n_lights)),   # GLSL has no zero-length arrays
+            "UNIFORM_TABLES": int(self.uniform_tables), "LIGHT_ROWS": max(1, self.light_rows),
+            "MAT_ROWS": max(1, self.mat_rows), "VIEW_ROWS": max(1, self.view_rows),
+            "ONE_OBJECT": int(self.one_object), "ONE_MATERIAL": int(self.one_material),
         }
 
 

@@ -1,6 +1,12 @@
-// One packed light row (lights.py), fetched from the R32F texture u_lights:
-// row obj * N_LIGHTS + i holds light i carried into object obj's lighting frame.
-#include <layouts>
+// One light (lights.py's row), fetched from the RGBA32F texture u_lights: row obj * N_LIGHTS + i
+// holds light i carried into object obj's lighting frame, as 6 texels repacked on the CPU
+// (backend._texel_layout) so one fetch brings a vector and a scalar:
+//   0: POS xyz, TYPE   1: DIR xyz, COS_CUTOFF   2: AMB rgb, SPOT_EXP   3: DIF rgb, 0   4: SPE rgb, 0
+//   5: ATT abc, 0      (the same float32 values as the packed row; 6 fetches per light instead of 21).
+// UNIFORM_TABLES (the tables fit the uniform budget): the texels live in a uniform array instead.
+#define DIRECTIONAL 0
+#define POINT 1
+#define SPOT 2
 struct Light {
     int type;
     vec3 pos;
@@ -13,27 +19,36 @@ struct Light {
     float spot_exp;
 };
 
+#if UNIFORM_TABLES
+uniform vec4 u_light_rows[LIGHT_ROWS];        // the same texels in a uniform array (small tables)
+vec4 light_texel(int row, int k) {
+    return u_light_rows[row * 6 + k];
+}
+#else
 uniform sampler2D u_lights;
-
-float light_field(int row, int field) {
-    return texelFetch(u_lights, ivec2(field, row), 0).r;
+vec4 light_texel(int row, int k) {
+    return texelFetch(u_lights, ivec2(k, row), 0);
 }
-
-vec3 light_vec3(int row, int field) {
-    return vec3(light_field(row, field), light_field(row, field + 1), light_field(row, field + 2));
-}
+#endif
 
 Light fetch_light(int obj, int i) {
+#if ONE_OBJECT
+    int row = i;                     // one object: a constant index
+#else
     int row = obj * N_LIGHTS + i;
+#endif
+    vec4 t0 = light_texel(row, 0);
+    vec4 t1 = light_texel(row, 1);
+    vec4 t2 = light_texel(row, 2);
     Light lt;
-    lt.type = int(light_field(row, TYPE));
-    lt.pos = light_vec3(row, POS);
-    lt.dir = light_vec3(row, DIR);
-    lt.amb = light_vec3(row, AMB);
-    lt.dif = light_vec3(row, DIF);
-    lt.spe = light_vec3(row, SPE);
-    lt.att = light_vec3(row, ATT);
-    lt.cos_cutoff = light_field(row, COS_CUTOFF);
-    lt.spot_exp = light_field(row, SPOT_EXP);
+    lt.type = int(t0.w);
+    lt.pos = t0.xyz;
+    lt.dir = t1.xyz;
+    lt.cos_cutoff = t1.w;
+    lt.amb = t2.xyz;
+    lt.spot_exp = t2.w;
+    lt.dif = light_texel(row, 3).xyz;
+    lt.spe = light_texel(row, 4).xyz;
+    lt.att = light_texel(row, 5).xyz;
     return lt;
 }

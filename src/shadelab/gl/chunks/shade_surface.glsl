@@ -1,13 +1,28 @@
 // shading.shade_surface: light one surface point (the lighting frame; eye space when TANGENT_SPACE).
 // n need not be unit; back = lit from the back (two-sided): the (perturbed) normal is negated.
-// u_views (RGBA32F, one texel per object): (view xyz, dist_scale); view = the eye (local) or unit v.
+// u_views (RGBA32F, one texel per object; u_view_rows with UNIFORM_TABLES): (view xyz, dist_scale);
+// view = the eye (local) or unit v.
 #include <shade_point>
 #include <tangent_frame>
 #include <sample_texture>
+#if UNIFORM_TABLES
+uniform vec4 u_view_rows[VIEW_ROWS];
+vec4 view_row(int obj) {
+#if ONE_OBJECT
+    return u_view_rows[0];
+#else
+    return u_view_rows[obj];
+#endif
+}
+#else
 uniform sampler2D u_views;
+vec4 view_row(int obj) {
+    return texelFetch(u_views, ivec2(0, obj), 0);
+}
+#endif
 
 Shade shade_surface(vec3 p, vec3 n, vec3 t, float tw, vec2 uv, int obj, Material mat, bool back) {
-    vec4 vw = texelFetch(u_views, ivec2(0, obj), 0);
+    vec4 vw = view_row(obj);
     float dist_scale = vw.w;
     Light lights[LIGHT_ARRAY];
     for (int i = 0; i < N_LIGHTS; ++i) {
