@@ -211,9 +211,11 @@ def _tables(prep) -> dict[str, np.ndarray]:
 
 def shading_key(prep, uniform_budget: int = 0) -> ShadingKey:
     """The program for prep.  uniform_budget: vec4s the tables may take as uniform arrays (0: textures)."""
-    from ..lighting import ATT_AMBIENT, BLINN, DIFFUSE_MAP, LOCAL_VIEWER, NORMAL_MAP
+    from ..lighting import ATT_AMBIENT, BLINN, DIFFUSE_MAP, LOCAL_VIEWER, NORMAL_MAP, SHININESS
+    from ..lights import TYPE
     from ..prepare import PHONG
     mats = prep.materials
+    shin = mats[:, SHININESS].astype(np.float32)       # the exponent as the shaders see it
     n_obj, n_lights = int(prep.lights.shape[0]), int(prep.lights.shape[1])
     light_rows, mat_rows, view_rows = _pow2(6 * n_obj * n_lights), _pow2(4 * len(mats)), _pow2(n_obj)
     uniform = light_rows + mat_rows + view_rows <= uniform_budget
@@ -225,7 +227,9 @@ def shading_key(prep, uniform_budget: int = 0) -> ShadingKey:
         diffuse_maps=bool(np.any(mats[:, DIFFUSE_MAP] >= 0)),
         n_lights=n_lights, uniform_tables=uniform,
         light_rows=light_rows if uniform else 0, mat_rows=mat_rows if uniform else 0,
-        view_rows=view_rows if uniform else 0, one_object=n_obj == 1, one_material=len(mats) == 1)
+        view_rows=view_rows if uniform else 0, one_object=n_obj == 1, one_material=len(mats) == 1,
+        light_types=tuple(int(t) for t in prep.lights[0, :, TYPE]) if n_obj else (0,) * n_lights,
+        int_shininess=bool(np.all((shin >= 0) & (shin <= 4096) & (shin == np.floor(shin)))))
 
 
 class _Resident:

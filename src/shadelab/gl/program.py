@@ -44,8 +44,14 @@ class ShadingKey:
     view_rows: int = 0
     one_object: bool = False     # one object: the light/view rows are at constant indices
     one_material: bool = False   # one material row: fetched at a constant index
+    light_types: tuple = ()      # each light's type (lights.DIRECTIONAL/POINT/SPOT), compiled in
+    int_shininess: bool = False  # every material's exponent is a whole number in [0, 4096]
 
-    def defines(self) -> dict[str, int]:
+    def _padded_types(self) -> tuple:
+        types = tuple(self.light_types)[:max(1, self.n_lights)]
+        return types + (0,) * (max(1, self.n_lights) - len(types))
+
+    def defines(self) -> dict[str, int | str]:
         return {
             "SHADING_FLAT": SHADING_FLAT, "SHADING_GOURAUD": SHADING_GOURAUD, "SHADING_PHONG": SHADING_PHONG,
             "SHADING": self.shading, "BLINN": int(self.blinn), "LOCAL_VIEWER": int(self.local_viewer),
@@ -56,6 +62,8 @@ class ShadingKey:
             "UNIFORM_TABLES": int(self.uniform_tables), "LIGHT_ROWS": max(1, self.light_rows),
             "MAT_ROWS": max(1, self.mat_rows), "VIEW_ROWS": max(1, self.view_rows),
             "ONE_OBJECT": int(self.one_object), "ONE_MATERIAL": int(self.one_material),
+            "LIGHT_TYPES": "int[](" + ", ".join(str(int(t)) for t in self._padded_types()) + ")",
+            "INT_SHININESS": int(self.int_shininess),
         }
 
 
@@ -88,7 +96,7 @@ def resolve_includes(name: str, seen: set[str] | None = None, stack: tuple[str, 
     return _INCLUDE.sub(expand, text)
 
 
-def assemble(main_chunk: str, defines: dict[str, int] | None = None) -> str:
+def assemble(main_chunk: str, defines: dict[str, int | str] | None = None) -> str:
     """A complete shader: version line, #defines, then ``main_chunk`` with all includes resolved."""
     head = [GLSL_VERSION]
     head += [f"#define {k} {v}" for k, v in (defines or {}).items()]

@@ -4,5 +4,5 @@ float blinn_phong_spec(float dot_nl, float dot_nh, float alpha) {
     if (dot_nl <= 0.0) {
         return 0.0;
     }
-    return power(max(dot_nh, 0.0), alpha);
+    return spec_power(max(dot_nh, 0.0), alpha);
 }

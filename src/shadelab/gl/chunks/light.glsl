@@ -7,6 +7,7 @@
 #define DIRECTIONAL 0
 #define POINT 1
 #define SPOT 2
+const int LIGHT_TYPE_OF[LIGHT_ARRAY] = LIGHT_TYPES;
 struct Light {
     int type;
     vec3 pos;
@@ -41,7 +42,7 @@ Light fetch_light(int obj, int i) {
     vec4 t1 = light_texel(row, 1);
     vec4 t2 = light_texel(row, 2);
     Light lt;
-    lt.type = int(t0.w);
+    lt.type = LIGHT_TYPE_OF[i];        // = int(t0.w), compiled in (ShadingKey.light_types): no branch on it
     lt.pos = t0.xyz;
     lt.dir = t1.xyz;
     lt.cos_cutoff = t1.w;

@@ -4,5 +4,5 @@ float phong_spec(float dot_nl, float dot_rv, float alpha) {
     if (dot_nl <= 0.0) {
         return 0.0;
     }
-    return power(max(dot_rv, 0.0), alpha);
+    return spec_power(max(dot_rv, 0.0), alpha);
 }

@@ -29,6 +29,15 @@ Shade shade_surface(vec3 p, vec3 n, vec3 t, float tw, vec2 uv, int obj, Material
         lights[i] = fetch_light(obj, i);
     }
     int nmap = mat.normal_map;
+#if !TANGENT_SPACE && !NORMAL_MAPS
+    // no material has a normal map (the ShadingKey), so nmap < 0 everywhere: only that path is compiled
+    // (llvmpipe would otherwise run the tangent-frame path under a mask as well)
+    n = normalize3(n);
+    if (back) {
+        n = -n;
+    }
+    return shade_point(p, n, vw.xyz, lights, mat, dist_scale);
+#endif
 #if !TANGENT_SPACE
     if (nmap < 0) {
         n = normalize3(n);
