@@ -113,18 +113,20 @@ def _vertex_attributes(prep) -> dict[str, tuple[np.ndarray, str]]:
             t = prep.tangents[i0] + prep.tangents[i1] + prep.tangents[i2]
             uv = (prep.uv[i0] + prep.uv[i1] + prep.uv[i2]) / 3.0
         t[:, 3] = prep.tangents[i0, 3]
-        p, n, t, uv = (np.repeat(a, 3, axis=0) for a in (p, n, t, uv))
+        p, n, t, uv = (np.repeat(_f4(a), 3, axis=0) for a in (p, n, t, uv))
     else:
-        p, n, t, uv = prep.p[idx], prep.n[idx], np.array(prep.tangents[idx], np.float64), prep.uv[idx]
+        # rounded to float32 per vertex, then gathered per face corner (the same values, less work)
+        p, n, uv = (np.take(_f4(a), idx, axis=0) for a in (prep.p, prep.n, prep.uv))
+        t = np.take(_f4(prep.tangents), idx, axis=0)
         if prep.shading == PHONG:
-            t[:, 3] = np.repeat(prep.tangents[faces[:, 0], 3], 3)      # w from the face's first vertex
+            t[:, 3] = np.repeat(_f4(prep.tangents[faces[:, 0], 3]), 3)      # w from the face's first vertex
     back = np.logical_and(prep.two_sided, ~prep.face_front[prep.draw])
 
     def per_face_int(a):
         return np.ascontiguousarray(np.repeat(a, 3), np.int32), "1i"
 
-    return {"in_clip": (_f4(prep.clip[idx]), "4f"), "in_p": (_f4(p), "3f"), "in_n": (_f4(n), "3f"),
-            "in_t": (_f4(t), "4f"), "in_uv": (_f4(uv), "2f"), "in_obj": per_face_int(prep.face_obj[prep.draw]),
+    return {"in_clip": (np.take(_f4(prep.clip), idx, axis=0), "4f"), "in_p": (p, "3f"), "in_n": (n, "3f"),
+            "in_t": (t, "4f"), "in_uv": (uv, "2f"), "in_obj": per_face_int(prep.face_obj[prep.draw]),
             "in_mat": per_face_int(prep.face_mat[prep.draw]), "in_back": per_face_int(back)}
 
 
@@ -272,6 +274,8 @@ class _Resident:
             self.textures.append((unit, tex, name))
         from ..lighting import GLOBAL_AMBIENT
         self.global_ambient = tuple(float(x) for x in prep.params[GLOBAL_AMBIENT:GLOBAL_AMBIENT + 3])
+        # non-indexed, 3 vertices per face: on llvmpipe an indexed draw of the same triangles was slower
+        # (1M-triangle sphere: ~1.5x the draw time), and flat / two-sided need per-face data anyway
         content = []
         for name, (arr, fmt) in _vertex_attributes(prep).items():
             if name in prog:
@@ -303,7 +307,8 @@ class _Resident:
 
 
 def _target(ctx, W: int, H: int):
-    """The framebuffer (RGBA32F colour + depth) of size W x H, kept across frames of that size."""
+    """The framebuffer (RGBA32F colour + depth) of size W x H and a read-back array for it, kept
+    across frames of that size (a frame of another size replaces them)."""
     fb = _state.get("target")
     if fb is not None and fb[0] == (W, H):
         return fb[1]
@@ -311,7 +316,7 @@ def _target(ctx, W: int, H: int):
     color_rb = ctx.renderbuffer((W, H), components=4, dtype="f4")
     depth_rb = ctx.depth_renderbuffer((W, H))
     fbo = ctx.framebuffer(color_attachments=[color_rb], depth_attachment=depth_rb)
-    _state["target"] = ((W, H), fbo, (fbo, depth_rb, color_rb))
+    _state["target"] = ((W, H), fbo, (fbo, depth_rb, color_rb), np.empty((H, W, 4), np.float32))
     return fbo
 
 
@@ -322,33 +327,44 @@ def _release_target():
             obj.release()
 
 
+def _draw(prep, resident: _Resident) -> np.ndarray:
+    """Clear, draw and read back: the raw samples (H, W, 4) float32, a view with row 0 at the top;
+    rgb = the unclamped linear colour, alpha = 1 where a face covers the sample and -1 where none does
+    (the sign test shading.resolve makes on its face array).  The returned view lives until the next
+    frame of this size (it is the framebuffer's reused read-back buffer)."""
+    import moderngl
+    ctx, _ = get_context()
+    W, H = int(prep.width), int(prep.height)
+    fbo = _target(ctx, W, H)
+    fbo.use()
+    ctx.viewport = (0, 0, W, H)
+    ctx.disable(moderngl.CULL_FACE | moderngl.BLEND)   # culling: only prep.draw faces are drawn
+    ctx.enable(moderngl.DEPTH_TEST)
+    ctx.depth_func = "<"            # at equal depth the earlier triangle stays
+    ctx.front_face = "ccw"
+    fbo.clear(0.0, 0.0, 0.0, -1.0, depth=1.0)
+    resident.draw()
+    raw = _state["target"][3]
+    fbo.read_into(raw, components=4, dtype="f4")
+    return raw[::-1]
+
+
 def render_samples(prep, resident: _Resident | None = None):
     """Rasterize and shade prep on the GPU: (colour (H, W, 3) float32 unclamped, coverage (H, W) bool),
     row 0 at the top, H x W = prep.height x prep.width (the supersampled raster).
 
     resident: prep's data already on the GPU (from an earlier frame); default: uploaded for this
     frame and released after it."""
-    import moderngl
     ctx, programs = get_context()
-    W, H = int(prep.width), int(prep.height)
     own = resident is None
     if own:
         resident = _Resident(ctx, programs, prep)
     try:
-        fbo = _target(ctx, W, H)
-        fbo.use()
-        ctx.viewport = (0, 0, W, H)
-        ctx.disable(moderngl.CULL_FACE | moderngl.BLEND)   # culling: only prep.draw faces are drawn
-        ctx.enable(moderngl.DEPTH_TEST)
-        ctx.depth_func = "<"            # at equal depth the earlier triangle stays
-        ctx.front_face = "ccw"
-        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-        resident.draw()
-        raw = np.frombuffer(fbo.read(components=4, dtype="f4"), np.float32).reshape(H, W, 4)[::-1]
+        raw = _draw(prep, resident)
     finally:
         if own:
             resident.release()
-    return np.ascontiguousarray(raw[..., :3]), raw[..., 3] > 0.5
+    return np.ascontiguousarray(raw[..., :3]), raw[..., 3] > 0
 
 
 # ---------------------------------------------------------------- the scene cache
@@ -424,11 +440,11 @@ def render_gl(scene) -> np.ndarray:
     get_context()               # fail early, before the CPU work, when there is no context
     prep, resident = _resident_for(scene)
     try:
-        color, covered = render_samples(prep, resident)
+            raw = _draw(prep, resident)
     finally:
         if _state.get("scene", (None, None))[1] is not resident:
             resident.release()
-    face = np.where(covered, 0, -1).astype(np.int32)
     out = np.empty((scene.image.height, scene.image.width, 3), np.float32)
-    resolve(color, face, prep.background, prep.samples, out)
+    # straight from the read-back samples: alpha < 0 marks the uncovered ones (resolve's face < 0)
+    resolve(raw[..., :3], raw[..., 3], prep.background, prep.samples, out)
     return out
