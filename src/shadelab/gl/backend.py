@@ -241,9 +241,10 @@ class _Resident:
 
     UNITS = ("u_lights", "u_materials", "u_views", "u_tex_info", "u_tex_data")
 
-    def __init__(self, ctx, programs, prep):
+    def __init__(self, ctx, programs, prep, clamp_output: bool = False):
+        import dataclasses
         self.prep = prep
-        self.key = shading_key(prep, _uniform_budget(ctx))
+        self.key = dataclasses.replace(shading_key(prep, _uniform_budget(ctx)), clamp_output=clamp_output)
         self.owned = []
         self.vao = None
         self.n_vertices = 3 * len(prep.draw)
@@ -316,7 +317,8 @@ def _target(ctx, W: int, H: int):
     color_rb = ctx.renderbuffer((W, H), components=4, dtype="f4")
     depth_rb = ctx.depth_renderbuffer((W, H))
     fbo = ctx.framebuffer(color_attachments=[color_rb], depth_attachment=depth_rb)
-    _state["target"] = ((W, H), fbo, (fbo, depth_rb, color_rb), np.empty((H, W, 4), np.float32))
+    _state["target"] = ((W, H), fbo, (fbo, depth_rb, color_rb), np.empty((H, W, 4), np.float32),
+                        np.empty((H, W, 3), np.float32))
     return fbo
 
 
@@ -330,7 +332,9 @@ def _release_target():
 def _draw(prep, resident: _Resident) -> np.ndarray:
     """Clear, draw and read back: the raw samples (H, W, 4) float32, a view with row 0 at the top;
     rgb = the unclamped linear colour, alpha = 1 where a face covers the sample and -1 where none does
-    (the sign test shading.resolve makes on its face array).  The returned view lives until the next
+    (the sign test shading.resolve makes on its face array).  With a clamp_output program (one sample
+    per pixel) only (H, W, 3) rgb: the colour clamped to [0, 1], the clamped background where no face
+    is, which is what shading.resolve makes of one sample.  The returned view lives until the next
     frame of this size (it is the framebuffer's reused read-back buffer)."""
     import moderngl
     ctx, _ = get_context()
@@ -342,8 +346,13 @@ def _draw(prep, resident: _Resident) -> np.ndarray:
     ctx.enable(moderngl.DEPTH_TEST)
     ctx.depth_func = "<"            # at equal depth the earlier triangle stays
     ctx.front_face = "ccw"
-    fbo.clear(0.0, 0.0, 0.0, -1.0, depth=1.0)
+    bg = np.clip(prep.background, 0.0, 1.0).astype(np.float32)     # resolve's clamped background
+    fbo.clear(float(bg[0]), float(bg[1]), float(bg[2]), -1.0, depth=1.0)
     resident.draw()
+    if resident.key.clamp_output:       # the colour target is the image: rgb only
+        raw = _state["target"][4]
+        fbo.read_into(raw, components=3, dtype="f4")
+        return raw[::-1]
     raw = _state["target"][3]
     fbo.read_into(raw, components=4, dtype="f4")
     return raw[::-1]
@@ -417,7 +426,7 @@ def _resident_for(scene):
         return cached[1].prep, cached[1]
     _drop_scene()
     prep = prepare(scene)
-    resident = _Resident(ctx, programs, prep)
+    resident = _Resident(ctx, programs, prep, clamp_output=prep.samples == 1)
     if token is None:
         return prep, resident
     _state["scene"] = (token, resident)
@@ -435,16 +444,20 @@ def render_gl(scene) -> np.ndarray:
 
     The last scene rendered stays resident (prepared arrays, vertex buffers, tables; see _cache_token
     for when it is reused), and so does the framebuffer of the last size; every frame still clears,
-    draws, reads back and resolves."""
+    draws and reads back, and resolves the supersamples (with one sample per pixel the fragment shader
+    clamps, the clear colour is the clamped background, and the read-back rgb is the image)."""
     from ..shading import resolve
     get_context()               # fail early, before the CPU work, when there is no context
     prep, resident = _resident_for(scene)
     try:
-            raw = _draw(prep, resident)
+        raw = _draw(prep, resident)
     finally:
         if _state.get("scene", (None, None))[1] is not resident:
             resident.release()
     out = np.empty((scene.image.height, scene.image.width, 3), np.float32)
-    # straight from the read-back samples: alpha < 0 marks the uncovered ones (resolve's face < 0)
-    resolve(raw[..., :3], raw[..., 3], prep.background, prep.samples, out)
+    if resident.key.clamp_output:
+        np.copyto(out, raw)             # one sample per pixel, clamped on the GPU: already the image
+    else:
+        # straight from the read-back samples: alpha < 0 marks the uncovered ones (resolve's face < 0)
+        resolve(raw[..., :3], raw[..., 3], prep.background, prep.samples, out)
     return out

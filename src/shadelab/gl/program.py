@@ -46,6 +46,7 @@ class ShadingKey:
     one_material: bool = False   # one material row: fetched at a constant index
     light_types: tuple = ()      # each light's type (lights.DIRECTIONAL/POINT/SPOT), compiled in
     int_shininess: bool = False  # every material's exponent is a whole number in [0, 4096]
+    clamp_output: bool = False   # the fragment shader clamps the colour to [0, 1] (1 sample per pixel)
 
     def _padded_types(self) -> tuple:
         types = tuple(self.light_types)[:max(1, self.n_lights)]
@@ -63,7 +64,7 @@ class ShadingKey:
             "MAT_ROWS": max(1, self.mat_rows), "VIEW_ROWS": max(1, self.view_rows),
             "ONE_OBJECT": int(self.one_object), "ONE_MATERIAL": int(self.one_material),
             "LIGHT_TYPES": "int[](" + ", ".join(str(int(t)) for t in self._padded_types()) + ")",
-            "INT_SHININESS": int(self.int_shininess),
+            "INT_SHININESS": int(self.int_shininess), "CLAMP_OUTPUT": int(self.clamp_output),
         }
 
 

@@ -1,4 +1,5 @@
-// The fragment shader: writes the unclamped linear colour and alpha = 1 (coverage) to a float32 target.
+// The fragment shader: writes the linear colour (unclamped, or clamped with CLAMP_OUTPUT) and alpha = 1
+// (coverage) to a float32 target.
 // flat: the face's colour, lit in the vertex shader; gouraud: e + t * ad + s from the parts lit per
 // vertex in the vertex shader and interpolated (the texel t sampled here, per pixel);
 // phong: shading.shade_phong's body, the lighting evaluated here per pixel.
@@ -6,6 +7,16 @@
 #include <shade_surface>
 #include <texel_factor>
 layout(location = 0) out vec4 frag;
+
+// CLAMP_OUTPUT (one sample per pixel): the colour is clamped to [0, 1] here, as shading.resolve would
+// clamp it, so the read-back target already is the image.
+vec4 output_color(vec3 c) {
+#if CLAMP_OUTPUT
+    return vec4(clamp(c, 0.0, 1.0), 1.0);
+#else
+    return vec4(c, 1.0);
+#endif
+}
 #if SHADING == SHADING_FLAT
 flat in vec3 v_color;
 #elif SHADING == SHADING_GOURAUD
@@ -29,13 +40,13 @@ flat in int v_back;
 
 void main() {
 #if SHADING == SHADING_FLAT
-    frag = vec4(v_color, 1.0);
+    frag = output_color(v_color);
 #elif SHADING == SHADING_GOURAUD
     vec3 t = vec3(1.0);
 #if DIFFUSE_MAPS
     t = texel_factor(fetch_material(v_mat), v_uv);
 #endif
-    frag = vec4(v_e + t * v_ad + v_s, 1.0);
+    frag = output_color(v_e + t * v_ad + v_s);
 #else
     Material mat = fetch_material(v_mat);
     bool back = false;
@@ -44,6 +55,6 @@ void main() {
 #endif
     Shade sh = shade_surface(v_p, v_n, v_t, v_tw, v_uv, v_obj, mat, back);
     vec3 t = texel_factor(mat, v_uv);
-    frag = vec4(sh.e + t * sh.ad + sh.s, 1.0);
+    frag = output_color(sh.e + t * sh.ad + sh.s);
 #endif
 }
