@@ -14,10 +14,27 @@ What runs where:
   rasterization (GL's own coverage rules), the depth test, perspective-correct interpolation and
   the per-pixel diffuse-map sampling for Gouraud and Phong.  Two-sided lighting picks the back
   side from ``prep.face_front`` (the CPU's facing), not ``gl_FrontFacing``.
-- CPU again: the resolve of the supersamples (``shading.resolve``: clamp each sample, box filter),
-  from the raw float32 samples read back from the framebuffer.
+- CPU again, with 2 x 2 or more samples per pixel: the resolve (``shading.resolve``: clamp each
+  sample, box filter), straight from the raw float32 samples read back (alpha -1 = no face).  With one
+  sample per pixel the fragment shader clamps and the target is cleared to the clamped background, so
+  the read-back rgb already is the image.
 
-The context is created once per process and reused; programs are cached per ShadingKey.
+Lookup tables (lights per object, materials, views) are float32 rows repacked 4 fields to a texel, held
+in uniform arrays when they fit a small budget (else RGBA32F textures); the ShadingKey also compiles in
+what is known per scene (light types, one object / one material, no normal or diffuse maps, whole
+specular exponents) so llvmpipe does not evaluate ruled-out branches under a mask.  The values are the
+same float32 numbers; the specialised code may round the last bit differently (the 8-bit images of the
+tests and the conformance metrics are unchanged).
+
+What is kept between frames (all in ``_state``, freed by release_context):
+- the context, and the programs per ShadingKey;
+- the framebuffer and read-back arrays of the last raster size (another size replaces them);
+- the last scene rendered (``_resident_for``): its prepared arrays and its vertex buffers, vertex
+  array and tables on the GPU.  They are reused only for a Scene that compares equal (a frozen
+  dataclass; meshes given as Mesh objects compare by identity) whose map files have the same size and
+  mtime; scenes with meshes read from files or given as trimesh objects are never reused.  Any other
+  scene replaces it.  Editing a Mesh's arrays in place is not detected (Mesh's own caches assume it
+  does not happen).  Every frame still clears, draws and reads back.
 """
 from __future__ import annotations
 
