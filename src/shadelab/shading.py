@@ -19,6 +19,8 @@ from numba import njit, prange
 from .lighting import DIFFUSE_MAP, NORMAL_MAP, normalize3, shade_point
 from .lights import DIR, LIGHT_FIELDS, POS
 
+CHUNK = 1024   # vertices or faces per task of the parallel per-vertex and per-face loops
+
 
 @njit(cache=True, inline="always")
 def sample_texture(tex_data, tex_info, tid, u, v):
@@ -205,19 +207,31 @@ def shade_phong(face, bary, faces, p, n, tan, uv, face_obj, face_mat, face_front
                 tangent_space, use_tangents, use_uv, scratch)
 
 
-@njit(parallel=True, cache=True)
-def light_vertices(p, n, tan, uv, vert_obj, vert_mat, materials, lights, views, dist_scale, params,
-                   tex_data, tex_info, back, tangent_space, out):
-    """Per vertex (Gouraud): out (V, 9) = emission, ambient+diffuse, specular; back = lit from behind."""
-    V = p.shape[0]
-    L = lights.shape[1]
-    for i in prange(V):
-        scratch = np.empty((L + 1, LIGHT_FIELDS))
+@njit(cache=True)
+def _light_vertex_range(start, end, p, n, tan, uv, vert_obj, vert_mat, materials, lights, views, dist_scale,
+                        params, tex_data, tex_info, back, tangent_space, out):
+    scratch = np.empty((lights.shape[1] + 1, LIGHT_FIELDS))
+    for i in range(start, end):
         res = shade_surface(p[i, 0], p[i, 1], p[i, 2], n[i, 0], n[i, 1], n[i, 2], tan[i, 0], tan[i, 1],
                             tan[i, 2], tan[i, 3], uv[i, 0], uv[i, 1], vert_obj[i], materials[vert_mat[i]],
                             back, tangent_space, lights, views, dist_scale, params, tex_data, tex_info, scratch)
         for c in range(9):
             out[i, c] = res[c]
+
+
+@njit(parallel=True, cache=True)
+def light_vertices(p, n, tan, uv, vert_obj, vert_mat, materials, lights, views, dist_scale, params,
+                   tex_data, tex_info, back, tangent_space, out):
+    """Per vertex (Gouraud): out (V, 9) = emission, ambient+diffuse, specular; back = lit from behind.
+
+    The parallel loop only hands out chunks; the work is in a plain Numba function, which
+    keeps Numba's parallel passes off the big inlined lighting code (compile time).
+    """
+    V = p.shape[0]
+    chunks = (V + CHUNK - 1) // CHUNK
+    for c in prange(chunks):
+        _light_vertex_range(c * CHUNK, min(V, (c + 1) * CHUNK), p, n, tan, uv, vert_obj, vert_mat, materials,
+                            lights, views, dist_scale, params, tex_data, tex_info, back, tangent_space, out)
 
 
 @njit(parallel=True, cache=True)
@@ -235,18 +249,11 @@ def shade_gouraud(face, bary, faces, uv, face_mat, face_front, materials, front_
                 front_colors, back_colors, two_sided, tex_data, tex_info)
 
 
-@njit(parallel=True, cache=True)
-def light_faces(p, n, tan, uv, faces, face_obj, face_mat, face_front, materials, lights, views, dist_scale,
-                params, tex_data, tex_info, two_sided, tangent_space, provoking, out):
-    """Flat: one colour per face (F, 3), texture included.
-
-    face: the geometric normal (p1 - p0) x (p2 - p0) at the centroid, texel at the centroid's uv.
-    provoking: the last vertex, its normal and its uv (OpenGL's GL_FLAT).
-    """
-    F = faces.shape[0]
-    L = lights.shape[1]
-    for f in prange(F):
-        scratch = np.empty((L + 1, LIGHT_FIELDS))
+@njit(cache=True)
+def _light_face_range(start, end, p, n, tan, uv, faces, face_obj, face_mat, face_front, materials, lights,
+                      views, dist_scale, params, tex_data, tex_info, two_sided, tangent_space, provoking, out):
+    scratch = np.empty((lights.shape[1] + 1, LIGHT_FIELDS))
+    for f in range(start, end):
         i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
         mat = materials[face_mat[f]]
         back = two_sided and not face_front[f]
@@ -274,6 +281,21 @@ def light_faces(p, n, tan, uv, faces, face_obj, face_mat, face_front, materials,
         out[f, 0] = er + tr * ar + sr
         out[f, 1] = eg + tg * ag + sg
         out[f, 2] = eb + tb * ab + sb
+
+
+@njit(parallel=True, cache=True)
+def light_faces(p, n, tan, uv, faces, face_obj, face_mat, face_front, materials, lights, views, dist_scale,
+                params, tex_data, tex_info, two_sided, tangent_space, provoking, out):
+    """Flat: one colour per face (F, 3), texture included.
+
+    face: the geometric normal (p1 - p0) x (p2 - p0) at the centroid, texel at the centroid's uv.
+    provoking: the last vertex, its normal and its uv (OpenGL's GL_FLAT).
+    """
+    F = faces.shape[0]
+    for c in prange((F + CHUNK - 1) // CHUNK):
+        _light_face_range(c * CHUNK, min(F, (c + 1) * CHUNK), p, n, tan, uv, faces, face_obj, face_mat, face_front,
+                          materials, lights, views, dist_scale, params, tex_data, tex_info, two_sided,
+                          tangent_space, provoking, out)
 
 
 @njit(parallel=True, cache=True)
