@@ -21,20 +21,14 @@ import re
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import assume, given
 from hypothesis import strategies as st
 
 import shadelab
 from shadelab import Camera, ImageSettings, Light, Material, Mesh, Object, RenderSettings, Scene, ShadelabError
 from shadelab import cli
 
-settings.register_profile("ci", max_examples=15, deadline=None, derandomize=True,
-                          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture,
-                                                 HealthCheck.data_too_large])
-settings.register_profile("long", max_examples=1500, deadline=None,
-                          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture,
-                                                 HealthCheck.data_too_large])
-settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+# hypothesis profiles "ci" (default) and "long" (HYPOTHESIS_PROFILE=long) live in conftest.py
 
 SHADINGS = ("flat", "gouraud", "phong")
 LIGHTS = (Light(type="point", position=(1.0, 2.0, 3.0), ambient=(0.1, 0.1, 0.1)),
