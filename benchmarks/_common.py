@@ -127,16 +127,10 @@ def shadelab_scene(positions, faces, normals, model, size: int, shading: str, me
 
 # ---------------------------------------------------------------- GL (moderngl + llvmpipe)
 def look_at(eye, target, up):
-    eye, target, up = (np.asarray(v, np.float64) for v in (eye, target, up))
-    f = target - eye
-    f /= np.linalg.norm(f)
-    s = np.cross(f, up)
-    s /= np.linalg.norm(s)
-    u = np.cross(s, f)
-    m = np.eye(4)
-    m[0, :3], m[1, :3], m[2, :3] = s, u, -f
-    m[:3, 3] = -m[:3, :3] @ eye
-    return m
+    """The same view matrix as shadelab's (gluLookAt), so both renderers see the same scene."""
+    import shadelab
+    from shadelab.transforms import view_from_world
+    return view_from_world(shadelab.Camera(eye=tuple(eye), target=tuple(target), up=tuple(up)))
 
 
 def perspective(fov_y, aspect, near, far):

@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit, prange
 
 from .lights import LIGHT_FIELDS
-from .raster.kernels import HALF, SUBPIXEL, TILE, _raster_tile, winner_bary
+from .raster.kernels import HALF, SUBPIXEL, TILE, rasterize_tile, winner_bary
 from .shading import gouraud_pixel, phong_pixel, uses_maps
 
 FLAT, GOURAUD, PHONG = 0, 1, 2   # as prepare.FLAT, GOURAUD, PHONG
@@ -36,13 +36,8 @@ def render_tiles(xy, z, invw, face, clip_index, clip_bary, bounds, starts, items
     bg1 = min(max(background[1], 0.0), 1.0)
     bg2 = min(max(background[2], 0.0), 1.0)
     for k in prange(tiles_x * tiles_y):
-        ty, tx = k // tiles_x, k % tiles_x
-        x_lo, y_lo = tx * TILE, ty * TILE
-        x_hi, y_hi = min(x_lo + TILE, width) - 1, min(y_lo + TILE, height) - 1
-        depth = np.full(TILE * TILE, np.inf)
-        tri = np.full(TILE * TILE, -1, np.int64)
+        x_lo, y_lo, x_hi, y_hi, tri, _ = rasterize_tile(k, tiles_x, width, height, xy, z, bounds, items, starts)
         scratch = np.empty((L + 1, LIGHT_FIELDS))
-        _raster_tile(xy, z, bounds, items, starts[k], starts[k + 1], x_lo, y_lo, x_hi, y_hi, depth, tri)
         for y in range(y_lo, y_hi + 1):
             for x in range(x_lo, x_hi + 1):
                 t = tri[(y - y_lo) * TILE + (x - x_lo)]

@@ -28,28 +28,26 @@ def transform_vertices(positions, normals, tangents, clip_from_object, frame_fro
         for r in range(3):
             out_p[o, r] = (frame_from_object[r, 0] * x + frame_from_object[r, 1] * y
                            + frame_from_object[r, 2] * z + frame_from_object[r, 3])
-        nx, ny, nz = normals[i, 0], normals[i, 1], normals[i, 2]
-        a = normals_to_frame[0, 0] * nx + normals_to_frame[0, 1] * ny + normals_to_frame[0, 2] * nz
-        b = normals_to_frame[1, 0] * nx + normals_to_frame[1, 1] * ny + normals_to_frame[1, 2] * nz
-        c = normals_to_frame[2, 0] * nx + normals_to_frame[2, 1] * ny + normals_to_frame[2, 2] * nz
-        n = math.sqrt(a * a + b * b + c * c)
-        if n > 0.0 and n < math.inf:
-            out_n[o, 0], out_n[o, 1], out_n[o, 2] = a / n, b / n, c / n
-        else:
-            out_n[o, 0], out_n[o, 1], out_n[o, 2] = 0.0, 0.0, 0.0
+        out_n[o, 0], out_n[o, 1], out_n[o, 2] = _linear_unit(normals_to_frame, normals[i, 0], normals[i, 1],
+                                                             normals[i, 2])
         if has_t:
-            tx, ty, tz = tangents[i, 0], tangents[i, 1], tangents[i, 2]
-            a = frame_from_object[0, 0] * tx + frame_from_object[0, 1] * ty + frame_from_object[0, 2] * tz
-            b = frame_from_object[1, 0] * tx + frame_from_object[1, 1] * ty + frame_from_object[1, 2] * tz
-            c = frame_from_object[2, 0] * tx + frame_from_object[2, 1] * ty + frame_from_object[2, 2] * tz
-            n = math.sqrt(a * a + b * b + c * c)
-            if n > 0.0 and n < math.inf:
-                out_t[o, 0], out_t[o, 1], out_t[o, 2] = a / n, b / n, c / n
-            else:
-                out_t[o, 0], out_t[o, 1], out_t[o, 2] = 0.0, 0.0, 0.0
+            out_t[o, 0], out_t[o, 1], out_t[o, 2] = _linear_unit(frame_from_object, tangents[i, 0], tangents[i, 1],
+                                                                 tangents[i, 2])
             out_t[o, 3] = tangents[i, 3]
         else:
             out_t[o, 0], out_t[o, 1], out_t[o, 2], out_t[o, 3] = 0.0, 0.0, 0.0, 1.0
+
+
+@njit(cache=True, inline="always")
+def _linear_unit(m, x, y, z):
+    """normalize(m[:3, :3] @ (x, y, z)); zero (or overflowing) vectors give zero."""
+    a = m[0, 0] * x + m[0, 1] * y + m[0, 2] * z
+    b = m[1, 0] * x + m[1, 1] * y + m[1, 2] * z
+    c = m[2, 0] * x + m[2, 1] * y + m[2, 2] * z
+    n = math.sqrt(a * a + b * b + c * c)
+    if n > 0.0 and n < math.inf:
+        return a / n, b / n, c / n
+    return 0.0, 0.0, 0.0
 
 
 @njit(parallel=True, cache=True)

@@ -166,6 +166,19 @@ def winner_bary(xy, invw, clip_index, clip_bary, t, px, py):
     return b0, b1, b2
 
 
+@njit(cache=True, inline="always")
+def rasterize_tile(k, tiles_x, width, height, xy, z, bounds, items, starts):
+    """Depth-test tile k's triangles.  Returns its pixel rectangle (x_lo, y_lo, x_hi, y_hi, inclusive)
+    and per pixel (TILE * TILE, row-major in the tile) the winning raster triangle (-1 = none) and depth."""
+    ty, tx = k // tiles_x, k % tiles_x
+    x_lo, y_lo = tx * TILE, ty * TILE
+    x_hi, y_hi = min(x_lo + TILE, width) - 1, min(y_lo + TILE, height) - 1
+    depth = np.full(TILE * TILE, np.inf)
+    tri = np.full(TILE * TILE, -1, np.int64)
+    _raster_tile(xy, z, bounds, items, starts[k], starts[k + 1], x_lo, y_lo, x_hi, y_hi, depth, tri)
+    return x_lo, y_lo, x_hi, y_hi, tri, depth
+
+
 @njit(parallel=True, cache=True)
 def raster_tiles(xy, z, invw, face, clip_index, clip_bary, bounds, starts, items, tiles_x,
                  out_face, out_bary, out_depth):
@@ -173,12 +186,7 @@ def raster_tiles(xy, z, invw, face, clip_index, clip_bary, bounds, starts, items
     height, width = out_face.shape
     tiles_y = (height + TILE - 1) // TILE
     for k in prange(tiles_x * tiles_y):
-        ty, tx = k // tiles_x, k % tiles_x
-        x_lo, y_lo = tx * TILE, ty * TILE
-        x_hi, y_hi = min(x_lo + TILE, width) - 1, min(y_lo + TILE, height) - 1
-        depth = np.full(TILE * TILE, np.inf)
-        tri = np.full(TILE * TILE, -1, np.int64)
-        _raster_tile(xy, z, bounds, items, starts[k], starts[k + 1], x_lo, y_lo, x_hi, y_hi, depth, tri)
+        x_lo, y_lo, x_hi, y_hi, tri, depth = rasterize_tile(k, tiles_x, width, height, xy, z, bounds, items, starts)
         for y in range(y_lo, y_hi + 1):
             for x in range(x_lo, x_hi + 1):
                 j = (y - y_lo) * TILE + (x - x_lo)
