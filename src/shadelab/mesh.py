@@ -89,13 +89,14 @@ class Mesh:
 def face_normals_unnormalized(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """(F, 3) (p1 - p0) x (p2 - p0): direction of the CCW face normal, length = 2 * area."""
     p0, p1, p2 = (positions[faces[:, k]] for k in range(3))
-    return np.cross(p1 - p0, p2 - p0)
+    with np.errstate(over="ignore", invalid="ignore"):   # extreme inputs: normalize_rows zeroes them
+        return np.cross(p1 - p0, p2 - p0)
 
 
 def normalize_rows(v: np.ndarray) -> np.ndarray:
     """Rows scaled to unit length; zero (or non-finite) rows become zero."""
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        n = np.linalg.norm(v, axis=-1, keepdims=True)
         out = np.where((n > 0) & np.isfinite(n), v / np.where(n > 0, n, 1.0), 0.0)
     return out
 
@@ -105,9 +106,10 @@ def area_weighted_normals(positions: np.ndarray, faces: np.ndarray, position_id:
     fn = face_normals_unnormalized(positions, faces)  # |fn| = 2 * area: area weighting for free
     n_ids = int(position_id.max()) + 1 if len(position_id) else 0
     acc = np.zeros((n_ids, 3))
-    for k in range(3):
-        np.add.at(acc, position_id[faces[:, k]], fn)
-    return normalize_rows(acc[position_id])
+    with np.errstate(over="ignore", invalid="ignore"):
+        for k in range(3):
+            np.add.at(acc, position_id[faces[:, k]], fn)
+        return normalize_rows(acc[position_id])
 
 
 def generate_tangents(positions, normals, uvs, faces) -> np.ndarray:
@@ -116,6 +118,11 @@ def generate_tangents(positions, normals, uvs, faces) -> np.ndarray:
     Without uvs (or where a vertex gets no tangent), an arbitrary unit tangent
     perpendicular to the normal is used, so tangent-space lighting still works.
     """
+    with np.errstate(over="ignore", invalid="ignore"):   # extreme inputs: normalize_rows zeroes them
+        return _generate_tangents(positions, normals, uvs, faces)
+
+
+def _generate_tangents(positions, normals, uvs, faces) -> np.ndarray:
     V = len(positions)
     n = normalize_rows(normals)
     T = np.zeros((V, 3))
