@@ -8,6 +8,8 @@ A row (LIGHT_FIELDS floats), all vectors in the frame the lighting is evaluated 
 """
 from __future__ import annotations
 
+from . import _kernel_cache  # noqa: F401  (drops stale Numba caches first)
+
 import math
 
 import numpy as np

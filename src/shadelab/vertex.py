@@ -5,6 +5,8 @@ arrays that hold all objects.
 """
 from __future__ import annotations
 
+from . import _kernel_cache  # noqa: F401  (drops stale Numba caches first)
+
 import math
 
 from numba import njit, prange

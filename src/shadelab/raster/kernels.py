@@ -7,6 +7,8 @@ barycentrics.  Tiles are independent, so the image is the same on any number of 
 """
 from __future__ import annotations
 
+from .. import _kernel_cache  # noqa: F401  (drops stale Numba caches first)
+
 import numpy as np
 from numba import njit, prange
 

@@ -10,6 +10,8 @@ Output, per raster triangle t (after clipping a face may give several):
 """
 from __future__ import annotations
 
+from .. import _kernel_cache  # noqa: F401  (drops stale Numba caches first)
+
 import numpy as np
 from numba import njit, prange
 
