@@ -88,19 +88,6 @@ def release_context() -> None:
             pass
 
 
-def shading_key(prep) -> ShadingKey:
-    from ..lighting import ATT_AMBIENT, BLINN, DIFFUSE_MAP, LOCAL_VIEWER, NORMAL_MAP
-    from ..prepare import PHONG
-    mats = prep.materials
-    return ShadingKey(
-        shading=int(prep.shading), blinn=bool(prep.params[BLINN]), local_viewer=bool(prep.params[LOCAL_VIEWER]),
-        att_ambient=bool(prep.params[ATT_AMBIENT]), two_sided=bool(prep.two_sided),
-        tangent_space=bool(prep.tangent_space),
-        normal_maps=bool(prep.shading == PHONG and np.any(mats[:, NORMAL_MAP] >= 0)),
-        diffuse_maps=bool(np.any(mats[:, DIFFUSE_MAP] >= 0)),
-        n_lights=int(prep.lights.shape[1]))
-
-
 def _f4(a) -> np.ndarray:
     return np.ascontiguousarray(a, np.float32)
 
