@@ -38,6 +38,33 @@ def test_specular_zero_where_light_is_behind():
     assert L.blinn_phong_spec(0.5, 1.0, 0.0) == 1.0   # 0^0 = 1 only where n.l > 0
 
 
+@pytest.mark.parametrize("blinn,local,att_amb", [(1, 1, 0), (0, 1, 1), (1, 0, 1), (0, 0, 0)])
+def test_batch_equals_shade_point_bit_for_bit(blinn, local, att_amb):
+    """lighting.shade_batch (the vectorized per-pixel path) is shade_point, to the last bit."""
+    rng = np.random.default_rng(7 + 2 * blinn + local)
+    lights = pack_lights_world([
+        Light(type="directional", direction=(0.3, -1, -0.5), ambient=(0.1, 0.2, 0.05)),
+        Light(type="point", position=(1, 2, 3), attenuation=(0.5, 0.2, 0.05), diffuse=(0.9, 0.5, 0.2)),
+        Light(type="point", position=(-2, 1, 1)),
+        Light(type="spot", position=(0, 3, 0), direction=(0, -1, 0.2), spot_cutoff=40, spot_exponent=3),
+        Light(type="spot", position=(1, 1, 2), direction=(-1, -1, -2), spot_cutoff=25, spot_exponent=2.5)])
+    m = 61
+    pos = rng.uniform(-1, 1, (3, m))
+    nrm = rng.normal(size=(3, m))
+    nrm /= np.linalg.norm(nrm, axis=0)
+    params = np.array([blinn, local, att_amb, 0.05, 0.1, 0.02], np.float64)
+    view = np.array([0.5, 1.0, 4.0]) if local else np.array([0.0, 0.6, 0.8])
+    for alpha in (0.0, 1.0, 32.0, 7.5, 5000.0):
+        mat = rng.uniform(0, 1, L.MAT_FIELDS)
+        mat[L.SHININESS] = alpha
+        mat[L.DIFFUSE_MAP] = mat[L.NORMAL_MAP] = -1
+        out = np.empty((9, m))
+        L.shade_batch(m, pos, nrm, view, lights, mat, params, 1.3, out, np.empty((L.BATCH_ROWS, m)))
+        for j in range(m):
+            one = L.shade_point(*pos[:, j], *nrm[:, j], view, lights, mat, params, 1.3)
+            assert tuple(out[:, j]) == one, (alpha, j)
+
+
 def _point(params):
     lights = pack_lights_world([Light(type="directional", direction=(0, -1, -1))])
     mat = np.zeros(L.MAT_FIELDS)

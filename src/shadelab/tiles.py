@@ -5,17 +5,26 @@ Same results as raster.kernels.raster_tiles -> Fragments -> shading.shade_* -> r
 and per-sample shading functions, but never writes Fragments for the whole frame.
 With one sample per pixel it writes the final clamped pixels (background included);
 with supersampling it writes the sample colours and face ids for shading.resolve.
+
+Phong pixels are lit in batches (lighting.shade_batch: one pass per step over up to
+BATCH pixels of one object and material, which LLVM vectorizes); materials with a
+normal map and tangent-space lighting take phong_pixel one pixel at a time.
 """
 from __future__ import annotations
 
 import numpy as np
 from numba import njit, prange
 
+from .lighting import BATCH_ROWS, DIFFUSE_MAP, NORMAL_MAP, normalize3, shade_batch
 from .lights import LIGHT_FIELDS
-from .raster.kernels import HALF, SUBPIXEL, TILE, rasterize_tile, winner_bary
-from .shading import gouraud_pixel, phong_pixel, uses_maps
+from .raster.kernels import HALF, SUBPIXEL, TILE, rasterize_tile, tile_order, tile_pixel, winner_bary
+from .shading import gouraud_pixel, phong_pixel, sample_texture, uses_maps
 
 FLAT, GOURAUD, PHONG = 0, 1, 2   # as prepare.FLAT, GOURAUD, PHONG
+BATCH = 256                      # pixels per lighting batch
+# rows of a tile's batch buffer
+_POS, _NRM, _TEX, _OUT, _TMP = 0, 3, 6, 9, 18
+_ROWS = _TMP + BATCH_ROWS
 
 
 @njit(parallel=True, cache=True)
@@ -27,40 +36,141 @@ def render_tiles(xy, z, invw, face, clip_index, clip_bary, bounds, starts, items
 
     final: write clamped pixels into out_color (H, W, 3) with the background where empty
     (one sample per pixel); else write raw sample colours and out_face (H, W) for resolve.
+    The parallel loop only hands out tiles (the work is in _render_tile: keeps Numba's
+    parallel passes off the big inlined code).
     """
     height, width = out_face.shape
     tiles_y = (height + TILE - 1) // TILE
-    L = lights.shape[1]
-    use_tangents, use_uv = uses_maps(materials, tangent_space)
+    order = tile_order(tiles_x * tiles_y)
+    for kk in prange(tiles_x * tiles_y):
+        _render_tile(order[kk], xy, z, invw, face, clip_index, clip_bary, bounds, starts, items, tiles_x,
+                     mode, faces, p, n, tan, uv, face_obj, face_mat, face_front, materials, lights, views,
+                     dist_scale, params, tex_data, tex_info, two_sided, tangent_space,
+                     face_colors, front_colors, back_colors, background, final, out_color, out_face)
+
+
+@njit(cache=True, inline="always")
+def _put(out_color, y, x, r, g, b, final):
+    if final:
+        r, g, b = min(max(r, 0.0), 1.0), min(max(g, 0.0), 1.0), min(max(b, 0.0), 1.0)
+    out_color[y, x, 0], out_color[y, x, 1], out_color[y, x, 2] = r, g, b
+
+
+@njit(cache=True, error_model="numpy")
+def _render_tile(k, xy, z, invw, face, clip_index, clip_bary, bounds, starts, items, tiles_x,
+                 mode, faces, p, n, tan, uv, face_obj, face_mat, face_front, materials, lights, views,
+                 dist_scale, params, tex_data, tex_info, two_sided, tangent_space,
+                 face_colors, front_colors, back_colors, background, final, out_color, out_face):
+    height, width = out_face.shape
+    x_lo, y_lo, x_hi, y_hi, tri, _ = rasterize_tile(k, tiles_x, width, height, xy, z, bounds, items, starts)
     bg0 = min(max(background[0], 0.0), 1.0)
     bg1 = min(max(background[1], 0.0), 1.0)
     bg2 = min(max(background[2], 0.0), 1.0)
-    for k in prange(tiles_x * tiles_y):
-        x_lo, y_lo, x_hi, y_hi, tri, _ = rasterize_tile(k, tiles_x, width, height, xy, z, bounds, items, starts)
-        scratch = np.empty((L + 1, LIGHT_FIELDS))
-        for y in range(y_lo, y_hi + 1):
-            for x in range(x_lo, x_hi + 1):
-                t = tri[(y - y_lo) * TILE + (x - x_lo)]
-                if t < 0:
-                    out_face[y, x] = -1
-                    if final:
-                        out_color[y, x, 0], out_color[y, x, 1], out_color[y, x, 2] = bg0, bg1, bg2
-                    continue
-                f = face[t]
-                out_face[y, x] = f
-                if mode == FLAT:
-                    r, g, b = face_colors[f, 0], face_colors[f, 1], face_colors[f, 2]
-                else:
-                    b0, b1, b2 = winner_bary(xy, invw, clip_index, clip_bary, t,
-                                             x * SUBPIXEL + HALF, y * SUBPIXEL + HALF)
-                    if mode == GOURAUD:
-                        r, g, b = gouraud_pixel(f, b0, b1, b2, faces, uv, face_mat, face_front, materials,
-                                                front_colors, back_colors, two_sided, tex_data, tex_info)
-                    else:
-                        r, g, b = phong_pixel(f, b0, b1, b2, faces, p, n, tan, uv, face_obj, face_mat,
-                                              face_front, materials, lights, views, dist_scale, params,
-                                              tex_data, tex_info, two_sided, tangent_space, use_tangents,
-                                              use_uv, scratch)
-                if final:
-                    r, g, b = min(max(r, 0.0), 1.0), min(max(g, 0.0), 1.0), min(max(b, 0.0), 1.0)
-                out_color[y, x, 0], out_color[y, x, 1], out_color[y, x, 2] = r, g, b
+    lit = np.empty(TILE * TILE, np.int64)     # Phong: the covered tile entries, lit after this pass
+    count = 0
+    for j in range(TILE * TILE):
+        tx, ty = tile_pixel(j)
+        x, y = x_lo + tx, y_lo + ty
+        if (x > x_hi) | (y > y_hi):
+            continue
+        t = tri[j]
+        if t < 0:
+            out_face[y, x] = -1
+            if final:
+                out_color[y, x, 0], out_color[y, x, 1], out_color[y, x, 2] = bg0, bg1, bg2
+            continue
+        f = face[t]
+        out_face[y, x] = f
+        if mode == FLAT:
+            _put(out_color, y, x, face_colors[f, 0], face_colors[f, 1], face_colors[f, 2], final)
+        elif mode == GOURAUD:
+            b0, b1, b2 = winner_bary(xy, invw, clip_index, clip_bary, t, x * SUBPIXEL + HALF, y * SUBPIXEL + HALF)
+            r, g, b = gouraud_pixel(f, b0, b1, b2, faces, uv, face_mat, face_front, materials,
+                                    front_colors, back_colors, two_sided, tex_data, tex_info)
+            _put(out_color, y, x, r, g, b, final)
+        else:
+            lit[count] = j
+            count += 1
+    if count > 0:
+        _phong_tile(lit, count, tri, x_lo, y_lo, xy, invw, face, clip_index, clip_bary, faces, p, n, tan, uv,
+                    face_obj, face_mat, face_front, materials, lights, views, dist_scale, params, tex_data,
+                    tex_info, two_sided, tangent_space, final, out_color)
+
+
+@njit(cache=True, inline="always")
+def _phong_tile(lit, count, tri, x_lo, y_lo, xy, invw, face, clip_index, clip_bary, faces, p, n, tan, uv,
+                face_obj, face_mat, face_front, materials, lights, views, dist_scale, params, tex_data,
+                tex_info, two_sided, tangent_space, final, out_color):
+    """Light the tile entries lit[:count], one (object, material) at a time."""
+    use_tangents, use_uv = uses_maps(materials, tangent_space)
+    buf = np.empty((_ROWS, BATCH))
+    pos, nrm, tex, res, tmp = buf[_POS:_NRM], buf[_NRM:_TEX], buf[_TEX:_OUT], buf[_OUT:_TMP], buf[_TMP:]
+    slot = np.empty(BATCH, np.int64)
+    scratch = np.empty((lights.shape[1] + 1, LIGHT_FIELDS))
+    done = np.zeros(count, np.bool_)
+    first = 0
+    while first < count:
+        f0 = face[tri[lit[first]]]
+        obj, mi = face_obj[f0], face_mat[f0]
+        mat = materials[mi]
+        one_by_one = tangent_space or mat[NORMAL_MAP] >= 0
+        dmap = int(mat[DIFFUSE_MAP])
+        m = 0
+        nxt = count
+        for i in range(first, count):
+            if done[i]:
+                continue
+            j = lit[i]
+            t = tri[j]
+            f = face[t]
+            if face_obj[f] != obj or face_mat[f] != mi:
+                nxt = min(nxt, i)
+                continue
+            done[i] = True
+            tx, ty = tile_pixel(j)
+            x, y = x_lo + tx, y_lo + ty
+            b0, b1, b2 = winner_bary(xy, invw, clip_index, clip_bary, t, x * SUBPIXEL + HALF, y * SUBPIXEL + HALF)
+            if one_by_one:
+                r, g, b = phong_pixel(f, b0, b1, b2, faces, p, n, tan, uv, face_obj, face_mat, face_front,
+                                      materials, lights, views, dist_scale, params, tex_data, tex_info,
+                                      two_sided, tangent_space, use_tangents, use_uv, scratch)
+                _put(out_color, y, x, r, g, b, final)
+                continue
+            # as phong_pixel and shade_surface: interpolate, normalize, flip for the back
+            i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
+            pos[0, m] = b0 * p[i0, 0] + b1 * p[i1, 0] + b2 * p[i2, 0]
+            pos[1, m] = b0 * p[i0, 1] + b1 * p[i1, 1] + b2 * p[i2, 1]
+            pos[2, m] = b0 * p[i0, 2] + b1 * p[i1, 2] + b2 * p[i2, 2]
+            nx, ny, nz = normalize3(b0 * n[i0, 0] + b1 * n[i1, 0] + b2 * n[i2, 0],
+                                    b0 * n[i0, 1] + b1 * n[i1, 1] + b2 * n[i2, 1],
+                                    b0 * n[i0, 2] + b1 * n[i1, 2] + b2 * n[i2, 2])
+            if two_sided and not face_front[f]:
+                nx, ny, nz = -nx, -ny, -nz
+            nrm[0, m], nrm[1, m], nrm[2, m] = nx, ny, nz
+            tr = tg = tb = 1.0
+            if dmap >= 0:
+                u = b0 * uv[i0, 0] + b1 * uv[i1, 0] + b2 * uv[i2, 0]
+                v = b0 * uv[i0, 1] + b1 * uv[i1, 1] + b2 * uv[i2, 1]
+                tr, tg, tb = sample_texture(tex_data, tex_info, dmap, u, v)
+            tex[0, m], tex[1, m], tex[2, m] = tr, tg, tb
+            slot[m] = j
+            m += 1
+            if m == BATCH:
+                _light_batch(m, pos, nrm, tex, res, tmp, slot, x_lo, y_lo, views[obj], lights[obj], mat, params,
+                             dist_scale[obj], final, out_color)
+                m = 0
+        if m > 0:
+            _light_batch(m, pos, nrm, tex, res, tmp, slot, x_lo, y_lo, views[obj], lights[obj], mat, params,
+                         dist_scale[obj], final, out_color)
+        first = nxt
+
+
+@njit(cache=True, inline="always")
+def _light_batch(m, pos, nrm, tex, res, tmp, slot, x_lo, y_lo, view, lights, mat, params, dist_scale,
+                 final, out_color):
+    """shade_batch, then colour = emission + texel * (ambient + diffuse) + specular per pixel."""
+    shade_batch(m, pos, nrm, view, lights, mat, params, dist_scale, res, tmp)
+    for i in range(m):
+        tx, ty = tile_pixel(slot[i])
+        _put(out_color, y_lo + ty, x_lo + tx, res[0, i] + tex[0, i] * res[3, i] + res[6, i],
+             res[1, i] + tex[1, i] * res[4, i] + res[7, i], res[2, i] + tex[2, i] * res[5, i] + res[8, i], final)

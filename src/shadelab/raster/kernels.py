@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from .. import _kernel_cache  # noqa: F401  (drops stale Numba caches first)
 
+import math
+
 import numpy as np
 from numba import njit, prange
 
@@ -88,7 +90,7 @@ def bin_fill(bounds, tiles_x, offsets, items):
 @njit(cache=True, inline="always")
 def is_top_left(ax, ay, bx, by):
     """Edge a -> b of a positively oriented triangle (screen y down) is a top or a left edge."""
-    return (ay == by and bx > ax) or (by < ay)
+    return ((ay == by) & (bx > ax)) | (by < ay)
 
 
 @njit(cache=True, inline="always")
@@ -97,10 +99,45 @@ def edge(ax, ay, bx, by, px, py):
     return (bx - ax) * (py - ay) - (by - ay) * (px - ax)
 
 
+# A tile's buffers are block-major: BW x BH pixel blocks, row-major in the block, blocks
+# row-major in the tile, so one block is BLOCK consecutive entries and the coverage test of a
+# block is one vectorized loop of fixed length.
+BW, BH = 8, 4
+BLOCK = BW * BH
+BLOCKS_X = TILE // BW
+_LANE_X = np.array([q % BW for q in range(BLOCK)], np.float64)
+_LANE_Y = np.array([q // BW for q in range(BLOCK)], np.float64)
+#: triangles whose clipped pixel box has at most this many pixels are tested pixel by pixel
+SMALL_BOX = 4
+
+
+@njit(cache=True, inline="always")
+def tile_index(tx, ty):
+    """Entry of tile-local pixel (tx, ty) in a tile buffer."""
+    return ((ty // BH) * BLOCKS_X + tx // BW) * BLOCK + (ty % BH) * BW + tx % BW
+
+
+@njit(cache=True, inline="always")
+def tile_pixel(j):
+    """Tile-local pixel (tx, ty) of tile buffer entry j (the inverse of tile_index)."""
+    blk, q = j // BLOCK, j % BLOCK
+    return (blk % BLOCKS_X) * BW + q % BW, (blk // BLOCKS_X) * BH + q // BW
+
+
 @njit(cache=True, inline="always")
 def _raster_tile(xy, z, bounds, items, start, end, x_lo, y_lo, x_hi, y_hi, depth, tri):
+    """Depth-test items[start:end] (raster triangles, in order) into one tile's buffers.
+
+    Edge functions are exact (coordinates are whole subpixels, products < 2**53), so the
+    block path and the pixel-by-pixel path give the same bits; strict < keeps the first
+    triangle on equal depth.
+    """
     for it in range(start, end):
         t = items[it]
+        x0, x1 = max(bounds[t, 0], x_lo), min(bounds[t, 1], x_hi)
+        y0, y1 = max(bounds[t, 2], y_lo), min(bounds[t, 3], y_hi)
+        if (x0 > x1) | (y0 > y1):
+            continue
         ax, ay = xy[t, 0, 0], xy[t, 0, 1]
         bx, by = xy[t, 1, 0], xy[t, 1, 1]
         cx, cy = xy[t, 2, 0], xy[t, 2, 1]
@@ -112,32 +149,46 @@ def _raster_tile(xy, z, bounds, items, start, end, x_lo, y_lo, x_hi, y_hi, depth
             bx, by, cx, cy = cx, cy, bx, by
             zb, zc = zc, zb
             area = -area
-        bias0 = 1.0 if is_top_left(bx, by, cx, cy) else 0.0   # edge b->c, opposite a
-        bias1 = 1.0 if is_top_left(cx, cy, ax, ay) else 0.0   # edge c->a, opposite b
-        bias2 = 1.0 if is_top_left(ax, ay, bx, by) else 0.0   # edge a->b, opposite c
-        x0, x1 = max(bounds[t, 0], x_lo), min(bounds[t, 1], x_hi)
-        y0, y1 = max(bounds[t, 2], y_lo), min(bounds[t, 3], y_hi)
+        # inside: w > m, with m = -1 on top-left edges (w is a whole number: w >= 0 there)
+        m0 = -1.0 if is_top_left(bx, by, cx, cy) else 0.0   # edge b->c, opposite a
+        m1 = -1.0 if is_top_left(cx, cy, ax, ay) else 0.0   # edge c->a, opposite b
+        m2 = -1.0 if is_top_left(ax, ay, bx, by) else 0.0   # edge a->b, opposite c
         inv_area = 1.0 / area
-        for y in range(y0, y1 + 1):
-            py = y * SUBPIXEL + HALF
-            px = x0 * SUBPIXEL + HALF
-            w0 = edge(bx, by, cx, cy, px, py)
-            w1 = edge(cx, cy, ax, ay, px, py)
-            w2 = edge(ax, ay, bx, by, px, py)
-            d0 = -(cy - by) * SUBPIXEL
-            d1 = -(ay - cy) * SUBPIXEL
-            d2 = -(by - ay) * SUBPIXEL
-            row = (y - y_lo) * TILE
-            for x in range(x0, x1 + 1):
-                if (w0 + bias0 > 0.0) & (w1 + bias1 > 0.0) & (w2 + bias2 > 0.0):
+        d0, d1, d2 = (by - cy) * SUBPIXEL, (cy - ay) * SUBPIXEL, (ay - by) * SUBPIXEL   # per pixel in x
+        e0, e1, e2 = (cx - bx) * SUBPIXEL, (ax - cx) * SUBPIXEL, (bx - ax) * SUBPIXEL   # per pixel in y
+        tt = np.int32(t)
+        if (x1 - x0 + 1) * (y1 - y0 + 1) <= SMALL_BOX:
+            for y in range(y0, y1 + 1):
+                for x in range(x0, x1 + 1):
+                    px, py = x * SUBPIXEL + HALF, y * SUBPIXEL + HALF
+                    w0 = edge(bx, by, cx, cy, px, py)
+                    w1 = edge(cx, cy, ax, ay, px, py)
+                    w2 = edge(ax, ay, bx, by, px, py)
+                    if (w0 > m0) & (w1 > m1) & (w2 > m2):
+                        zz = (w0 * za + w1 * zb + w2 * zc) * inv_area
+                        k = tile_index(x - x_lo, y - y_lo)
+                        if zz < depth[k]:
+                            depth[k] = zz
+                            tri[k] = tt
+            continue
+        for bj in range((y0 - y_lo) // BH, (y1 - y_lo) // BH + 1):
+            for bi in range((x0 - x_lo) // BW, (x1 - x_lo) // BW + 1):
+                px = (x_lo + bi * BW) * SUBPIXEL + HALF
+                py = (y_lo + bj * BH) * SUBPIXEL + HALF
+                w0b = edge(bx, by, cx, cy, px, py)
+                w1b = edge(cx, cy, ax, ay, px, py)
+                w2b = edge(ax, ay, bx, by, px, py)
+                blk = np.uint64((bj * BLOCKS_X + bi) * BLOCK)   # unsigned: no wraparound test, vectorizes
+                for q in range(BLOCK):
+                    w0 = w0b + _LANE_X[q] * d0 + _LANE_Y[q] * e0
+                    w1 = w1b + _LANE_X[q] * d1 + _LANE_Y[q] * e1
+                    w2 = w2b + _LANE_X[q] * d2 + _LANE_Y[q] * e2
                     zz = (w0 * za + w1 * zb + w2 * zc) * inv_area
-                    k = row + x - x_lo
-                    if zz < depth[k]:
-                        depth[k] = zz
-                        tri[k] = t
-                w0 += d0
-                w1 += d1
-                w2 += d2
+                    k = blk + np.uint64(q)
+                    dk = depth[k]
+                    hit = (w0 > m0) & (w1 > m1) & (w2 > m2) & (zz < dk)
+                    depth[k] = zz if hit else dk
+                    tri[k] = tt if hit else tri[k]
 
 
 @njit(cache=True, inline="always")
@@ -169,29 +220,47 @@ def winner_bary(xy, invw, clip_index, clip_bary, t, px, py):
 
 
 @njit(cache=True, inline="always")
-def rasterize_tile(k, tiles_x, width, height, xy, z, bounds, items, starts):
-    """Depth-test tile k's triangles.  Returns its pixel rectangle (x_lo, y_lo, x_hi, y_hi, inclusive)
-    and per pixel (TILE * TILE, row-major in the tile) the winning raster triangle (-1 = none) and depth."""
+def tile_rect(k, tiles_x, width, height):
+    """Pixel rectangle (x_lo, y_lo, x_hi, y_hi, inclusive) of tile k."""
     ty, tx = k // tiles_x, k % tiles_x
     x_lo, y_lo = tx * TILE, ty * TILE
-    x_hi, y_hi = min(x_lo + TILE, width) - 1, min(y_lo + TILE, height) - 1
+    return x_lo, y_lo, min(x_lo + TILE, width) - 1, min(y_lo + TILE, height) - 1
+
+
+@njit(cache=True, inline="always")
+def rasterize_tile(k, tiles_x, width, height, xy, z, bounds, items, starts):
+    """Depth-test tile k's triangles.  Returns its pixel rectangle (x_lo, y_lo, x_hi, y_hi, inclusive)
+    and per tile buffer entry (TILE * TILE, see tile_index) the winning raster triangle (-1 = none) and depth."""
+    x_lo, y_lo, x_hi, y_hi = tile_rect(k, tiles_x, width, height)
     depth = np.full(TILE * TILE, np.inf)
-    tri = np.full(TILE * TILE, -1, np.int64)
+    tri = np.full(TILE * TILE, -1, np.int32)
     _raster_tile(xy, z, bounds, items, starts[k], starts[k + 1], x_lo, y_lo, x_hi, y_hi, depth, tri)
     return x_lo, y_lo, x_hi, y_hi, tri, depth
 
 
-@njit(parallel=True, cache=True)
+@njit(cache=True)
+def tile_order(n_tiles):
+    """A permutation of the tiles that spreads neighbours apart: prange hands each thread one
+    contiguous run of it, so every thread gets tiles from all over the frame (load balance)."""
+    step = max(1, int(n_tiles * 0.6180339887))
+    while math.gcd(step, n_tiles) != 1:
+        step += 1
+    return np.array([(i * step) % n_tiles for i in range(n_tiles)], np.int64)
+
+
+@njit(parallel=True, cache=True, error_model="numpy")
 def raster_tiles(xy, z, invw, face, clip_index, clip_bary, bounds, starts, items, tiles_x,
                  out_face, out_bary, out_depth):
     """Rasterize every tile (in parallel) and resolve its winners; writes every pixel of the outputs."""
     height, width = out_face.shape
     tiles_y = (height + TILE - 1) // TILE
-    for k in prange(tiles_x * tiles_y):
+    order = tile_order(tiles_x * tiles_y)
+    for kk in prange(tiles_x * tiles_y):
+        k = order[kk]
         x_lo, y_lo, x_hi, y_hi, tri, depth = rasterize_tile(k, tiles_x, width, height, xy, z, bounds, items, starts)
         for y in range(y_lo, y_hi + 1):
             for x in range(x_lo, x_hi + 1):
-                j = (y - y_lo) * TILE + (x - x_lo)
+                j = tile_index(x - x_lo, y - y_lo)
                 t = tri[j]
                 if t < 0:
                     out_face[y, x] = -1
