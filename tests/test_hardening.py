@@ -393,17 +393,41 @@ def _scene_file(tmp_path, body: str = '[[objects]]\nprimitive = "sphere"\n') -> 
     return str(path)
 
 
-def _half_written_save(self, fp, *args, **kwargs):
-    fp.write(b"\x89PNG\r\n\x1a\n partial")
-    raise OSError(28, "No space left on device")
+class _FailingFile:
+    """A file that takes a few bytes, then fails like a full disk (or an interrupt)."""
+
+    def __init__(self, f, error):
+        self._f, self._error = f, error
+
+    def write(self, data):
+        self._f.write(bytes(data)[:9])
+        raise self._error
+
+    def __getattr__(self, name):
+        return getattr(self._f, name)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self._f.close()
+
+
+def _fail_writes(monkeypatch, error=None):
+    """PNG writes (the command's encoder and Pillow's alike) fail half-way through the file."""
+    real = os.fdopen
+
+    def fdopen(fd, mode="r", *args, **kwargs):
+        f = real(fd, mode, *args, **kwargs)
+        return _FailingFile(f, error or OSError(28, "No space left on device")) if "w" in mode else f
+    monkeypatch.setattr(os, "fdopen", fdopen)
 
 
 def test_failed_save_leaves_old_file_and_no_temporary(tmp_path, monkeypatch):
-    from PIL import Image
     scene = _scene_file(tmp_path)
     out = tmp_path / "out.png"
     out.write_bytes(b"old image")
-    monkeypatch.setattr(Image.Image, "save", _half_written_save)
+    _fail_writes(monkeypatch)
     status, err = cli_run(["render", scene, "-o", str(out)])
     assert status == 2 and "out.png" in err and "No space left" in err, err
     assert out.read_bytes() == b"old image"
@@ -411,9 +435,8 @@ def test_failed_save_leaves_old_file_and_no_temporary(tmp_path, monkeypatch):
 
 
 def test_failed_save_creates_no_new_file(tmp_path, monkeypatch):
-    from PIL import Image
     scene = _scene_file(tmp_path)
-    monkeypatch.setattr(Image.Image, "save", _half_written_save)
+    _fail_writes(monkeypatch)
     status, _ = cli_run(["render", scene, "-o", str(tmp_path / "new.png")])
     assert status == 2
     assert os.listdir(tmp_path) == ["s.toml"]
@@ -423,16 +446,10 @@ def test_failed_save_creates_no_new_file(tmp_path, monkeypatch):
 
 
 def test_interrupted_save_removes_the_temporary(tmp_path, monkeypatch):
-    from PIL import Image
     scene = _scene_file(tmp_path)
     out = tmp_path / "out.png"
     out.write_bytes(b"old image")
-
-    def interrupted(self, fp, *args, **kwargs):
-        fp.write(b"\x89PNG")
-        raise KeyboardInterrupt
-
-    monkeypatch.setattr(Image.Image, "save", interrupted)
+    _fail_writes(monkeypatch, KeyboardInterrupt())
     status, _ = cli_run(["render", scene, "-o", str(out)])
     assert status == 130
     assert out.read_bytes() == b"old image"

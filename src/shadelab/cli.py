@@ -69,7 +69,7 @@ def run_render(a: argparse.Namespace) -> int:
                                  flat_normal=a.flat_normal, size=a.size, samples=a.samples)
     image = render(scene, backend=a.backend, max_memory=a.max_memory)
     try:
-        write_png(out, to_png_bytes(image, scene.image.transfer))
+        write_png(out, to_png_bytes(image, scene.image.transfer), fast=True)
     except (OSError, ValueError) as e:      # ValueError: a path with a NUL byte
         raise ShadelabError(f"cannot write image: {getattr(e, 'strerror', None) or e}", file=out) from None
     return 0
