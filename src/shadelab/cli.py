@@ -11,6 +11,10 @@ import warnings
 
 from .errors import ShadelabError
 
+#: set by entry() (the console script, python -m shadelab): the process is the command's own, so
+#: it may load Numba's cached kernels the quick way (_startup.py); main() called from Python does not
+_fast_start = False
+
 
 def _size(text: str) -> tuple[int, int]:
     try:
@@ -59,6 +63,7 @@ def add_render_args(p: argparse.ArgumentParser) -> None:
 
 
 def run_render(a: argparse.Namespace) -> int:
+    from ._startup import fast_cache_loads
     from .conventions import to_png_bytes
     from .io.images import write_png
     from .pipeline import render
@@ -67,6 +72,8 @@ def run_render(a: argparse.Namespace) -> int:
     scene = Scene.load(a.scene)
     scene = scene.with_overrides(shading=a.shading, lighting=a.lighting, viewer=a.viewer, space=a.space,
                                  flat_normal=a.flat_normal, size=a.size, samples=a.samples)
+    if _fast_start:
+        fast_cache_loads()
     image = render(scene, backend=a.backend, max_memory=a.max_memory)
     try:
         write_png(out, to_png_bytes(image, scene.image.transfer), fast=True)
@@ -76,6 +83,9 @@ def run_render(a: argparse.Namespace) -> int:
 
 
 def run_demo(a: argparse.Namespace) -> int:
+    if _fast_start:
+        from ._startup import fast_cache_loads
+        fast_cache_loads()
     from .demo import write_demo
     write_demo(a.output, backend=a.backend)
     print(f"wrote {a.output}")
@@ -142,8 +152,11 @@ def entry() -> None:
 
     Everything the command writes is complete (the PNG is renamed into place) before
     main returns; skipping the interpreter's teardown (Numba's and trimesh's atexit
-    work, about 0.3-0.4 s here) only makes the process end sooner.
+    work, about 0.3-0.4 s here) only makes the process end sooner.  The process being the
+    command's own, Numba's cached kernels are loaded the quick way (_startup.py).
     """
+    global _fast_start
+    _fast_start = True
     code = main()
     sys.stdout.flush()
     sys.stderr.flush()

@@ -1,0 +1,146 @@
+"""Faster start-up for the ``shadelab`` command (installed by cli.py only; importing shadelab never does this).
+
+A fresh process spends most of its time to first image loading Numba's cached kernels, and
+most of that is not the kernels.  Before the first cached kernel is loaded, Numba 0.6x
+
+1. refreshes its typing and lowering registries (numba.core.cpu.load_additional_registries):
+   it imports ~40 implementation modules (numba.cpython.*, numba.np.random, numba.typed,
+   numba.experimental, cffi and pycparser...) that only the *compiler* needs (~0.1-0.15 s);
+2. through those, imports numba.np.arraymath, whose module-level ``_HAVE_BLAS = _check_blas()``
+   imports scipy.linalg (and numpy.f2py, scipy's array-API layer...) just to learn whether
+   np.correlate/np.convolve may call BLAS (~0.25-0.3 s).  No shadelab kernel uses BLAS.
+
+fast_cache_loads() changes four things, in this process only:
+
+- Python's cyclic garbage collector is switched off: importing Numba and unpickling kernels
+  allocate ~100k objects, which costs a fresh process 40-70 ms of collections that find
+  next to no garbage (frames free their big arrays by reference counting).  It is switched
+  back on at the first cache miss, before Numba compiles anything (compiling makes garbage).
+
+- ``import numba`` runs without PyYAML (~15 ms) when there is no .numba_config.yaml here to read
+  (the only use Numba has for it); numba.core.config then gets a stand-in that imports yaml
+  when first used, so a config file that appears later is still read as before.
+
+- Cache.load_overload initialises only what running cached machine code needs (the NRT,
+  rtsys.initialize) instead of the full registry refresh.  A cache miss still compiles
+  through the normal path, and Numba's compiler refreshes the registries itself
+  (CompilerBase.__init__), so a cold cache works as before.  A load that raises is retried
+  the normal way.
+- While a cached kernel loads, ``import scipy.linalg.cython_blas`` fails fast (None in
+  sys.modules), so if unpickling a kernel's environment imports numba.np.arraymath, its BLAS
+  check does not pull in scipy.linalg; afterwards arraymath._HAVE_BLAS is replaced by a lazy
+  truth value that runs the real check the first time the compiler asks (typing
+  np.correlate/np.convolve), so compiled code is the same as without this module.  BLAS
+  calls in machine code (np.dot...) resolve scipy's functions when first called, in C
+  (numba/_helperlib), so cached code would not need scipy.linalg at load time either.
+
+SHADELAB_NO_FAST_START=1 turns this off (for comparisons and debugging).
+"""
+from __future__ import annotations
+
+import gc
+import os
+import sys
+
+_BLAS_MODULE = "scipy.linalg.cython_blas"
+_installed = False
+
+
+class _LazyHaveBlas:
+    """numba.np.arraymath._HAVE_BLAS, evaluated (by Numba's own check) on first use."""
+
+    def __init__(self, check):
+        self._check = check
+        self._value = None
+
+    def __bool__(self) -> bool:
+        if self._value is None:
+            self._value = bool(self._check())
+        return self._value
+
+    def __repr__(self) -> str:
+        return f"<lazy _HAVE_BLAS: {'unknown' if self._value is None else self._value}>"
+
+
+def _fix_have_blas() -> None:
+    am = sys.modules.get("numba.np.arraymath")
+    if am is not None and getattr(am, "_HAVE_BLAS", None) is False and hasattr(am, "_check_blas"):
+        am._HAVE_BLAS = _LazyHaveBlas(am._check_blas)
+
+
+class _LazyModule:
+    """A module imported on first attribute access."""
+
+    def __init__(self, name: str):
+        self._name = name
+
+    def __getattr__(self, attr):
+        import importlib
+        return getattr(importlib.import_module(self._name), attr)
+
+
+def _import_numba_without_yaml() -> None:
+    if "numba" in sys.modules or "yaml" in sys.modules or os.path.exists(".numba_config.yaml"):
+        return
+    import importlib.util
+    have_yaml = importlib.util.find_spec("yaml") is not None
+    sys.modules["yaml"] = None                 # numba.core.config: "import yaml" -> ImportError
+    try:
+        import numba.core.config as config
+    finally:
+        if sys.modules.get("yaml", 0) is None:
+            del sys.modules["yaml"]
+    if have_yaml and getattr(config, "_HAVE_YAML", None) is False:
+        config.yaml = _LazyModule("yaml")
+        config._HAVE_YAML = True
+
+
+def fast_cache_loads() -> bool:
+    """Install the changes described in the module docstring; True if installed (idempotent)."""
+    global _installed
+    if _installed:
+        return True
+    if os.environ.get("SHADELAB_NO_FAST_START"):
+        return False
+    gc.disable()                       # (on again below if this returns False)
+    try:
+        _import_numba_without_yaml()
+        from numba.core import caching
+        from numba.core.runtime import rtsys
+    except ImportError:
+        gc.enable()
+        return False
+    cache_cls = caching.Cache
+    original = cache_cls.load_overload
+    if not (hasattr(cache_cls, "_load_overload") and hasattr(rtsys, "initialize")):
+        gc.enable()
+        return False     # a Numba whose internals differ: leave it alone
+
+    def load_overload(self, sig, target_context):
+        blocked = _BLAS_MODULE not in sys.modules
+        if blocked:
+            sys.modules[_BLAS_MODULE] = None          # "import scipy.linalg.cython_blas" -> ImportError
+        try:
+            rtsys.initialize(target_context)
+            cres = self._load_overload(sig, target_context)
+        except Exception:  # noqa: BLE001 - anything unexpected: the normal path, registries and all
+            if blocked:
+                _unblock()
+                blocked = False
+            gc.enable()
+            return original(self, sig, target_context)
+        finally:
+            if blocked:
+                _unblock()
+        if cres is None:
+            gc.enable()                                 # a cache miss: Numba compiles next
+        return cres
+
+    def _unblock():
+        if sys.modules.get(_BLAS_MODULE, 0) is None:
+            del sys.modules[_BLAS_MODULE]
+        _fix_have_blas()
+
+    cache_cls.load_overload = load_overload
+    _installed = True
+    return True

@@ -1,0 +1,151 @@
+"""The command's quick start (shadelab._startup, the PNG encoder the command uses), in fresh processes.
+
+- a `shadelab render` process loads its cached kernels without Numba's registry refresh and
+  without importing scipy.linalg, and writes the same pixels as shadelab.render;
+- code compiled after such a quick load (a cold cache, BLAS, np.convolve's lazy BLAS check) is
+  still right, and loads again from the cache the quick way; the garbage collector is off
+  only while nothing compiles.
+"""
+import importlib.util
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+import shadelab
+
+SRC = str(Path(shadelab.__file__).resolve().parents[1])
+
+SCENE = """
+[image]
+width = 48
+height = 40
+[render]
+shading = "phong"
+[camera]
+eye = [0, 0, 3]
+[[lights]]
+type = "point"
+position = [2, 2, 2]
+[[objects]]
+primitive = "sphere"
+radius = 0.8
+[objects.material]
+diffuse = [0.9, 0.4, 0.1]
+specular = [0.5, 0.5, 0.5]
+"""
+
+# the real console-script path (cli.entry, which ends in os._exit), reporting what it imported
+ENTRY = """
+import json, os, sys
+_exit = os._exit
+def report(code):
+    sys.stdout.write(json.dumps({"code": code, "modules": sorted(sys.modules)}) + "\\n")
+    sys.stdout.flush()
+    _exit(code)
+os._exit = report
+sys.argv = ["shadelab"] + sys.argv[1:]
+from shadelab.cli import entry
+entry()
+"""
+
+
+def _env(**extra):
+    env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env.pop("SHADELAB_NO_FAST_START", None)
+    env.update(extra)
+    return env
+
+
+def _run(code, *args, cwd, **env):
+    r = subprocess.run([sys.executable, "-c", code, *map(str, args)], cwd=cwd, env=_env(**env),
+                       capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def test_cli_render_loads_cached_kernels_without_registries_or_scipy_linalg(tmp_path):
+    scene = tmp_path / "s.toml"
+    scene.write_text(SCENE)
+    want = shadelab.render(str(scene))          # compiles (if need be) and fills the cache in-process
+    out = _run(ENTRY, "render", scene, "-o", tmp_path / "out.png", cwd=tmp_path)
+    assert out["code"] == 0
+    mods = set(out["modules"])
+    assert "shadelab.tiles" in mods and "numba" in mods
+    # Numba's full registry refresh imports these; the quick load does not
+    assert "numba.np.random.generator_methods" not in mods
+    assert "numba.typed.typeddict" not in mods
+    if importlib.util.find_spec("scipy") is not None:
+        assert "scipy.linalg" not in mods, "the command imported scipy.linalg"
+    assert "PIL" not in mods                     # the command's PNG encoder needs no Pillow
+    got = np.asarray(Image.open(tmp_path / "out.png"))
+    np.testing.assert_array_equal(got, _png8(want))
+    # and with the quick start off: the same image, the normal registries
+    off = _run(ENTRY, "render", scene, "-o", tmp_path / "off.png", cwd=tmp_path, SHADELAB_NO_FAST_START="1")
+    assert "numba.np.random.generator_methods" in set(off["modules"])
+    np.testing.assert_array_equal(np.asarray(Image.open(tmp_path / "off.png")), got)
+
+
+def _png8(img):
+    from shadelab.conventions import to_png_bytes
+    return to_png_bytes(img, "linear")
+
+
+KERNELS = textwrap.dedent("""
+    import numpy as np
+    from numba import njit
+
+    @njit(cache=True)
+    def ramp(n):                      # np.empty and a.sum(): environments from numba.np.arrayobj/arraymath
+        a = np.empty(n)
+        for i in range(n):
+            a[i] = i
+        return a, a.sum()
+
+    @njit(cache=True)
+    def blas(a, b):                   # BLAS at code generation (np.dot), np.convolve asks _HAVE_BLAS
+        return np.dot(a, b), np.convolve(a, b)
+""")
+
+QUICK = """
+import gc, json, sys
+sys.path.insert(0, sys.argv[1])
+from shadelab._startup import fast_cache_loads
+assert fast_cache_loads()
+import numpy as np, kmod
+a, s = kmod.ramp(5)
+after_load = sorted(sys.modules)
+am = sys.modules.get("numba.np.arraymath")
+have_blas = type(getattr(am, "_HAVE_BLAS", None)).__name__
+gc_after_load = gc.isenabled()
+x = np.arange(4.0)
+d, c = kmod.blas(x, x)
+print(json.dumps({"gc": [gc_after_load, gc.isenabled()], "ramp": a.tolist(), "sum": s, "after_load": after_load, "have_blas": have_blas,
+                  "dot": d, "conv": c.tolist(), "hits": {k: sum(f.stats.cache_hits.values())
+                                                          for k, f in (("ramp", kmod.ramp), ("blas", kmod.blas))}}))
+"""
+
+
+def test_compiling_after_a_quick_load_still_works_and_caches(tmp_path):
+    (tmp_path / "kmod.py").write_text(KERNELS)
+    warm = "import sys; sys.path.insert(0, sys.argv[1]); import kmod; kmod.ramp(3); print('{}')"
+    _run(warm, tmp_path, cwd=tmp_path)                            # ramp in the cache, blas not
+    first = _run(QUICK, tmp_path, cwd=tmp_path)                   # ramp: quick load; blas: cold compile
+    x = np.arange(4.0)
+    for r in (first, _run(QUICK, tmp_path, cwd=tmp_path)):        # the second loads both from the cache
+        assert r["ramp"] == [0.0, 1.0, 2.0, 3.0, 4.0] and r["sum"] == 10.0
+        assert r["dot"] == float(np.dot(x, x))
+        np.testing.assert_allclose(r["conv"], np.convolve(x, x))
+        assert "numba.np.random.generator_methods" not in r["after_load"]
+        assert r["have_blas"] == "_LazyHaveBlas"           # arraymath came in during a quick load
+        if importlib.util.find_spec("scipy") is not None:
+            assert "scipy.linalg" not in r["after_load"]
+    assert first["hits"] == {"ramp": 1, "blas": 0}
+    assert first["gc"] == [False, True]             # collector off for quick loads, on for compiling
+    second = _run(QUICK, tmp_path, cwd=tmp_path)
+    assert second["hits"]["blas"] >= 1 and second["gc"] == [False, False]
