@@ -5,16 +5,23 @@
 """
 from __future__ import annotations
 
-from importlib.metadata import PackageNotFoundError, version
-
 from .errors import ShadelabError
 from .mesh import Mesh
 from .scene import Camera, ImageSettings, Light, Material, Object, RenderSettings, Scene
 
-try:
-    __version__ = version("shadelab")
-except PackageNotFoundError:  # running from a source tree
-    __version__ = "0.1.0"
+
+
+def __getattr__(name: str):
+    # __version__ is looked up on first use: the metadata scan costs a fresh process a few ms
+    if name == "__version__":
+        from importlib.metadata import PackageNotFoundError, version
+        try:
+            v = version("shadelab")
+        except PackageNotFoundError:  # running from a source tree
+            v = "0.1.0"
+        globals()["__version__"] = v
+        return v
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def render(scene, backend: str = "cpu", **overrides):

@@ -92,11 +92,23 @@ def run_demo(a: argparse.Namespace) -> int:
     return 0
 
 
+class _VersionAction(argparse.Action):
+    """argparse's "version" action, with the version looked up only when asked for."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0,
+                         help=help or "show program's version number and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from . import __version__
+        parser._print_message(f"shadelab {__version__}\n", sys.stdout)
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
-    from . import __version__
     p = argparse.ArgumentParser(prog="shadelab", description="Render triangle meshes with the classic local "
                                 "illumination models (flat, Gouraud, Phong; Phong and Blinn-Phong lighting).")
-    p.add_argument("--version", action="version", version=f"shadelab {__version__}")
+    p.add_argument("--version", action=_VersionAction)
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("render", help="render a scene or a mesh file to PNG")
     add_render_args(r)
