@@ -10,7 +10,11 @@ loads the same PLY with trimesh, creates an EGL context, compiles the same GLSL 
 and writes a PNG.  Both are run once untimed first (warm Numba cache, warm page cache), then alternately
 N times each; each run's wall time is measured around subprocess.run.  Both write a PNG, and the two
 PNGs are compared (mean |diff| in 8-bit levels) so they did the same work.
-The shadelab command is the real console-script entry point next to the interpreter (not a pyenv shim).
+The shadelab command is the real console-script entry point next to the interpreter (not a pyenv shim);
+it runs this checkout's src/ (put first on the children's PYTHONPATH; --src picks another tree), and the
+command's quick start (shadelab/_startup.py) is also timed switched off (SHADELAB_NO_FAST_START=1).
+Then startup_breakdown.py times the phases of a few more fresh processes (imports, each kernel's
+cache load, the frame, the PNG, exit).
 """
 from __future__ import annotations
 
@@ -26,6 +30,9 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 import _common as C  # noqa: E402
+import startup_breakdown  # noqa: E402
+
+SRC = os.path.normpath(os.path.join(HERE, "..", "src"))
 
 GL_SCRIPT = r'''
 import sys
@@ -83,30 +90,6 @@ vao.render(moderngl.TRIANGLES)
 ctx.finish()
 img = np.frombuffer(fbo.read(components=3), np.uint8).reshape(size, size, 3)[::-1]
 Image.fromarray(img).save(out_path)
-'''
-
-
-BREAKDOWN_SCRIPT = r'''
-import json, sys, time
-wall0 = time.time()
-t0 = time.perf_counter()
-import shadelab
-from shadelab.conventions import to_png_bytes
-from shadelab.io.images import write_png
-t1 = time.perf_counter()
-scene = shadelab.Scene.load("scene.toml")
-from shadelab.prepare import resolve_mesh
-resolve_mesh(scene.objects[0], scene.base_dir)        # parse the mesh file (cached by path for render)
-t2 = time.perf_counter()
-img = shadelab.render(scene)                           # first render: Numba cache load + thread pool start
-t3 = time.perf_counter()
-write_png("breakdown.png", to_png_bytes(img, scene.image.transfer))
-t4 = time.perf_counter()
-img = shadelab.render(scene)                           # a warm frame, for reference
-t5 = time.perf_counter()
-print(json.dumps({"import shadelab": t1 - t0, "Scene.load + mesh file": t2 - t1,
-                  "first render (cache load + frame)": t3 - t2, "write PNG": t4 - t3,
-                  "(second render, warm)": t5 - t4, "_wall0": wall0, "_wall1": time.time()}), flush=True)
 '''
 
 
@@ -188,9 +171,9 @@ def shadelab_command():
     return [found] if found else [sys.executable, "-m", "shadelab"]
 
 
-def run_timed(cmd, cwd):
+def run_timed(cmd, cwd, env=None):
     t = time.perf_counter()
-    r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True)
+    r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, env=env)
     dt = time.perf_counter() - t
     if r.returncode != 0:
         raise SystemExit(f"command failed ({r.returncode}): {' '.join(cmd)}\n{r.stderr.strip()[-2000:]}")
@@ -204,7 +187,18 @@ def main(argv=None) -> int:
     p.add_argument("--size", type=int, default=512)
     p.add_argument("--shading", default="phong", choices=("flat", "gouraud", "phong"))
     p.add_argument("--keep", action="store_true", help="keep the temporary folder and print its path")
+    p.add_argument("--src", default=SRC if os.path.isdir(os.path.join(SRC, "shadelab")) else None,
+                   help="a source tree for the children's PYTHONPATH (default: this checkout's src/; "
+                        "'' for the installed shadelab)")
+    p.add_argument("--breakdown-runs", type=int, default=5, help="fresh processes for the breakdown (default 5)")
     a = p.parse_args(argv)
+    if a.src:
+        os.environ["PYTHONPATH"] = os.pathsep.join([os.path.abspath(a.src)] + [
+            x for x in os.environ.get("PYTHONPATH", "").split(os.pathsep) if x])
+    os.environ.pop("SHADELAB_NO_FAST_START", None)
+    slow_env = dict(os.environ, SHADELAB_NO_FAST_START="1")
+    which = subprocess.run([sys.executable, "-c", "import shadelab; print(shadelab.__file__)"],
+                           capture_output=True, text=True).stdout.strip()
 
     import numpy as np
     from PIL import Image
@@ -228,41 +222,33 @@ def main(argv=None) -> int:
               f"{a.size}x{a.size}, {a.shading}; median of {a.runs} runs (alternating), after one untimed run each")
         print(f"# {C.env_line()}")
         print(f"# in {tmp}:")
-        print(f"#   shadelab: {' '.join(sl_cmd)}")
+        print(f"#   shadelab: {' '.join(sl_cmd)}   (imports {which})")
         print(f"#   llvmpipe: {' '.join(gl_cmd)}")
         print(f"#   llvmpipe (trimesh loader): {' '.join(gl_cmd_tm)}")
         # warm: Numba cache, page cache, Mesa shader cache if any
         for c in [sl_cmd, gl_cmd, gl_cmd_tm] + list(base_cmds.values()):
             run_timed(c, tmp)
         GL, GLT = "moderngl+llvmpipe (numpy PLY)", "moderngl+llvmpipe (trimesh PLY)"
-        times = {"shadelab render": [], GL: [], GLT: []}
+        SLOW = "shadelab render (quick start off)"
+        times = {"shadelab render": [], SLOW: [], GL: [], GLT: []}
         times.update({k: [] for k in base_cmds})
         for r in range(a.runs):
-            order = [("shadelab render", sl_cmd), (GL, gl_cmd), (GLT, gl_cmd_tm)]
+            order = [("shadelab render", sl_cmd, None), (GL, gl_cmd, None), (SLOW, sl_cmd, slow_env),
+                     (GLT, gl_cmd_tm, None)]
             if r % 2:
                 order.reverse()
-            for k, c in order + list(base_cmds.items()):
-                times[k].append(run_timed(c, tmp))
+            for k, c, env in order + [(k, c, None) for k, c in base_cmds.items()]:
+                times[k].append(run_timed(c, tmp, env))
 
-        # where a fresh shadelab process spends its time (in-process clocks, 3 runs, median)
-        with open(os.path.join(tmp, "breakdown.py"), "w") as fh:
-            fh.write(BREAKDOWN_SCRIPT)
-        import json
-        parts = []
-        for _ in range(3):
-            w0 = time.time()
-            r = subprocess.run([sys.executable, "breakdown.py"], cwd=tmp, capture_output=True, text=True)
-            w1 = time.time()
-            if r.returncode == 0:
-                d = json.loads(r.stdout.strip().splitlines()[-1])
-                d = {"interpreter start (to first line)": d.pop("_wall0") - w0, **d}
-                d["process exit (after last line)"] = w1 - d.pop("_wall1")
-                d["whole process (wall)"] = w1 - w0
-                parts.append(d)
-            else:
-                print(f"# breakdown failed: {(r.stderr.strip().splitlines() or ['?'])[-1][:200]}")
-                break
-
+        # where a fresh shadelab process spends its time (hooked in-process clocks; start and exit from
+        # the parent's wall clock)
+        parts = loads = None
+        if a.breakdown_runs > 0:
+            try:
+                parts, loads = startup_breakdown.run(["render", "scene.toml", "-o", "breakdown.png"],
+                                                     a.breakdown_runs, cwd=tmp)
+            except SystemExit as e:
+                print(f"# breakdown failed: {str(e)[:300]}")
         a8 = np.asarray(Image.open(os.path.join(tmp, "shadelab.png")).convert("RGB")).astype(np.int16)
         b8 = np.asarray(Image.open(os.path.join(tmp, "gl.png")).convert("RGB")).astype(np.int16)
         print()
@@ -273,15 +259,15 @@ def main(argv=None) -> int:
             print(f"{k:<38}{statistics.median(ts):>10.3f}{min(ts):>8.3f}{max(ts):>8.3f}")
         if parts:
             print()
-            print("fresh shadelab process, breakdown (median of 3; in-process clocks, start and exit from the parent's wall clock):")
-            for k in parts[0]:
-                print(f"  {k:<36}{statistics.median(p[k] for p in parts):>10.3f} s")
-        sl, gl, glt = (statistics.median(times[k]) for k in ("shadelab render", GL, GLT))
+            print(f"fresh shadelab process, breakdown ({len(parts)} more runs; startup_breakdown.py):")
+            print(startup_breakdown.table(parts, loads))
+        sl, slow, gl, glt = (statistics.median(times[k]) for k in ("shadelab render", SLOW, GL, GLT))
+        sl_min, gl_min = min(times["shadelab render"]), min(times[GL])
         print()
         print(f"SUMMARY: time to first image, shadelab / moderngl+llvmpipe = {sl:.3f} s / {gl:.3f} s = "
-              f"{sl / gl:.2f}x (numpy PLY reader); {sl:.3f} s / {glt:.3f} s = {sl / glt:.2f}x (trimesh loader, "
-              f"as shadelab uses for PLY); images: mean |diff| {np.abs(a8 - b8).mean():.3f} levels "
-              f"(max {np.abs(a8 - b8).max()})")
+              f"{sl / gl:.2f}x (numpy PLY reader; minima {sl_min:.3f} / {gl_min:.3f} = {sl_min / gl_min:.2f}x); "
+              f"{sl:.3f} s / {glt:.3f} s = {sl / glt:.2f}x (trimesh loader); quick start off: {slow:.3f} s; "
+              f"images: mean |diff| {np.abs(a8 - b8).mean():.3f} levels (max {np.abs(a8 - b8).max()})")
     finally:
         if a.keep:
             print(f"# kept {tmp}")
