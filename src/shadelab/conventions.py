@@ -41,9 +41,25 @@ def decode_transfer(texel: np.ndarray, transfer: str) -> np.ndarray:
 
 def quantize(c: np.ndarray) -> np.ndarray:
     """[0, 1] floats -> uint8 bytes, round half up after clamping."""
-    return np.floor(np.clip(np.asarray(c, np.float64), 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
+    c = np.asarray(c, np.float64)
+    if c.ndim == 0:
+        return np.floor(np.clip(c, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
+    return _quantize_in_place(c.copy())
+
+
+def _quantize_in_place(a: np.ndarray) -> np.ndarray:
+    """quantize() of a float64 array the caller owns, in place: the same operations without a
+    temporary per step (in a fresh process each new frame-sized temporary costs page faults)."""
+    np.clip(a, 0.0, 1.0, out=a)
+    a *= 255.0
+    a += 0.5
+    np.floor(a, out=a)
+    return a.astype(np.uint8)
 
 
 def to_png_bytes(linear: np.ndarray, transfer: str) -> np.ndarray:
     """The final pixel: transfer curve, then quantize.  linear: (H, W, 3) in [0, 1]."""
-    return quantize(encode_transfer(linear, transfer))
+    a = srgb_encode(linear) if transfer == "srgb" else np.array(linear, np.float64)    # a new array
+    if a.ndim == 0:
+        return quantize(a)
+    return _quantize_in_place(a)
