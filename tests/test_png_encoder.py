@@ -25,3 +25,14 @@ def test_encode_png_round_trips(tmp_path):
         np.testing.assert_array_equal(np.asarray(Image.open(tmp_path / f"w{fast}.png")), img)
     with pytest.raises(ValueError):
         encode_png(np.zeros((0, 4, 3), np.uint8))
+
+
+def test_encode_png_splits_the_data_into_idat_chunks(tmp_path, monkeypatch):
+    from shadelab.io import images
+    monkeypatch.setattr(images, "_IDAT_BYTES", 1000)
+    img = np.random.default_rng(5).integers(0, 256, (40, 50, 3), dtype=np.uint8)
+    data = encode_png(img)
+    assert data.count(b"IDAT") > 5
+    (tmp_path / "m.png").write_bytes(data)
+    with Image.open(tmp_path / "m.png") as im:
+        np.testing.assert_array_equal(np.asarray(im), img)

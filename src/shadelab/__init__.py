@@ -10,7 +10,6 @@ from .mesh import Mesh
 from .scene import Camera, ImageSettings, Light, Material, Object, RenderSettings, Scene
 
 
-
 def __getattr__(name: str):
     # __version__ is looked up on first use: the metadata scan costs a fresh process a few ms
     if name == "__version__":

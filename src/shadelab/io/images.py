@@ -79,6 +79,9 @@ def _to_rgb_float(im) -> np.ndarray:
     return np.ascontiguousarray(np.clip(a, 0.0, 1.0), dtype=np.float32)
 
 
+_IDAT_BYTES = 1 << 30     # deflated data per IDAT chunk (a chunk holds at most 2^31 - 1 bytes)
+
+
 def encode_png(rgb8: np.ndarray, level: int = 1) -> bytes:
     """An (H, W, 3) uint8 image as PNG bytes, without Pillow: 8-bit RGB, not interlaced, every
     row with filter type 1 (Sub, the byte minus the one 3 to its left, mod 256), deflated by
@@ -100,8 +103,10 @@ def encode_png(rgb8: np.ndarray, level: int = 1) -> bytes:
     def chunk(kind: bytes, data: bytes) -> bytes:
         return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
 
+    z = zlib.compress(scan, level)
+    idat = b"".join(chunk(b"IDAT", z[i:i + _IDAT_BYTES]) for i in range(0, len(z), _IDAT_BYTES))
     return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
-            + chunk(b"IDAT", zlib.compress(scan.tobytes(), level)) + chunk(b"IEND", b""))
+            + idat + chunk(b"IEND", b""))
 
 
 def write_png(path: str, rgb8: np.ndarray, fast: bool = False) -> None:
