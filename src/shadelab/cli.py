@@ -11,6 +11,10 @@ import warnings
 
 from .errors import ShadelabError
 
+#: set by entry() (the console script, python -m shadelab): the process is the command's own, so
+#: it may load Numba's cached kernels the quick way (_startup.py); main() called from Python does not
+_fast_start = False
+
 
 def _size(text: str) -> tuple[int, int]:
     try:
@@ -59,6 +63,7 @@ def add_render_args(p: argparse.ArgumentParser) -> None:
 
 
 def run_render(a: argparse.Namespace) -> int:
+    from ._startup import fast_cache_loads
     from .conventions import to_png_bytes
     from .io.images import write_png
     from .pipeline import render
@@ -67,26 +72,43 @@ def run_render(a: argparse.Namespace) -> int:
     scene = Scene.load(a.scene)
     scene = scene.with_overrides(shading=a.shading, lighting=a.lighting, viewer=a.viewer, space=a.space,
                                  flat_normal=a.flat_normal, size=a.size, samples=a.samples)
+    if _fast_start:
+        fast_cache_loads()
     image = render(scene, backend=a.backend, max_memory=a.max_memory)
     try:
-        write_png(out, to_png_bytes(image, scene.image.transfer))
+        write_png(out, to_png_bytes(image, scene.image.transfer), fast=True)
     except (OSError, ValueError) as e:      # ValueError: a path with a NUL byte
         raise ShadelabError(f"cannot write image: {getattr(e, 'strerror', None) or e}", file=out) from None
     return 0
 
 
 def run_demo(a: argparse.Namespace) -> int:
+    if _fast_start:
+        from ._startup import fast_cache_loads
+        fast_cache_loads()
     from .demo import write_demo
     write_demo(a.output, backend=a.backend)
     print(f"wrote {a.output}")
     return 0
 
 
+class _VersionAction(argparse.Action):
+    """argparse's "version" action, with the version looked up only when asked for."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0,
+                         help=help or "show program's version number and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from . import __version__
+        parser._print_message(f"shadelab {__version__}\n", sys.stdout)
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
-    from . import __version__
     p = argparse.ArgumentParser(prog="shadelab", description="Render triangle meshes with the classic local "
                                 "illumination models (flat, Gouraud, Phong; Phong and Blinn-Phong lighting).")
-    p.add_argument("--version", action="version", version=f"shadelab {__version__}")
+    p.add_argument("--version", action=_VersionAction)
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("render", help="render a scene or a mesh file to PNG")
     add_render_args(r)
@@ -142,8 +164,11 @@ def entry() -> None:
 
     Everything the command writes is complete (the PNG is renamed into place) before
     main returns; skipping the interpreter's teardown (Numba's and trimesh's atexit
-    work, about 0.3-0.4 s here) only makes the process end sooner.
+    work, about 0.3-0.4 s here) only makes the process end sooner.  The process being the
+    command's own, Numba's cached kernels are loaded the quick way (_startup.py).
     """
+    global _fast_start
+    _fast_start = True
     code = main()
     sys.stdout.flush()
     sys.stderr.flush()
