@@ -82,7 +82,6 @@ def test_cli_render_loads_cached_kernels_without_registries_or_scipy_linalg(tmp_
     assert "numba.typed.typeddict" not in mods
     if importlib.util.find_spec("scipy") is not None:
         assert "scipy.linalg" not in mods, "the command imported scipy.linalg"
-    assert "PIL" not in mods                     # the command's PNG encoder needs no Pillow
     got = np.asarray(Image.open(tmp_path / "out.png"))
     np.testing.assert_array_equal(got, _png8(want))
     # and with the quick start off: the same image, the normal registries

@@ -79,54 +79,20 @@ def _to_rgb_float(im) -> np.ndarray:
     return np.ascontiguousarray(np.clip(a, 0.0, 1.0), dtype=np.float32)
 
 
-_IDAT_BYTES = 1 << 30     # deflated data per IDAT chunk (a chunk holds at most 2^31 - 1 bytes)
-
-
-def encode_png(rgb8: np.ndarray, level: int = 1) -> bytes:
-    """An (H, W, 3) uint8 image as PNG bytes, without Pillow: 8-bit RGB, not interlaced, every
-    row with filter type 1 (Sub, the byte minus the one 3 to its left, mod 256), deflated by
-    zlib at ``level``.  Level 1 writes a 512x512 render in ~5 ms where Pillow's default
-    (adaptive filters, level 6) takes ~30 ms, for files ~1.5x larger; the pixels are the same.
-    """
-    import struct
-    import zlib
-    a = np.ascontiguousarray(rgb8, np.uint8)
-    if a.ndim != 3 or a.shape[2] != 3 or a.shape[0] < 1 or a.shape[1] < 1:
-        raise ValueError(f"expected a non-empty (H, W, 3) image, got shape {a.shape}")
-    h, w = a.shape[:2]
-    rows = a.reshape(h, w * 3)
-    scan = np.empty((h, w * 3 + 1), np.uint8)
-    scan[:, 0] = 1
-    scan[:, 1:4] = rows[:, :3]
-    np.subtract(rows[:, 3:], rows[:, :-3], out=scan[:, 4:])     # uint8 arithmetic wraps mod 256
-
-    def chunk(kind: bytes, data: bytes) -> bytes:
-        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
-
-    z = zlib.compress(scan, level)
-    idat = b"".join(chunk(b"IDAT", z[i:i + _IDAT_BYTES]) for i in range(0, len(z), _IDAT_BYTES))
-    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
-            + idat + chunk(b"IEND", b""))
-
-
 def write_png(path: str, rgb8: np.ndarray, fast: bool = False) -> None:
     """Write an (H, W, 3) uint8 image: to a temporary file in the same folder, then rename.
 
     An interrupted or failed write never leaves a partial file, and an existing
-    file is replaced only by a complete one.  fast: encode with encode_png (no Pillow
-    import, quick deflate, bigger file; what the command line uses) instead of Pillow's
-    default PNG encoder; the pixels are the same either way.
+    file is replaced only by a complete one.  fast: deflate at level 1 (what the command
+    line uses: a 512x512 render in ~8 ms instead of ~30 ms at Pillow's default level 6, for
+    a file ~1.5x larger); the pixels are the same either way.
     """
-    data = encode_png(rgb8) if fast else None
+    from PIL import Image
     folder = os.path.dirname(os.path.abspath(path))
     fd, tmp = tempfile.mkstemp(prefix=".shadelab-", suffix=".png", dir=folder)
     try:
         with os.fdopen(fd, "wb") as f:
-            if data is not None:
-                f.write(data)
-            else:
-                from PIL import Image
-                Image.fromarray(np.ascontiguousarray(rgb8), "RGB").save(f, format="PNG")
+            Image.fromarray(np.ascontiguousarray(rgb8), "RGB").save(f, format="PNG", compress_level=1 if fast else 6)
         os.replace(tmp, path)
     except BaseException:
         try:
