@@ -17,7 +17,8 @@ from numba import njit, prange
 
 from .lighting import BATCH_ROWS, DIFFUSE_MAP, NORMAL_MAP, normalize3, shade_batch
 from .lights import LIGHT_FIELDS
-from .raster.kernels import HALF, SUBPIXEL, TILE, rasterize_tile, tile_order, tile_pixel, winner_bary
+from .raster.kernels import (HALF, SUBPIXEL, TILE, perspective_bary, rasterize_tile, tile_order, tile_pixel,
+                             winner_bary)
 from .shading import gouraud_pixel, phong_pixel, sample_texture, uses_maps
 
 FLAT, GOURAUD, PHONG = 0, 1, 2   # as prepare.FLAT, GOURAUD, PHONG
@@ -101,76 +102,109 @@ def _render_tile(k, xy, z, invw, face, clip_index, clip_bary, bounds, starts, it
 def _phong_tile(lit, count, tri, x_lo, y_lo, xy, invw, face, clip_index, clip_bary, faces, p, n, tan, uv,
                 face_obj, face_mat, face_front, materials, lights, views, dist_scale, params, tex_data,
                 tex_info, two_sided, tangent_space, final, out_color):
-    """Light the tile entries lit[:count], one (object, material) at a time."""
+    """Light the tile entries lit[:count], one (object, material) at a time, BATCH at a time."""
     use_tangents, use_uv = uses_maps(materials, tangent_space)
     buf = np.empty((_ROWS, BATCH))
-    pos, nrm, tex, res, tmp = buf[_POS:_NRM], buf[_NRM:_TEX], buf[_TEX:_OUT], buf[_OUT:_TMP], buf[_TMP:]
-    slot = np.empty(BATCH, np.int64)
+    idx = np.empty((3, BATCH), np.int64)       # per batch slot: tile entry, raster triangle, face
     scratch = np.empty((lights.shape[1] + 1, LIGHT_FIELDS))
+    # group the entries by (object, material), in tile order within a group
+    fs = np.empty(count, np.int64)
+    for i in range(count):
+        fs[i] = face[tri[lit[i]]]
+    order = np.empty(count, np.int64)
     done = np.zeros(count, np.bool_)
+    placed = 0
     first = 0
     while first < count:
-        f0 = face[tri[lit[first]]]
-        obj, mi = face_obj[f0], face_mat[f0]
-        mat = materials[mi]
-        one_by_one = tangent_space or mat[NORMAL_MAP] >= 0
-        dmap = int(mat[DIFFUSE_MAP])
-        m = 0
+        obj, mi = face_obj[fs[first]], face_mat[fs[first]]
+        start = placed
         nxt = count
         for i in range(first, count):
             if done[i]:
                 continue
-            j = lit[i]
-            t = tri[j]
-            f = face[t]
-            if face_obj[f] != obj or face_mat[f] != mi:
-                nxt = min(nxt, i)
+            if face_obj[fs[i]] == obj and face_mat[fs[i]] == mi:
+                order[placed] = i
+                placed += 1
+                done[i] = True
+            elif nxt == count:
+                nxt = i
+        mat = materials[mi]
+        for c0 in range(start, placed, BATCH):
+            m = min(BATCH, placed - c0)
+            for q in range(m):
+                i = order[c0 + q]
+                idx[0, q], idx[1, q], idx[2, q] = lit[i], tri[lit[i]], fs[i]
+            if tangent_space or mat[NORMAL_MAP] >= 0:
+                for q in range(m):
+                    f, t = idx[2, q], idx[1, q]
+                    tx, ty = tile_pixel(idx[0, q])
+                    x, y = x_lo + tx, y_lo + ty
+                    b0, b1, b2 = winner_bary(xy, invw, clip_index, clip_bary, t, x * SUBPIXEL + HALF,
+                                             y * SUBPIXEL + HALF)
+                    r, g, b = phong_pixel(f, b0, b1, b2, faces, p, n, tan, uv, face_obj, face_mat, face_front,
+                                          materials, lights, views, dist_scale, params, tex_data, tex_info,
+                                          two_sided, tangent_space, use_tangents, use_uv, scratch)
+                    _put(out_color, y, x, r, g, b, final)
                 continue
-            done[i] = True
-            tx, ty = tile_pixel(j)
-            x, y = x_lo + tx, y_lo + ty
-            b0, b1, b2 = winner_bary(xy, invw, clip_index, clip_bary, t, x * SUBPIXEL + HALF, y * SUBPIXEL + HALF)
-            if one_by_one:
-                r, g, b = phong_pixel(f, b0, b1, b2, faces, p, n, tan, uv, face_obj, face_mat, face_front,
-                                      materials, lights, views, dist_scale, params, tex_data, tex_info,
-                                      two_sided, tangent_space, use_tangents, use_uv, scratch)
-                _put(out_color, y, x, r, g, b, final)
-                continue
-            # as phong_pixel and shade_surface: interpolate, normalize, flip for the back
-            i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
-            pos[0, m] = b0 * p[i0, 0] + b1 * p[i1, 0] + b2 * p[i2, 0]
-            pos[1, m] = b0 * p[i0, 1] + b1 * p[i1, 1] + b2 * p[i2, 1]
-            pos[2, m] = b0 * p[i0, 2] + b1 * p[i1, 2] + b2 * p[i2, 2]
-            nx, ny, nz = normalize3(b0 * n[i0, 0] + b1 * n[i1, 0] + b2 * n[i2, 0],
-                                    b0 * n[i0, 1] + b1 * n[i1, 1] + b2 * n[i2, 1],
-                                    b0 * n[i0, 2] + b1 * n[i1, 2] + b2 * n[i2, 2])
-            if two_sided and not face_front[f]:
-                nx, ny, nz = -nx, -ny, -nz
-            nrm[0, m], nrm[1, m], nrm[2, m] = nx, ny, nz
-            tr = tg = tb = 1.0
-            if dmap >= 0:
-                u = b0 * uv[i0, 0] + b1 * uv[i1, 0] + b2 * uv[i2, 0]
-                v = b0 * uv[i0, 1] + b1 * uv[i1, 1] + b2 * uv[i2, 1]
-                tr, tg, tb = sample_texture(tex_data, tex_info, dmap, u, v)
-            tex[0, m], tex[1, m], tex[2, m] = tr, tg, tb
-            slot[m] = j
-            m += 1
-            if m == BATCH:
-                _light_batch(m, pos, nrm, tex, res, tmp, slot, x_lo, y_lo, views[obj], lights[obj], mat, params,
-                             dist_scale[obj], final, out_color)
-                m = 0
-        if m > 0:
-            _light_batch(m, pos, nrm, tex, res, tmp, slot, x_lo, y_lo, views[obj], lights[obj], mat, params,
-                         dist_scale[obj], final, out_color)
+            _gather(m, idx, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, p, n, uv, face_front,
+                    two_sided, int(mat[DIFFUSE_MAP]), tex_data, tex_info)
+            _light_batch(m, buf, idx, x_lo, y_lo, views[obj], lights[obj], mat, params, dist_scale[obj],
+                         final, out_color)
         first = nxt
 
 
 @njit(cache=True, inline="always")
-def _light_batch(m, pos, nrm, tex, res, tmp, slot, x_lo, y_lo, view, lights, mat, params, dist_scale,
-                 final, out_color):
+def _gather(m, idx, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, p, n, uv, face_front, two_sided,
+            dmap, tex_data, tex_info):
+    """Batch slots idx[:, :m] -> positions, unit normals (flipped on the back) and texels in buf,
+    as phong_pixel and shade_surface compute them.  Straight loops (no branches) so they vectorize."""
+    for q in range(m):                          # perspective-correct barycentrics (in tmp rows)
+        tx, ty = tile_pixel(idx[0, q])
+        buf[_TMP, q], buf[_TMP + 1, q], buf[_TMP + 2, q] = perspective_bary(
+            xy, invw, idx[1, q], (x_lo + tx) * SUBPIXEL + HALF, (y_lo + ty) * SUBPIXEL + HALF)
+    for q in range(m):                          # clipped triangles: back to the face's vertices
+        c = clip_index[idx[1, q]]
+        if c >= 0:
+            b0, b1, b2 = buf[_TMP, q], buf[_TMP + 1, q], buf[_TMP + 2, q]
+            cb = clip_bary[c]
+            buf[_TMP, q] = b0 * cb[0, 0] + b1 * cb[1, 0] + b2 * cb[2, 0]
+            buf[_TMP + 1, q] = b0 * cb[0, 1] + b1 * cb[1, 1] + b2 * cb[2, 1]
+            buf[_TMP + 2, q] = b0 * cb[0, 2] + b1 * cb[1, 2] + b2 * cb[2, 2]
+    for q in range(m):
+        f = idx[2, q]
+        i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
+        b0, b1, b2 = buf[_TMP, q], buf[_TMP + 1, q], buf[_TMP + 2, q]
+        buf[_POS, q] = b0 * p[i0, 0] + b1 * p[i1, 0] + b2 * p[i2, 0]
+        buf[_POS + 1, q] = b0 * p[i0, 1] + b1 * p[i1, 1] + b2 * p[i2, 1]
+        buf[_POS + 2, q] = b0 * p[i0, 2] + b1 * p[i1, 2] + b2 * p[i2, 2]
+        nx, ny, nz = normalize3(b0 * n[i0, 0] + b1 * n[i1, 0] + b2 * n[i2, 0],
+                                b0 * n[i0, 1] + b1 * n[i1, 1] + b2 * n[i2, 1],
+                                b0 * n[i0, 2] + b1 * n[i1, 2] + b2 * n[i2, 2])
+        back = two_sided and not face_front[f]
+        buf[_NRM, q] = -nx if back else nx
+        buf[_NRM + 1, q] = -ny if back else ny
+        buf[_NRM + 2, q] = -nz if back else nz
+    if dmap >= 0:
+        for q in range(m):
+            f = idx[2, q]
+            i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
+            b0, b1, b2 = buf[_TMP, q], buf[_TMP + 1, q], buf[_TMP + 2, q]
+            u = b0 * uv[i0, 0] + b1 * uv[i1, 0] + b2 * uv[i2, 0]
+            v = b0 * uv[i0, 1] + b1 * uv[i1, 1] + b2 * uv[i2, 1]
+            buf[_TEX, q], buf[_TEX + 1, q], buf[_TEX + 2, q] = sample_texture(tex_data, tex_info, dmap, u, v)
+    else:
+        for q in range(m):
+            buf[_TEX, q] = buf[_TEX + 1, q] = buf[_TEX + 2, q] = 1.0
+
+
+@njit(cache=True, inline="always")
+def _light_batch(m, buf, idx, x_lo, y_lo, view, lights, mat, params, dist_scale, final, out_color):
     """shade_batch, then colour = emission + texel * (ambient + diffuse) + specular per pixel."""
-    shade_batch(m, pos, nrm, view, lights, mat, params, dist_scale, res, tmp)
-    for i in range(m):
-        tx, ty = tile_pixel(slot[i])
-        _put(out_color, y_lo + ty, x_lo + tx, res[0, i] + tex[0, i] * res[3, i] + res[6, i],
-             res[1, i] + tex[1, i] * res[4, i] + res[7, i], res[2, i] + tex[2, i] * res[5, i] + res[8, i], final)
+    shade_batch(m, buf[_POS:_NRM], buf[_NRM:_TEX], view, lights, mat, params, dist_scale, buf[_OUT:_TMP],
+                buf[_TMP:])
+    for q in range(m):
+        tx, ty = tile_pixel(idx[0, q])
+        _put(out_color, y_lo + ty, x_lo + tx,
+             buf[_OUT, q] + buf[_TEX, q] * buf[_OUT + 3, q] + buf[_OUT + 6, q],
+             buf[_OUT + 1, q] + buf[_TEX + 1, q] * buf[_OUT + 4, q] + buf[_OUT + 7, q],
+             buf[_OUT + 2, q] + buf[_TEX + 2, q] * buf[_OUT + 5, q] + buf[_OUT + 8, q], final)
