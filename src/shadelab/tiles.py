@@ -43,11 +43,16 @@ def render_tiles(xy, z, invw, face, clip_index, clip_bary, bounds, starts, items
     height, width = out_face.shape
     tiles_y = (height + TILE - 1) // TILE
     order = tile_order(tiles_x * tiles_y)
+    plain = mode == GOURAUD and not two_sided and not np.any(materials[:, DIFFUSE_MAP] >= 0)
+    plain_colors = np.empty((front_colors.shape[0] if plain else 0, 3))
+    for i in range(plain_colors.shape[0]):
+        for c in range(3):
+            plain_colors[i, c] = front_colors[i, c] + front_colors[i, 3 + c] + front_colors[i, 6 + c]
     for kk in prange(tiles_x * tiles_y):
         _render_tile(order[kk], xy, z, invw, face, clip_index, clip_bary, bounds, starts, items, tiles_x,
                      mode, faces, p, n, tan, uv, face_obj, face_mat, face_front, materials, lights, views,
                      dist_scale, params, tex_data, tex_info, two_sided, tangent_space,
-                     face_colors, front_colors, back_colors, background, final, out_color, out_face)
+                     face_colors, front_colors, back_colors, plain_colors, background, final, out_color, out_face)
 
 
 @njit(cache=True, inline="always")
@@ -61,13 +66,13 @@ def _put(out_color, y, x, r, g, b, final):
 def _render_tile(k, xy, z, invw, face, clip_index, clip_bary, bounds, starts, items, tiles_x,
                  mode, faces, p, n, tan, uv, face_obj, face_mat, face_front, materials, lights, views,
                  dist_scale, params, tex_data, tex_info, two_sided, tangent_space,
-                 face_colors, front_colors, back_colors, background, final, out_color, out_face):
+                 face_colors, front_colors, back_colors, plain_colors, background, final, out_color, out_face):
     height, width = out_face.shape
     x_lo, y_lo, x_hi, y_hi, tri, _ = rasterize_tile(k, tiles_x, width, height, xy, z, bounds, items, starts)
     bg0 = min(max(background[0], 0.0), 1.0)
     bg1 = min(max(background[1], 0.0), 1.0)
     bg2 = min(max(background[2], 0.0), 1.0)
-    lit = np.empty(TILE * TILE, np.int64)     # Phong: the covered tile entries, lit after this pass
+    lit = np.empty((3, TILE * TILE), np.int64)   # Gouraud, Phong: covered tile entries, raster triangle, face
     count = 0
     for j in range(TILE * TILE):
         tx, ty = tile_pixel(j)
@@ -84,33 +89,30 @@ def _render_tile(k, xy, z, invw, face, clip_index, clip_bary, bounds, starts, it
         out_face[y, x] = f
         if mode == FLAT:
             _put(out_color, y, x, face_colors[f, 0], face_colors[f, 1], face_colors[f, 2], final)
-        elif mode == GOURAUD:
-            b0, b1, b2 = winner_bary(xy, invw, clip_index, clip_bary, t, x * SUBPIXEL + HALF, y * SUBPIXEL + HALF)
-            r, g, b = gouraud_pixel(f, b0, b1, b2, faces, uv, face_mat, face_front, materials,
-                                    front_colors, back_colors, two_sided, tex_data, tex_info)
-            _put(out_color, y, x, r, g, b, final)
         else:
-            lit[count] = j
+            lit[0, count], lit[1, count], lit[2, count] = j, t, f
             count += 1
-    if count > 0:
-        _phong_tile(lit, count, tri, x_lo, y_lo, xy, invw, face, clip_index, clip_bary, faces, p, n, tan, uv,
+    if count > 0 and mode == GOURAUD:
+        _gouraud_tile(lit, count, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, uv, face_mat, face_front,
+                      materials, front_colors, back_colors, plain_colors, two_sided, tex_data, tex_info, final,
+                      out_color)
+    elif count > 0:
+        _phong_tile(lit, count, x_lo, y_lo, xy, invw, face, clip_index, clip_bary, faces, p, n, tan, uv,
                     face_obj, face_mat, face_front, materials, lights, views, dist_scale, params, tex_data,
                     tex_info, two_sided, tangent_space, final, out_color)
 
 
 @njit(cache=True, inline="always")
-def _phong_tile(lit, count, tri, x_lo, y_lo, xy, invw, face, clip_index, clip_bary, faces, p, n, tan, uv,
+def _phong_tile(lit, count, x_lo, y_lo, xy, invw, face, clip_index, clip_bary, faces, p, n, tan, uv,
                 face_obj, face_mat, face_front, materials, lights, views, dist_scale, params, tex_data,
                 tex_info, two_sided, tangent_space, final, out_color):
-    """Light the tile entries lit[:count], one (object, material) at a time, BATCH at a time."""
+    """Light the tile entries lit[:, :count], one (object, material) at a time, BATCH at a time."""
     use_tangents, use_uv = uses_maps(materials, tangent_space)
     buf = np.empty((_ROWS, BATCH))
     idx = np.empty((3, BATCH), np.int64)       # per batch slot: tile entry, raster triangle, face
     scratch = np.empty((lights.shape[1] + 1, LIGHT_FIELDS))
     # group the entries by (object, material), in tile order within a group
-    fs = np.empty(count, np.int64)
-    for i in range(count):
-        fs[i] = face[tri[lit[i]]]
+    fs = lit[2]
     order = np.empty(count, np.int64)
     done = np.zeros(count, np.bool_)
     placed = 0
@@ -133,7 +135,7 @@ def _phong_tile(lit, count, tri, x_lo, y_lo, xy, invw, face, clip_index, clip_ba
             m = min(BATCH, placed - c0)
             for q in range(m):
                 i = order[c0 + q]
-                idx[0, q], idx[1, q], idx[2, q] = lit[i], tri[lit[i]], fs[i]
+                idx[0, q], idx[1, q], idx[2, q] = lit[0, i], lit[1, i], lit[2, i]
             if tangent_space or mat[NORMAL_MAP] >= 0:
                 for q in range(m):
                     f, t = idx[2, q], idx[1, q]
@@ -154,10 +156,8 @@ def _phong_tile(lit, count, tri, x_lo, y_lo, xy, invw, face, clip_index, clip_ba
 
 
 @njit(cache=True, inline="always")
-def _gather(m, idx, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, p, n, uv, face_front, two_sided,
-            dmap, tex_data, tex_info):
-    """Batch slots idx[:, :m] -> positions, unit normals (flipped on the back) and texels in buf,
-    as phong_pixel and shade_surface compute them.  Straight loops (no branches) so they vectorize."""
+def _batch_bary(m, idx, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary):
+    """winner_bary of batch slots idx[:, :m] into buf[_TMP:_TMP + 3], in straight loops."""
     for q in range(m):                          # perspective-correct barycentrics (in tmp rows)
         tx, ty = tile_pixel(idx[0, q])
         buf[_TMP, q], buf[_TMP + 1, q], buf[_TMP + 2, q] = perspective_bary(
@@ -170,6 +170,47 @@ def _gather(m, idx, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, p, 
             buf[_TMP, q] = b0 * cb[0, 0] + b1 * cb[1, 0] + b2 * cb[2, 0]
             buf[_TMP + 1, q] = b0 * cb[0, 1] + b1 * cb[1, 1] + b2 * cb[2, 1]
             buf[_TMP + 2, q] = b0 * cb[0, 2] + b1 * cb[1, 2] + b2 * cb[2, 2]
+
+
+@njit(cache=True, inline="always")
+def _gouraud_tile(lit, count, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, uv, face_mat, face_front,
+                  materials, front_colors, back_colors, plain_colors, two_sided, tex_data, tex_info, final, out_color):
+    """gouraud_pixel at the tile entries lit[:, :count], BATCH at a time.  Without textures and
+    two-sided lighting (plain_colors has rows) the three parts are interpolated summed:
+    plain_colors (V, 3) = emission + ambient_diffuse + specular per vertex, which is the same
+    model (it is linear) in a third of the work; the sums round differently by ~1e-16."""
+    buf = np.empty((_TMP + 3, BATCH))
+    idx = np.empty((3, BATCH), np.int64)
+    plain = plain_colors.shape[0] > 0
+    col = plain_colors
+    for c0 in range(0, count, BATCH):
+        m = min(BATCH, count - c0)
+        for q in range(m):
+            idx[0, q], idx[1, q], idx[2, q] = lit[0, c0 + q], lit[1, c0 + q], lit[2, c0 + q]
+        _batch_bary(m, idx, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary)
+        if plain:
+            for q in range(m):
+                f = idx[2, q]
+                i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
+                b0, b1, b2 = buf[_TMP, q], buf[_TMP + 1, q], buf[_TMP + 2, q]
+                for c in range(3):
+                    buf[_OUT + c, q] = b0 * col[i0, c] + b1 * col[i1, c] + b2 * col[i2, c]
+        else:
+            for q in range(m):
+                buf[_OUT, q], buf[_OUT + 1, q], buf[_OUT + 2, q] = gouraud_pixel(
+                    idx[2, q], buf[_TMP, q], buf[_TMP + 1, q], buf[_TMP + 2, q], faces, uv, face_mat, face_front,
+                    materials, front_colors, back_colors, two_sided, tex_data, tex_info)
+        for q in range(m):
+            tx, ty = tile_pixel(idx[0, q])
+            _put(out_color, y_lo + ty, x_lo + tx, buf[_OUT, q], buf[_OUT + 1, q], buf[_OUT + 2, q], final)
+
+
+@njit(cache=True, inline="always")
+def _gather(m, idx, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, p, n, uv, face_front, two_sided,
+            dmap, tex_data, tex_info):
+    """Batch slots idx[:, :m] -> positions, unit normals (flipped on the back) and texels in buf,
+    as phong_pixel and shade_surface compute them.  Straight loops (no branches) so they vectorize."""
+    _batch_bary(m, idx, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary)
     for q in range(m):
         f = idx[2, q]
         i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
