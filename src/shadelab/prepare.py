@@ -21,7 +21,7 @@ from .lighting import (ATT_AMBIENT, BLINN, DIFFUSE_MAP, GLOBAL_AMBIENT, KA, KD, 
 from .lights import LIGHT_FIELDS, lights_to_frame, pack_lights_world
 from .mesh import Mesh
 from .scene import Material, Scene
-from .vertex import face_facing, transform_vertices
+from .vertex import prepare_faces, transform_vertices
 
 FLAT, GOURAUD, PHONG = 0, 1, 2
 _SHADING = {"flat": FLAT, "gouraud": GOURAUD, "phong": PHONG}
@@ -170,6 +170,7 @@ def prepare(scene: Scene, ws=None) -> Prepared:
         return mat_index[m]
 
     need_tangents = rs.space == "tangent"
+    view_is_frame = rs.space in ("eye", "tangent")
     parts = []      # per object: (mesh arrays, face materials, vertex materials, matrices)
     lights, views, scales = [], [], []
     for oi, obj in enumerate(scene.objects):
@@ -179,13 +180,14 @@ def prepare(scene: Scene, ws=None) -> Prepared:
         tangents = mesh.vertex_tangents() if (need_tangents or uses_normal_map) else None
         positions, faces, normals, uvs, tangents, vmat = _split_by_material(mesh, fmat, used, tangents)
         world_from_object = tf.world_from_object(obj)
+        view_from_object = view_from_world @ world_from_object
         if rs.space == "object":
             frame_from_object, frame_from_world = np.eye(4), _inverse(world_from_object, scene, oi)
         elif rs.space == "world":
             frame_from_object, frame_from_world = world_from_object, np.eye(4)
         else:
-            frame_from_object, frame_from_world = view_from_world @ world_from_object, view_from_world
-        parts.append((positions, faces, normals, uvs, tangents, fmat, vmat, world_from_object, frame_from_object))
+            frame_from_object, frame_from_world = view_from_object, view_from_world
+        parts.append((positions, faces, normals, uvs, tangents, fmat, vmat, view_from_object, frame_from_object))
         lights.append(lights_to_frame(lights_world, frame_from_world))
         if rs.viewer == "local":
             views.append(tf.apply_point(frame_from_world, np.array([cam.eye]))[0])
@@ -201,30 +203,32 @@ def prepare(scene: Scene, ws=None) -> Prepared:
     n_frame, t_frame = ws.get("prep.n", (V, 3), np.float64), ws.get("prep.t", (V, 4), np.float64)
     uv = ws.get("prep.uv", (V, 2), np.float64)
     vert_obj, vert_mat = ws.get("prep.vobj", (V,), np.int32), ws.get("prep.vmat", (V,), np.int32)
-    faces_all, face_obj = ws.get("prep.faces", (F, 3), np.int64), ws.get("prep.fobj", (F,), np.int32)
-    face_mat, face_front = ws.get("prep.fmat", (F,), np.int32), ws.get("prep.front", (F,), np.bool_)
+    # view-space positions for the facing test: the frame positions themselves when the frame is view space
+    view_p = p_frame if view_is_frame else ws.get("prep.view_p", (V, 3), np.float64)
+    # one object: its own face array is already the global one (no copy)
+    faces_all = parts[0][1] if len(parts) == 1 else ws.get("prep.faces", (F, 3), np.int64)
+    face_obj, face_mat = ws.get("prep.fobj", (F,), np.int32), ws.get("prep.fmat", (F,), np.int32)
+    face_front = ws.get("prep.front", (F,), np.bool_)
     vo = fo = 0
-    no_tangents = np.zeros((0, 4))
-    for oi, (positions, faces, normals, uvs, tangents, fmat, vmat, world_from_object, frame_from_object) \
+    no_tangents, no_uvs = np.zeros((0, 4)), np.zeros((0, 2))
+    no_view, no_faces = np.zeros((0, 3)), np.zeros((0, 3), np.int64)
+    for oi, (positions, faces, normals, uvs, tangents, fmat, vmat, view_from_object, frame_from_object) \
             in enumerate(parts):
-        nv, nf = len(positions), len(faces)
-        view_from_object = view_from_world @ world_from_object
         transform_vertices(positions, normals, tangents if tangents is not None else no_tangents,
-                           clip_from_view @ view_from_object, frame_from_object,
-                           tf.normal_matrix(frame_from_object), vo, clip, p_frame, n_frame, t_frame)
-        face_facing(positions, faces, view_from_object, cam.projection == "perspective", fo, face_front)
-        uv[vo:vo + nv] = uvs if uvs is not None else 0.0
-        vert_obj[vo:vo + nv], vert_mat[vo:vo + nv] = oi, vmat
-        faces_all[fo:fo + nf] = faces + vo
-        face_obj[fo:fo + nf], face_mat[fo:fo + nf] = oi, fmat
-        vo, fo = vo + nv, fo + nf
+                           uvs if uvs is not None else no_uvs, vmat, oi, clip_from_view @ view_from_object,
+                           frame_from_object, tf.normal_matrix(frame_from_object), view_from_object, vo,
+                           clip, p_frame, n_frame, t_frame, uv, vert_obj, vert_mat,
+                           no_view if view_is_frame else view_p)
+        prepare_faces(faces, fmat, oi, view_p, cam.projection == "perspective", vo, fo,
+                      no_faces if faces is faces_all else faces_all, face_obj, face_mat, face_front)
+        vo, fo = vo + len(positions), fo + len(faces)
 
     if rs.cull == "back":
         draw = np.nonzero(face_front)[0]
     elif rs.cull == "front":
         draw = np.nonzero(~face_front)[0]
     else:
-        draw = np.arange(len(face_front))
+        draw = np.arange(len(face_front), dtype=np.int64)
     if not mat_rows:
         material_id(None)
     tex_data, tex_info = textures.arrays()
@@ -239,7 +243,7 @@ def prepare(scene: Scene, ws=None) -> Prepared:
         provoking=rs.flat_normal == "provoking", two_sided=rs.two_sided, tangent_space=rs.space == "tangent",
         background=np.asarray(im.background, np.float64),
         clip=clip, p=p_frame, n=n_frame, tangents=t_frame, uv=uv, vert_obj=vert_obj, vert_mat=vert_mat,
-        faces=faces_all, face_obj=face_obj, face_mat=face_mat, face_front=face_front, draw=draw.astype(np.int64),
+        faces=faces_all, face_obj=face_obj, face_mat=face_mat, face_front=face_front, draw=draw,
         lights=np.ascontiguousarray(np.array(lights).reshape(len(lights), n_lights, LIGHT_FIELDS)
                                     if lights else np.zeros((0, n_lights, LIGHT_FIELDS))),
         view=np.array(views, np.float64).reshape(-1, 3), dist_scale=np.array(scales, np.float64),
@@ -257,11 +261,12 @@ def _object_mesh(obj, scene: Scene, oi: int) -> Mesh:
 
 
 def _face_materials(obj, mesh: Mesh, material_id, scene: Scene, oi: int):
-    """((F,) material row of each face, the rows used): the object's material replaces the mesh's own."""
+    """((F,) material row of each face, or (1,) one row for all faces; the rows used): the object's
+    material replaces the mesh's own."""
     try:
         if obj.material is not None or not mesh.materials:
-            m = material_id(obj.material)
-            return np.full(len(mesh.faces), m, np.int32), np.array([m], np.int32)
+            m = np.array([material_id(obj.material)], np.int32)
+            return m, m
         ids = np.array([material_id(m) for m in mesh.materials], np.int32)
         if "used_materials" not in mesh._cache:
             mesh._cache["used_materials"] = np.unique(mesh.face_material)
@@ -274,10 +279,10 @@ def _face_materials(obj, mesh: Mesh, material_id, scene: Scene, oi: int):
 def _split_by_material(mesh: Mesh, fmat: np.ndarray, used: np.ndarray, tangents):
     """Vertices shared by faces of different materials are split, so each vertex has one material.
 
-    Returns positions, faces, normals, uvs, tangents, vertex materials (V,).
+    Returns positions, faces, normals, uvs, tangents, vertex materials (V,) (or (1,): one for all).
     """
     if len(used) <= 1:
-        vmat = np.full(len(mesh.positions), used[0] if len(used) else 0, np.int32)
+        vmat = np.array([used[0] if len(used) else 0], np.int32)
         return mesh.positions, mesh.faces, mesh.normals, mesh.uvs, tangents, vmat
     keys = np.stack([mesh.faces.reshape(-1), np.repeat(fmat, 3)], 1)
     uniq, inv = np.unique(keys, axis=0, return_inverse=True)

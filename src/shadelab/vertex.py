@@ -1,7 +1,10 @@
 """The per-vertex and per-face work of the vertex stage, as Numba kernels (prepare.py drives them).
 
-Matrices are 4x4 acting on column vectors; outputs are written at ``offset`` into
-arrays that hold all objects.
+Matrices are 4x4 acting on column vectors; outputs are written at an offset into
+arrays that hold all objects (an object's vertices at ``v_offset``, its faces at
+``f_offset``).  Each kernel is one parallel pass that writes every per-vertex
+(per-face) array of the object, so no NumPy pass over the big arrays is left in
+prepare.
 """
 from __future__ import annotations
 
@@ -13,23 +16,34 @@ from numba import njit, prange
 
 
 @njit(parallel=True, cache=True)
-def transform_vertices(positions, normals, tangents, clip_from_object, frame_from_object, normals_to_frame,
-                       offset, out_clip, out_p, out_n, out_t):
-    """positions, normals (V, 3) object space; tangents (V, 4) or (0, 4).
+def transform_vertices(positions, normals, tangents, uvs, vmat, obj, clip_from_object, frame_from_object,
+                       normals_to_frame, view_from_object, v_offset, out_clip, out_p, out_n, out_t, out_uv,
+                       out_obj, out_mat, out_view):
+    """One object's vertices, written at v_offset + i.
 
-    out_clip (., 4) clip space; out_p (., 3) frame positions; out_n (., 3) unit normals in the frame
-    (through normals_to_frame, the inverse transpose); out_t (., 4) unit tangents (as vectors) and w.
+    In: positions, normals (V, 3) object space; tangents (V, 4) or (0, 4) (none); uvs (V, 2) or
+    (0, 2) (none: zeros); vmat (V,) material rows, or (1,): the same row for every vertex; obj its
+    object number.
+    Out: out_clip (., 4) clip space; out_p (., 3) frame positions; out_n (., 3) unit normals in the
+    frame (through normals_to_frame, the inverse transpose); out_t (., 4) unit tangents (as vectors)
+    and w, (0, 0, 0, 1) without tangents; out_uv (., 2); out_obj, out_mat (.,).
+    out_view (., 3): view-space positions for face_facing, or (0, 3) to skip them (when the frame
+    is view space, out_p holds them already).
     """
     has_t = tangents.shape[0] == positions.shape[0]
+    has_uv = uvs.shape[0] == positions.shape[0]
+    one_mat = vmat.shape[0] == 1
+    has_view = out_view.shape[0] > 0
     for i in prange(positions.shape[0]):
         x, y, z = positions[i, 0], positions[i, 1], positions[i, 2]
-        o = offset + i
+        o = v_offset + i
         for r in range(4):
-            out_clip[o, r] = (clip_from_object[r, 0] * x + clip_from_object[r, 1] * y
-                              + clip_from_object[r, 2] * z + clip_from_object[r, 3])
+            out_clip[o, r] = _row(clip_from_object, r, x, y, z)
         for r in range(3):
-            out_p[o, r] = (frame_from_object[r, 0] * x + frame_from_object[r, 1] * y
-                           + frame_from_object[r, 2] * z + frame_from_object[r, 3])
+            out_p[o, r] = _row(frame_from_object, r, x, y, z)
+        if has_view:
+            for r in range(3):
+                out_view[o, r] = _row(view_from_object, r, x, y, z)
         out_n[o, 0], out_n[o, 1], out_n[o, 2] = _linear_unit(normals_to_frame, normals[i, 0], normals[i, 1],
                                                              normals[i, 2])
         if has_t:
@@ -38,6 +52,18 @@ def transform_vertices(positions, normals, tangents, clip_from_object, frame_fro
             out_t[o, 3] = tangents[i, 3]
         else:
             out_t[o, 0], out_t[o, 1], out_t[o, 2], out_t[o, 3] = 0.0, 0.0, 0.0, 1.0
+        if has_uv:
+            out_uv[o, 0], out_uv[o, 1] = uvs[i, 0], uvs[i, 1]
+        else:
+            out_uv[o, 0], out_uv[o, 1] = 0.0, 0.0
+        out_obj[o] = obj
+        out_mat[o] = vmat[0] if one_mat else vmat[i]
+
+
+@njit(cache=True, inline="always")
+def _row(m, r, x, y, z):
+    """Row r of the affine 4x4 m applied to the point (x, y, z)."""
+    return m[r, 0] * x + m[r, 1] * y + m[r, 2] * z + m[r, 3]
 
 
 @njit(cache=True, inline="always")
@@ -53,29 +79,32 @@ def _linear_unit(m, x, y, z):
 
 
 @njit(parallel=True, cache=True)
-def face_facing(positions, faces, view_from_object, perspective, offset, out_front):
-    """out_front[offset + f] = face f is counter-clockwise as seen by the camera.
+def prepare_faces(faces, fmat, obj, view_p, perspective, v_offset, f_offset, out_faces, out_obj, out_mat,
+                  out_front):
+    """One object's faces, written at f_offset + f.
+
+    In: faces (F, 3) indices into the object's vertices; fmat (F,) material rows, or (1,): one row
+    for all; view_p (., 3) view-space positions of all objects' vertices (the object's at v_offset).
+    Out: out_faces (., 3) = faces + v_offset, or (0, 3) to skip it (prepare then uses ``faces``
+    itself); out_obj, out_mat (.,); out_front (.,) the face is counter-clockwise as seen by the camera.
 
     In view space the camera sits at the origin (perspective) or looks along -Z (orthographic):
     front when ((p1 - p0) x (p2 - p0)) . (eye - p0) > 0.
     """
-    m = view_from_object
+    one_mat = fmat.shape[0] == 1
+    copy_faces = out_faces.shape[0] > 0
     for f in prange(faces.shape[0]):
-        ax, ay, az = _to_view(m, positions, faces[f, 0])
-        bx, by, bz = _to_view(m, positions, faces[f, 1])
-        cx, cy, cz = _to_view(m, positions, faces[f, 2])
-        e1x, e1y, e1z = bx - ax, by - ay, bz - az
-        e2x, e2y, e2z = cx - ax, cy - ay, cz - az
+        i0, i1, i2 = faces[f, 0] + v_offset, faces[f, 1] + v_offset, faces[f, 2] + v_offset
+        o = f_offset + f
+        if copy_faces:
+            out_faces[o, 0], out_faces[o, 1], out_faces[o, 2] = i0, i1, i2
+        out_obj[o] = obj
+        out_mat[o] = fmat[0] if one_mat else fmat[f]
+        ax, ay, az = view_p[i0, 0], view_p[i0, 1], view_p[i0, 2]
+        e1x, e1y, e1z = view_p[i1, 0] - ax, view_p[i1, 1] - ay, view_p[i1, 2] - az
+        e2x, e2y, e2z = view_p[i2, 0] - ax, view_p[i2, 1] - ay, view_p[i2, 2] - az
         nx, ny, nz = e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
         if perspective:
-            out_front[offset + f] = -(nx * ax + ny * ay + nz * az) > 0.0
+            out_front[o] = -(nx * ax + ny * ay + nz * az) > 0.0
         else:
-            out_front[offset + f] = nz > 0.0
-
-
-@njit(cache=True, inline="always")
-def _to_view(m, positions, v):
-    x, y, z = positions[v, 0], positions[v, 1], positions[v, 2]
-    return (m[0, 0] * x + m[0, 1] * y + m[0, 2] * z + m[0, 3],
-            m[1, 0] * x + m[1, 1] * y + m[1, 2] * z + m[1, 3],
-            m[2, 0] * x + m[2, 1] * y + m[2, 2] * z + m[2, 3])
+            out_front[o] = nz > 0.0
