@@ -22,12 +22,9 @@ HALF = SUBPIXEL // 2
 
 
 @njit(cache=True, inline="always")
-def pixel_bounds(xy, t, width, height):
-    """Inclusive pixel range whose centres may lie in triangle t (empty when x0 > x1)."""
-    minx = min(xy[t, 0, 0], xy[t, 1, 0], xy[t, 2, 0])
-    maxx = max(xy[t, 0, 0], xy[t, 1, 0], xy[t, 2, 0])
-    miny = min(xy[t, 0, 1], xy[t, 1, 1], xy[t, 2, 1])
-    maxy = max(xy[t, 0, 1], xy[t, 1, 1], xy[t, 2, 1])
+def pixel_range(minx, maxx, miny, maxy, width, height):
+    """Inclusive pixel range (x0, x1, y0, y1) whose centres may lie in a box of sub-pixel
+    coordinates, within the frame (empty when x0 > x1 or y0 > y1)."""
     x0 = max(0, int(np.ceil((minx - HALF) / SUBPIXEL)))
     x1 = min(width - 1, int(np.floor((maxx - HALF) / SUBPIXEL)))
     y0 = max(0, int(np.ceil((miny - HALF) / SUBPIXEL)))
@@ -35,26 +32,33 @@ def pixel_bounds(xy, t, width, height):
     return x0, x1, y0, y1
 
 
-BIN_CHUNKS = 16   # triangles are binned in this many chunks in parallel; the lists keep submission order
+@njit(cache=True, inline="always")
+def pixel_bounds(xy, t, width, height):
+    """Inclusive pixel range whose centres may lie in triangle t (empty when x0 > x1)."""
+    return pixel_range(min(xy[t, 0, 0], xy[t, 1, 0], xy[t, 2, 0]), max(xy[t, 0, 0], xy[t, 1, 0], xy[t, 2, 0]),
+                       min(xy[t, 0, 1], xy[t, 1, 1], xy[t, 2, 1]), max(xy[t, 0, 1], xy[t, 1, 1], xy[t, 2, 1]),
+                       width, height)
 
 
-@njit(parallel=True, cache=True)
-def bin_count(xy, face, width, height, tiles_x, bounds, counts):
-    """Pixel bounds of every raster triangle, and per chunk of triangles how many meet each tile."""
-    T = xy.shape[0]
-    chunk = (T + BIN_CHUNKS - 1) // BIN_CHUNKS
-    counts[:] = 0
-    for c in prange(BIN_CHUNKS):
-        for t in range(c * chunk, min(T, (c + 1) * chunk)):
-            x0, x1, y0, y1 = pixel_bounds(xy, t, width, height)
-            if face[t] < 0:
-                x0, x1 = 1, 0
-            bounds[t, 0], bounds[t, 1], bounds[t, 2], bounds[t, 3] = x0, x1, y0, y1
-            if x0 > x1 or y0 > y1:
-                continue
-            for ty in range(y0 // TILE, y1 // TILE + 1):
-                for tx in range(x0 // TILE, x1 // TILE + 1):
-                    counts[c, ty * tiles_x + tx] += 1
+@njit(cache=True, inline="always")
+def bin_box(x0, x1, y0, y1, t, tiles_x, bounds, counts, c):
+    """bounds[t] = the pixel range (x0, x1, y0, y1) of raster triangle t, and one more triangle of
+    chunk c in counts[c, k] for every tile k it meets."""
+    bounds[t, 0], bounds[t, 1], bounds[t, 2], bounds[t, 3] = x0, x1, y0, y1
+    if x0 > x1 or y0 > y1:
+        return
+    for ty in range(y0 // TILE, y1 // TILE + 1):
+        for tx in range(x0 // TILE, x1 // TILE + 1):
+            counts[c, ty * tiles_x + tx] += 1
+
+
+@njit(cache=True, inline="always")
+def bin_triangle(xy, face, t, width, height, tiles_x, bounds, counts, c):
+    """bin_box for raster triangle t (an unused slot, face < 0, meets nothing)."""
+    x0, x1, y0, y1 = pixel_bounds(xy, t, width, height)
+    if face[t] < 0:
+        x0, x1 = 1, 0
+    bin_box(x0, x1, y0, y1, t, tiles_x, bounds, counts, c)
 
 
 @njit(cache=True)
@@ -71,12 +75,11 @@ def bin_offsets(counts, offsets, starts):
 
 
 @njit(parallel=True, cache=True)
-def bin_fill(bounds, tiles_x, offsets, items):
-    T = bounds.shape[0]
-    chunk = (T + BIN_CHUNKS - 1) // BIN_CHUNKS
-    for c in prange(BIN_CHUNKS):
+def bin_fill(bounds, tiles_x, chunk_t, offsets, items):
+    """Tile lists: chunk c's triangles (chunk_t[c] to chunk_t[c + 1]) from offsets[c] on, in order."""
+    for c in prange(chunk_t.shape[0] - 1):
         fill = offsets[c]
-        for t in range(c * chunk, min(T, (c + 1) * chunk)):
+        for t in range(chunk_t[c], chunk_t[c + 1]):
             x0, x1, y0, y1 = bounds[t, 0], bounds[t, 1], bounds[t, 2], bounds[t, 3]
             if x0 > x1 or y0 > y1:
                 continue
@@ -280,18 +283,14 @@ def setup_and_bin(clip: np.ndarray, faces: np.ndarray, width: int, height: int, 
     """Triangle setup and tile lists: (xy, z, invw, face, clip_index, clip_bary, bounds, starts, items,
     tiles_x), the inputs of raster_tiles and tiles.render_tiles."""
     from .setup import setup_triangles
-    xy, z, invw, face, ci, cb = setup_triangles(np.ascontiguousarray(clip, np.float64),
-                                                np.ascontiguousarray(faces, np.int64), width, height, ws)
     tiles_x, tiles_y = (width + TILE - 1) // TILE, (height + TILE - 1) // TILE
-    n_tiles = tiles_x * tiles_y
-    bounds = ws.get("bin.bounds", (len(xy), 4), np.int64)
-    counts = ws.get("bin.counts", (BIN_CHUNKS, n_tiles), np.int64)
-    bin_count(xy, face, width, height, tiles_x, bounds, counts)
-    offsets = ws.get("bin.offsets", (BIN_CHUNKS, n_tiles), np.int64)
-    starts = ws.get("bin.starts", (n_tiles + 1,), np.int64)
+    xy, z, invw, face, ci, cb, bounds, counts, chunk_t = setup_triangles(
+        np.ascontiguousarray(clip, np.float64), np.ascontiguousarray(faces, np.int64), width, height, ws, tiles_x)
+    offsets = ws.get("bin.offsets", counts.shape, np.int64)
+    starts = ws.get("bin.starts", (tiles_x * tiles_y + 1,), np.int64)
     total = bin_offsets(counts, offsets, starts)
     items = ws.get("bin.items", (total,), np.int64)
-    bin_fill(bounds, tiles_x, offsets, items)
+    bin_fill(bounds, tiles_x, chunk_t, offsets, items)
     return xy, z, invw, face, ci, cb, bounds, starts, items, tiles_x
 
 

@@ -16,6 +16,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..conventions import SUBPIXEL
+from .kernels import TILE, bin_box, bin_triangle, pixel_range
 
 # guard band: |x|, |y| <= GUARD_PIXELS on screen keep every edge-function product exact in float64
 GUARD_PIXELS = 32768.0
@@ -55,14 +56,13 @@ def _plane_dist(k, x, y, z, w, gx, gy):
 
 
 @njit(cache=True, inline="always")
-def _snap_vertex(x, y, z, w, width, height, out_xy, out_z, out_invw, t, k):
-    """Perspective divide, viewport, snap to 1/SUBPIXEL pixel (see conventions.py)."""
+def _snap(x, y, z, w, width, height):
+    """Perspective divide, viewport, snap to 1/SUBPIXEL pixel (see conventions.py).
+    Returns (x, y) in sub-pixels, window depth in [0, 1], 1 / w."""
     iw = 1.0 / w
     xn, yn, zn = x * iw, y * iw, z * iw
-    out_xy[t, k, 0] = np.floor((xn + 1.0) * 0.5 * width * SUBPIXEL + 0.5)
-    out_xy[t, k, 1] = np.floor((1.0 - yn) * 0.5 * height * SUBPIXEL + 0.5)
-    out_z[t, k] = min(max((zn + 1.0) * 0.5, 0.0), 1.0)
-    out_invw[t, k] = iw
+    return (np.floor((xn + 1.0) * 0.5 * width * SUBPIXEL + 0.5), np.floor((1.0 - yn) * 0.5 * height * SUBPIXEL + 0.5),
+            min(max((zn + 1.0) * 0.5, 0.0), 1.0), iw)
 
 
 @njit(cache=True)
@@ -107,7 +107,7 @@ def _clip_face(clip, faces, f, code_or, gx, gy, width, height, xy, z, invw, face
         t = t0 + k
         for q in range(3):
             i = 0 if q == 0 else k + q
-            _snap_vertex(P[i, 0], P[i, 1], P[i, 2], P[i, 3], width, height, xy, z, invw, t, q)
+            xy[t, q, 0], xy[t, q, 1], z[t, q], invw[t, q] = _snap(P[i, 0], P[i, 1], P[i, 2], P[i, 3], width, height)
             for c in range(3):
                 clip_bary[b0 + k, q, c] = P[i, 4 + c]
         face[t] = f
@@ -119,78 +119,136 @@ def _clip_face(clip, faces, f, code_or, gx, gy, width, height, xy, z, invw, face
 MAX_PIECES = 7   # a triangle clipped by 6 planes has at most 9 vertices: 7 fan triangles
 
 
-@njit(parallel=True, cache=True)
-def classify_faces(clip, faces, width, height, code_or, slots):
-    """Per face: the OR of its vertices' outcodes and its raster slots (0 outside, 1, or MAX_PIECES)."""
-    gx = GUARD_PIXELS / (0.5 * width)
-    gy = GUARD_PIXELS / (0.5 * height)
-    for f in prange(faces.shape[0]):
-        ca, co = 63, 0
-        for k in range(3):
-            v = faces[f, k]
-            c = _outcode(clip[v, 0], clip[v, 1], clip[v, 2], clip[v, 3], gx, gy)
-            ca &= c
-            co |= c
-        code_or[f] = co
-        slots[f] = 0 if ca != 0 else (1 if co == 0 else MAX_PIECES)
+CHUNKS = 16   # faces are set up in this many chunks in parallel; raster triangles keep face order
 
 
 @njit(parallel=True, cache=True)
-def emit_triangles(clip, faces, width, height, code_or, slots, start, cstart, xy, z, invw, face, clip_index,
-                   clip_bary):
-    """Write every face's raster triangle(s) at its slot start[f] (clipped ones at cstart[f] too)."""
+def snap_vertices(clip, width, height, code, screen):
+    """Per vertex: code (V,) its outcode (0 = inside the guard band and [near, far]) and, where the
+    code is 0, screen (V, 4) = its snapped (x, y) in sub-pixels, window depth and 1 / w."""
     gx = GUARD_PIXELS / (0.5 * width)
     gy = GUARD_PIXELS / (0.5 * height)
-    for f in prange(faces.shape[0]):
-        if slots[f] == 1:
-            t = start[f]
-            for k in range(3):
-                v = faces[f, k]
-                _snap_vertex(clip[v, 0], clip[v, 1], clip[v, 2], clip[v, 3], width, height, xy, z, invw, t, k)
-            face[t] = f
-            clip_index[t] = -1
-        elif slots[f] == MAX_PIECES:
-            _clip_face(clip, faces, f, code_or[f], gx, gy, width, height, xy, z, invw, face, clip_index,
-                       clip_bary, start[f], cstart[f])
+    for v in prange(clip.shape[0]):
+        x, y, z, w = clip[v, 0], clip[v, 1], clip[v, 2], clip[v, 3]
+        c = _outcode(x, y, z, w, gx, gy)
+        code[v] = c
+        if c == 0:
+            screen[v, 0], screen[v, 1], screen[v, 2], screen[v, 3] = _snap(x, y, z, w, width, height)
 
 
-@njit(cache=True)
-def slot_starts(slots, start, cstart):
-    """Prefix sums: each face's first raster slot and first clip-barycentric row.
-    Returns (total slots, clipped faces)."""
-    t = 0
-    c = 0
-    for f in range(slots.shape[0]):
-        start[f] = t
-        cstart[f] = c * MAX_PIECES
-        t += slots[f]
-        if slots[f] == MAX_PIECES:
-            c += 1
-    return t, c
+@njit(cache=True, inline="always")
+def _face_codes(faces, code, f):
+    """(AND, OR) of face f's vertex outcodes: AND != 0 lies outside one plane; OR = 0 needs no clipping."""
+    a, b, c = code[faces[f, 0]], code[faces[f, 1]], code[faces[f, 2]]
+    return a & b & c, a | b | c
 
 
-def setup_triangles(clip, faces, width, height, ws=None):
+@njit(cache=True, inline="always")
+def _chunk(n, c):
+    """Items [lo, hi) of chunk c of n items split in CHUNKS."""
+    size = (n + CHUNKS - 1) // CHUNKS
+    return min(n, c * size), min(n, (c + 1) * size)
+
+
+@njit(parallel=True, cache=True)
+def count_slots(faces, code, chunk_t, chunk_c):
+    """Raster slots per chunk of faces (0 outside, 1, or MAX_PIECES for a face to clip), as prefix sums:
+    chunk c writes triangles from chunk_t[c] and clip-barycentric rows from chunk_c[c] (CHUNKS + 1,).
+    Returns (total slots, clip-barycentric rows)."""
+    for c in prange(CHUNKS):
+        lo, hi = _chunk(faces.shape[0], c)
+        chunk = faces[lo:hi]   # a loop from 0 (no negative-index test) runs 3x faster here
+        t = b = 0
+        for f in range(chunk.shape[0]):
+            c_and, c_or = _face_codes(chunk, code, f)
+            if c_and == 0:
+                if c_or == 0:
+                    t += 1
+                else:
+                    t += MAX_PIECES
+                    b += MAX_PIECES
+        chunk_t[c + 1], chunk_c[c + 1] = t, b
+    chunk_t[0] = chunk_c[0] = 0
+    for c in range(CHUNKS):
+        chunk_t[c + 1] += chunk_t[c]
+        chunk_c[c + 1] += chunk_c[c]
+    return chunk_t[CHUNKS], chunk_c[CHUNKS]
+
+
+@njit(parallel=True, cache=True)
+def emit_triangles(clip, faces, code, screen, width, height, chunk_t, chunk_c, xy, z, invw, face, clip_index,
+                   clip_bary, tiles_x, bounds, counts):
+    """Write every face's raster triangle(s) in face order (see setup_triangles).
+
+    Binning (tiles_x > 0): also bounds (T, 4) every triangle's inclusive pixel range
+    (x0, x1, y0, y1; empty when x0 > x1) and counts (CHUNKS, tiles) how many triangles of each
+    chunk meet each tile (see raster.kernels.bin_offsets).
+    """
+    gx = GUARD_PIXELS / (0.5 * width)
+    gy = GUARD_PIXELS / (0.5 * height)
+    for c in prange(CHUNKS):
+        lo, hi = _chunk(faces.shape[0], c)
+        t, b = chunk_t[c], chunk_c[c]
+        if tiles_x > 0:
+            counts[c, :] = 0
+        for f in range(lo, hi):
+            c_and, c_or = _face_codes(faces, code, f)
+            if c_and != 0:
+                continue
+            if c_or == 0:
+                i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
+                ax, ay, az, aw = screen[i0, 0], screen[i0, 1], screen[i0, 2], screen[i0, 3]
+                bx, by, bz, bw = screen[i1, 0], screen[i1, 1], screen[i1, 2], screen[i1, 3]
+                cx, cy, cz, cw = screen[i2, 0], screen[i2, 1], screen[i2, 2], screen[i2, 3]
+                xy[t, 0, 0], xy[t, 0, 1], xy[t, 1, 0], xy[t, 1, 1], xy[t, 2, 0], xy[t, 2, 1] = ax, ay, bx, by, cx, cy
+                z[t, 0], z[t, 1], z[t, 2] = az, bz, cz
+                invw[t, 0], invw[t, 1], invw[t, 2] = aw, bw, cw
+                face[t] = f
+                clip_index[t] = -1
+                if tiles_x > 0:
+                    x0, x1, y0, y1 = pixel_range(min(ax, bx, cx), max(ax, bx, cx), min(ay, by, cy), max(ay, by, cy),
+                                                 width, height)
+                    bin_box(x0, x1, y0, y1, t, tiles_x, bounds, counts, c)
+                t += 1
+            else:
+                _clip_face(clip, faces, f, c_or, gx, gy, width, height, xy, z, invw, face, clip_index, clip_bary,
+                           t, b)
+                if tiles_x > 0:
+                    for s in range(t, t + MAX_PIECES):
+                        bin_triangle(xy, face, s, width, height, tiles_x, bounds, counts, c)
+                t += MAX_PIECES
+                b += MAX_PIECES
+
+
+def setup_triangles(clip, faces, width, height, ws=None, tiles_x=0):
     """See module docstring.  Returns (xy, z, invw, face, clip_index, clip_bary).
 
     Raster triangles stay in face order (a clipped face takes MAX_PIECES slots; unused
     slots have face = -1), so depth ties resolve the same on any thread count.
     ws: a workspace.Workspace to take the buffers from (default: fresh arrays).
+    tiles_x > 0 (raster.kernels.setup_and_bin): also bin them to tiles; then returns
+    bounds (T, 4), counts (CHUNKS, tiles) and chunk_t (CHUNKS + 1,) (chunk c's triangles) too.
     """
     from ..workspace import fresh
     ws = ws or fresh()
-    F = len(faces)
-    code_or = ws.get("setup.code_or", (F,), np.int64)
-    slots = ws.get("setup.slots", (F,), np.int64)
-    classify_faces(clip, faces, width, height, code_or, slots)
-    start = ws.get("setup.start", (F,), np.int64)
-    cstart = ws.get("setup.cstart", (F,), np.int64)
-    T, n_clip = slot_starts(slots, start, cstart)
+    V, F = len(clip), len(faces)
+    code = ws.get("setup.code", (V,), np.int32)
+    screen = ws.get("setup.screen", (V, 4), np.float64)
+    snap_vertices(clip, width, height, code, screen)
+    chunk_t = ws.get("setup.chunk_t", (CHUNKS + 1,), np.int64)
+    chunk_c = ws.get("setup.chunk_c", (CHUNKS + 1,), np.int64)
+    T, n_bary = count_slots(faces, code, chunk_t, chunk_c)
     xy = ws.get("setup.xy", (T, 3, 2), np.float64)
     z = ws.get("setup.z", (T, 3), np.float64)
     invw = ws.get("setup.invw", (T, 3), np.float64)
     face = ws.get("setup.face", (T,), np.int64)
     clip_index = ws.get("setup.clip_index", (T,), np.int64)
-    clip_bary = ws.get("setup.clip_bary", (MAX_PIECES * n_clip, 3, 3), np.float64)
-    emit_triangles(clip, faces, width, height, code_or, slots, start, cstart, xy, z, invw, face, clip_index,
-                   clip_bary)
+    clip_bary = ws.get("setup.clip_bary", (n_bary, 3, 3), np.float64)
+    bounds = ws.get("bin.bounds", (T if tiles_x else 0, 4), np.int64)
+    n_tiles = tiles_x * ((height + TILE - 1) // TILE)
+    counts = ws.get("bin.counts", (CHUNKS, n_tiles), np.int64)
+    emit_triangles(clip, faces, code, screen, width, height, chunk_t, chunk_c, xy, z, invw, face, clip_index,
+                   clip_bary, tiles_x, bounds, counts)
+    if tiles_x:
+        return xy, z, invw, face, clip_index, clip_bary, bounds, counts, chunk_t
     return xy, z, invw, face, clip_index, clip_bary
