@@ -59,7 +59,7 @@ def render(scene: Scene | str | os.PathLike, backend: str = "cpu", max_memory: i
     H, W = prep.height, prep.width
     setup = list(setup_and_bin(prep.clip, _drawn_faces(prep), W, H, ws))
     setup[3] = _face_ids(prep, setup[3])
-    face_colors, front, back = light_stage(prep)
+    face_colors, front, back = light_stage(prep, ws)
     final = prep.samples == 1
     out = np.empty((scene.image.height, scene.image.width, 3), np.float32)
     color = out if final else ws.get("color", (H, W, 3), np.float32)
@@ -84,25 +84,30 @@ def _face_ids(prep, raster_face: np.ndarray) -> np.ndarray:
     return np.where(raster_face >= 0, prep.draw[np.maximum(raster_face, 0)], -1)
 
 
-def light_stage(prep):
+def light_stage(prep, ws=None):
     """The lighting done before rasterizing: (face colours (F, 3) for flat, front and back vertex
-    colours (V, 9) for Gouraud); arrays of no rows where the mode does not use them."""
+    colours (V, 9) for Gouraud); arrays of no rows where the mode does not use them.
+
+    ws: a workspace.Workspace to take the colour arrays from (default: fresh arrays).
+    """
     from . import shading as sh
     from .prepare import FLAT, GOURAUD
+    from .workspace import fresh
+    ws = ws or fresh()
     common = (prep.materials, prep.lights, prep.view, prep.dist_scale, prep.params, prep.tex_data, prep.tex_info)
     face_colors = np.zeros((0, 3))
     front = back = np.zeros((0, 9))
     if prep.shading == FLAT:
-        face_colors = np.empty((len(prep.faces), 3))
+        face_colors = ws.get("light.face", (len(prep.faces), 3), np.float64)
         sh.light_faces(prep.p, prep.n, prep.tangents, prep.uv, prep.faces, prep.face_obj, prep.face_mat,
                        prep.face_front, *common, prep.two_sided, prep.tangent_space, prep.provoking, face_colors)
     elif prep.shading == GOURAUD:
-        front = np.empty((len(prep.p), 9))
+        front = ws.get("light.front", (len(prep.p), 9), np.float64)
         sh.light_vertices(prep.p, prep.n, prep.tangents, prep.uv, prep.vert_obj, prep.vert_mat, *common,
                           False, prep.tangent_space, front)
         back = front
         if prep.two_sided:
-            back = np.empty((len(prep.p), 9))
+            back = ws.get("light.back", (len(prep.p), 9), np.float64)
             sh.light_vertices(prep.p, prep.n, prep.tangents, prep.uv, prep.vert_obj, prep.vert_mat, *common,
                               True, prep.tangent_space, back)
     return face_colors, front, back
