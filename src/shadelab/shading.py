@@ -6,7 +6,8 @@
 
 Every evaluation goes through ``shade_surface``, which also enters tangent space
 (space = "tangent": lights and viewer are carried into the point's T, B, N frame)
-and applies normal maps.  Inputs are the Prepared arrays (prepare.py), in the
+and applies normal maps; where neither is involved it is ``shade_plain``, which the
+per-vertex and per-face loops call directly for runs of one object and material.  Inputs are the Prepared arrays (prepare.py), in the
 lighting frame; outputs are linear, unclamped RGB.
 """
 from __future__ import annotations
@@ -66,6 +67,22 @@ def tangent_frame(nx, ny, nz, tx, ty, tz, w):
 
 
 @njit(cache=True, inline="always")
+def shade_plain(px, py, pz, nx, ny, nz, back, view, lights, mat, params, dist_scale):
+    """shade_surface where neither tangent space nor a normal map is involved, with one object's
+    view, lights and dist_scale: n is normalized (and negated for the back), then lit."""
+    nx, ny, nz = normalize3(nx, ny, nz)
+    if back:
+        nx, ny, nz = -nx, -ny, -nz
+    return shade_point(px, py, pz, nx, ny, nz, view, lights, mat, params, dist_scale)
+
+
+@njit(cache=True, inline="always")
+def uses_plain(mat, tangent_space):
+    """shade_surface is shade_plain for this material row."""
+    return not tangent_space and mat[NORMAL_MAP] < 0
+
+
+@njit(cache=True, inline="always")
 def shade_surface(px, py, pz, nx, ny, nz, tx, ty, tz, tw, u, v, obj, mat, back, tangent_space,
                   lights, views, dist_scale, params, tex_data, tex_info, scratch):
     """Light one surface point (frame = the lighting frame; eye space when tangent_space).
@@ -75,10 +92,7 @@ def shade_surface(px, py, pz, nx, ny, nz, tx, ty, tz, tw, u, v, obj, mat, back, 
     """
     nmap = int(mat[NORMAL_MAP])
     if not tangent_space and nmap < 0:
-        nx, ny, nz = normalize3(nx, ny, nz)
-        if back:
-            nx, ny, nz = -nx, -ny, -nz
-        return shade_point(px, py, pz, nx, ny, nz, views[obj], lights[obj], mat, params, dist_scale[obj])
+        return shade_plain(px, py, pz, nx, ny, nz, back, views[obj], lights[obj], mat, params, dist_scale[obj])
     Tx, Ty, Tz, Bx, By, Bz, Nx, Ny, Nz, t_ok = tangent_frame(nx, ny, nz, tx, ty, tz, tw)
     # the shading normal in tangent space
     ntx, nty, ntz = 0.0, 0.0, 1.0
@@ -207,16 +221,45 @@ def shade_phong(face, bary, faces, p, n, tan, uv, face_obj, face_mat, face_front
                 tangent_space, use_tangents, use_uv, scratch)
 
 
-@njit(cache=True)
-def _light_vertex_range(start, end, p, n, tan, uv, vert_obj, vert_mat, materials, lights, views, dist_scale,
-                        params, tex_data, tex_info, back, tangent_space, out):
-    scratch = np.empty((lights.shape[1] + 1, LIGHT_FIELDS))
-    for i in range(start, end):
-        res = shade_surface(p[i, 0], p[i, 1], p[i, 2], n[i, 0], n[i, 1], n[i, 2], tan[i, 0], tan[i, 1],
-                            tan[i, 2], tan[i, 3], uv[i, 0], uv[i, 1], vert_obj[i], materials[vert_mat[i]],
-                            back, tangent_space, lights, views, dist_scale, params, tex_data, tex_info, scratch)
+@njit(cache=True, inline="always")
+def _run_end(start, end, obj, mat):
+    """The end of the run of items from start on (before end) with the same object and material."""
+    j = start + 1
+    while j < end and obj[j] == obj[start] and mat[j] == mat[start]:
+        j += 1
+    return j
+
+
+@njit(cache=True, error_model="numpy")
+def _light_plain_vertices(p, n, view, lights, mat, params, dist_scale, back, out):
+    """shade_plain at every vertex of p, n (V, 3) (one object, one material) into out (V, 9)."""
+    for i in range(p.shape[0]):   # the arrays are slices: a loop from 0 (no negative-index test) is faster
+        res = shade_plain(p[i, 0], p[i, 1], p[i, 2], n[i, 0], n[i, 1], n[i, 2], back, view, lights, mat, params,
+                          dist_scale)
         for c in range(9):
             out[i, c] = res[c]
+
+
+@njit(cache=True, error_model="numpy")
+def _light_vertex_range(start, end, p, n, tan, uv, vert_obj, vert_mat, materials, lights, views, dist_scale,
+                        params, tex_data, tex_info, back, tangent_space, out):
+    """Vertices start..end, by runs of one object and material."""
+    scratch = np.empty((lights.shape[1] + 1, LIGHT_FIELDS))
+    i = start
+    while i < end:
+        j = _run_end(i, end, vert_obj, vert_mat)
+        obj, mat = vert_obj[i], materials[vert_mat[i]]
+        if uses_plain(mat, tangent_space):
+            _light_plain_vertices(p[i:j], n[i:j], views[obj], lights[obj], mat, params, dist_scale[obj], back,
+                                  out[i:j])
+        else:
+            for k in range(i, j):
+                res = shade_surface(p[k, 0], p[k, 1], p[k, 2], n[k, 0], n[k, 1], n[k, 2], tan[k, 0], tan[k, 1],
+                                    tan[k, 2], tan[k, 3], uv[k, 0], uv[k, 1], obj, mat, back, tangent_space, lights,
+                                    views, dist_scale, params, tex_data, tex_info, scratch)
+                for c in range(9):
+                    out[k, c] = res[c]
+        i = j
 
 
 @njit(parallel=True, cache=True)
@@ -249,38 +292,79 @@ def shade_gouraud(face, bary, faces, uv, face_mat, face_front, materials, front_
                 front_colors, back_colors, two_sided, tex_data, tex_info)
 
 
-@njit(cache=True)
-def _light_face_range(start, end, p, n, tan, uv, faces, face_obj, face_mat, face_front, materials, lights,
-                      views, dist_scale, params, tex_data, tex_info, two_sided, tangent_space, provoking, out):
-    scratch = np.empty((lights.shape[1] + 1, LIGHT_FIELDS))
-    for f in range(start, end):
-        i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
-        mat = materials[face_mat[f]]
-        back = two_sided and not face_front[f]
-        if provoking:
-            px, py, pz = p[i2, 0], p[i2, 1], p[i2, 2]
-            nx, ny, nz = n[i2, 0], n[i2, 1], n[i2, 2]
+@njit(cache=True, inline="always")
+def _flat_point(f, faces, p, n, tan, uv, provoking, with_tangent, with_uv):
+    """Where flat shading lights face f: (p, n, tangent xyz, u, v) of the provoking (last) vertex, or
+    the centroid with the geometric normal (p1 - p0) x (p2 - p0), the summed tangent and the centroid's
+    uv.  The tangent (uv) is left zero unless with_tangent (with_uv)."""
+    i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
+    tx = ty = tz = u = v = 0.0
+    if provoking:
+        px, py, pz = p[i2, 0], p[i2, 1], p[i2, 2]
+        nx, ny, nz = n[i2, 0], n[i2, 1], n[i2, 2]
+        if with_tangent:
             tx, ty, tz = tan[i2, 0], tan[i2, 1], tan[i2, 2]
+        if with_uv:
             u, v = uv[i2, 0], uv[i2, 1]
-        else:
-            px = (p[i0, 0] + p[i1, 0] + p[i2, 0]) / 3.0
-            py = (p[i0, 1] + p[i1, 1] + p[i2, 1]) / 3.0
-            pz = (p[i0, 2] + p[i1, 2] + p[i2, 2]) / 3.0
-            e1x, e1y, e1z = p[i1, 0] - p[i0, 0], p[i1, 1] - p[i0, 1], p[i1, 2] - p[i0, 2]
-            e2x, e2y, e2z = p[i2, 0] - p[i0, 0], p[i2, 1] - p[i0, 1], p[i2, 2] - p[i0, 2]
-            nx, ny, nz = e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
+    else:
+        px = (p[i0, 0] + p[i1, 0] + p[i2, 0]) / 3.0
+        py = (p[i0, 1] + p[i1, 1] + p[i2, 1]) / 3.0
+        pz = (p[i0, 2] + p[i1, 2] + p[i2, 2]) / 3.0
+        e1x, e1y, e1z = p[i1, 0] - p[i0, 0], p[i1, 1] - p[i0, 1], p[i1, 2] - p[i0, 2]
+        e2x, e2y, e2z = p[i2, 0] - p[i0, 0], p[i2, 1] - p[i0, 1], p[i2, 2] - p[i0, 2]
+        nx, ny, nz = e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
+        if with_tangent:
             tx = tan[i0, 0] + tan[i1, 0] + tan[i2, 0]
             ty = tan[i0, 1] + tan[i1, 1] + tan[i2, 1]
             tz = tan[i0, 2] + tan[i1, 2] + tan[i2, 2]
+        if with_uv:
             u = (uv[i0, 0] + uv[i1, 0] + uv[i2, 0]) / 3.0
             v = (uv[i0, 1] + uv[i1, 1] + uv[i2, 1]) / 3.0
-        er, eg, eb, ar, ag, ab, sr, sg, sb = shade_surface(
-            px, py, pz, nx, ny, nz, tx, ty, tz, tan[i0, 3], u, v, face_obj[f], mat, back, tangent_space,
-            lights, views, dist_scale, params, tex_data, tex_info, scratch)
-        tr, tg, tb = _texel_factor(mat, tex_data, tex_info, u, v)
-        out[f, 0] = er + tr * ar + sr
-        out[f, 1] = eg + tg * ag + sg
-        out[f, 2] = eb + tb * ab + sb
+    return px, py, pz, nx, ny, nz, tx, ty, tz, u, v
+
+
+@njit(cache=True, inline="always")
+def _face_color(res, mat, tex_data, tex_info, u, v):
+    """A flat face's rgb from shade_*'s (emission, ambient+diffuse, specular) and its texel."""
+    er, eg, eb, ar, ag, ab, sr, sg, sb = res
+    tr, tg, tb = _texel_factor(mat, tex_data, tex_info, u, v)
+    return er + tr * ar + sr, eg + tg * ag + sg, eb + tb * ab + sb
+
+
+@njit(cache=True, error_model="numpy")
+def _light_plain_faces(faces, face_front, p, n, uv, view, lights, mat, params, dist_scale, tex_data, tex_info,
+                       two_sided, provoking, out):
+    """shade_plain for every face of faces (F, 3) (one object, one material) into out (F, 3)."""
+    with_uv = mat[DIFFUSE_MAP] >= 0
+    for f in range(faces.shape[0]):   # the arrays are slices: a loop from 0 (no negative-index test) is faster
+        # no tangent is read (p stands in for the tangent array)
+        px, py, pz, nx, ny, nz, _, _, _, u, v = _flat_point(f, faces, p, n, p, uv, provoking, False, with_uv)
+        back = two_sided and not face_front[f]
+        res = shade_plain(px, py, pz, nx, ny, nz, back, view, lights, mat, params, dist_scale)
+        out[f, 0], out[f, 1], out[f, 2] = _face_color(res, mat, tex_data, tex_info, u, v)
+
+
+@njit(cache=True, error_model="numpy")
+def _light_face_range(start, end, p, n, tan, uv, faces, face_obj, face_mat, face_front, materials, lights,
+                      views, dist_scale, params, tex_data, tex_info, two_sided, tangent_space, provoking, out):
+    """Faces start..end, by runs of one object and material."""
+    scratch = np.empty((lights.shape[1] + 1, LIGHT_FIELDS))
+    i = start
+    while i < end:
+        j = _run_end(i, end, face_obj, face_mat)
+        obj, mat = face_obj[i], materials[face_mat[i]]
+        if uses_plain(mat, tangent_space):
+            _light_plain_faces(faces[i:j], face_front[i:j], p, n, uv, views[obj], lights[obj], mat, params,
+                               dist_scale[obj], tex_data, tex_info, two_sided, provoking, out[i:j])
+        else:
+            for f in range(i, j):
+                px, py, pz, nx, ny, nz, tx, ty, tz, u, v = _flat_point(f, faces, p, n, tan, uv, provoking, True,
+                                                                       True)
+                back = two_sided and not face_front[f]
+                res = shade_surface(px, py, pz, nx, ny, nz, tx, ty, tz, tan[faces[f, 0], 3], u, v, obj, mat, back,
+                                    tangent_space, lights, views, dist_scale, params, tex_data, tex_info, scratch)
+                out[f, 0], out[f, 1], out[f, 2] = _face_color(res, mat, tex_data, tex_info, u, v)
+        i = j
 
 
 @njit(parallel=True, cache=True)
