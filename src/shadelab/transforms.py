@@ -47,13 +47,18 @@ def view_from_world(camera) -> np.ndarray:
     eye, target, up = (np.asarray(v, np.float64) for v in (camera.eye, camera.target, camera.up))
     f = target - eye
     f /= np.linalg.norm(f)
-    s = np.cross(f, up)
+    s = _cross(f, up)
     s /= np.linalg.norm(s)
-    u = np.cross(s, f)
+    u = _cross(s, f)
     m = np.eye(4)
     m[0, :3], m[1, :3], m[2, :3] = s, u, -f
     m[:3, 3] = -m[:3, :3] @ eye
     return m
+
+
+def _cross(a, b) -> np.ndarray:
+    """a x b of two 3-vectors (np.cross's arithmetic, without its overhead for one pair)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def clip_from_view(camera, aspect: float) -> np.ndarray:
