@@ -7,7 +7,8 @@
 Every evaluation goes through ``shade_surface``, which also enters tangent space
 (space = "tangent": lights and viewer are carried into the point's T, B, N frame)
 and applies normal maps; where neither is involved it is ``shade_plain``, which the
-per-vertex and per-face loops call directly for runs of one object and material.  Inputs are the Prepared arrays (prepare.py), in the
+per-vertex and per-face loops evaluate for runs of one object and material through
+``lighting.shade_batch`` (shade_point for a batch of points, bit for bit).  Inputs are the Prepared arrays (prepare.py), in the
 lighting frame; outputs are linear, unclamped RGB.
 """
 from __future__ import annotations
@@ -17,10 +18,11 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .lighting import DIFFUSE_MAP, NORMAL_MAP, normalize3, shade_point
+from .lighting import BATCH_ROWS, DIFFUSE_MAP, NORMAL_MAP, normalize3, shade_batch, shade_point
 from .lights import DIR, LIGHT_FIELDS, POS
 
 CHUNK = 1024   # vertices or faces per task of the parallel per-vertex and per-face loops
+BATCH = 128    # points per lighting.shade_batch call (structure of arrays, vectorized)
 
 
 @njit(cache=True, inline="always")
@@ -67,12 +69,20 @@ def tangent_frame(nx, ny, nz, tx, ty, tz, w):
 
 
 @njit(cache=True, inline="always")
-def shade_plain(px, py, pz, nx, ny, nz, back, view, lights, mat, params, dist_scale):
-    """shade_surface where neither tangent space nor a normal map is involved, with one object's
-    view, lights and dist_scale: n is normalized (and negated for the back), then lit."""
+def plain_normal(nx, ny, nz, back):
+    """The shading normal where neither tangent space nor a normal map is involved: n normalized,
+    negated for the back."""
     nx, ny, nz = normalize3(nx, ny, nz)
     if back:
         nx, ny, nz = -nx, -ny, -nz
+    return nx, ny, nz
+
+
+@njit(cache=True, inline="always")
+def shade_plain(px, py, pz, nx, ny, nz, back, view, lights, mat, params, dist_scale):
+    """shade_surface where neither tangent space nor a normal map is involved, with one object's
+    view, lights and dist_scale (the per-vertex and per-face loops do the same through shade_batch)."""
+    nx, ny, nz = plain_normal(nx, ny, nz, back)
     return shade_point(px, py, pz, nx, ny, nz, view, lights, mat, params, dist_scale)
 
 
@@ -230,28 +240,43 @@ def _run_end(start, end, obj, mat):
     return j
 
 
+@njit(cache=True, inline="always")
+def _batch_buffers(lights):
+    """Scratch for _light_plain_*: positions, normals (3, BATCH), lit results (9, BATCH), shade_batch's
+    own (BATCH_ROWS, BATCH), uv (2, BATCH), and shade_surface's (L + 1, LIGHT_FIELDS)."""
+    return (np.empty((3, BATCH)), np.empty((3, BATCH)), np.empty((9, BATCH)), np.empty((BATCH_ROWS, BATCH)),
+            np.empty((2, BATCH)), np.empty((lights.shape[1] + 1, LIGHT_FIELDS)))
+
+
 @njit(cache=True, error_model="numpy")
-def _light_plain_vertices(p, n, view, lights, mat, params, dist_scale, back, out):
-    """shade_plain at every vertex of p, n (V, 3) (one object, one material) into out (V, 9)."""
-    for i in range(p.shape[0]):   # the arrays are slices: a loop from 0 (no negative-index test) is faster
-        res = shade_plain(p[i, 0], p[i, 1], p[i, 2], n[i, 0], n[i, 1], n[i, 2], back, view, lights, mat, params,
-                          dist_scale)
-        for c in range(9):
-            out[i, c] = res[c]
+def _light_plain_vertices(p, n, view, lights, mat, params, dist_scale, back, out, pos, nrm, lit, tmp):
+    """shade_plain at every vertex of p, n (V, 3) (one object, one material) into out (V, 9),
+    BATCH vertices at a time through shade_batch; pos, nrm, lit, tmp: see _batch_buffers."""
+    V = p.shape[0]
+    for b0 in range(0, V, BATCH):
+        m = min(BATCH, V - b0)
+        for j in range(m):
+            i = b0 + j
+            pos[0, j], pos[1, j], pos[2, j] = p[i, 0], p[i, 1], p[i, 2]
+            nrm[0, j], nrm[1, j], nrm[2, j] = plain_normal(n[i, 0], n[i, 1], n[i, 2], back)
+        shade_batch(m, pos, nrm, view, lights, mat, params, dist_scale, lit, tmp)
+        for j in range(m):
+            for c in range(9):
+                out[b0 + j, c] = lit[c, j]
 
 
 @njit(cache=True, error_model="numpy")
 def _light_vertex_range(start, end, p, n, tan, uv, vert_obj, vert_mat, materials, lights, views, dist_scale,
                         params, tex_data, tex_info, back, tangent_space, out):
     """Vertices start..end, by runs of one object and material."""
-    scratch = np.empty((lights.shape[1] + 1, LIGHT_FIELDS))
+    pos, nrm, lit, tmp, _, scratch = _batch_buffers(lights)
     i = start
     while i < end:
         j = _run_end(i, end, vert_obj, vert_mat)
         obj, mat = vert_obj[i], materials[vert_mat[i]]
         if uses_plain(mat, tangent_space):
             _light_plain_vertices(p[i:j], n[i:j], views[obj], lights[obj], mat, params, dist_scale[obj], back,
-                                  out[i:j])
+                                  out[i:j], pos, nrm, lit, tmp)
         else:
             for k in range(i, j):
                 res = shade_surface(p[k, 0], p[k, 1], p[k, 2], n[k, 0], n[k, 1], n[k, 2], tan[k, 0], tan[k, 1],
@@ -333,29 +358,40 @@ def _face_color(res, mat, tex_data, tex_info, u, v):
 
 @njit(cache=True, error_model="numpy")
 def _light_plain_faces(faces, face_front, p, n, uv, view, lights, mat, params, dist_scale, tex_data, tex_info,
-                       two_sided, provoking, out):
-    """shade_plain for every face of faces (F, 3) (one object, one material) into out (F, 3)."""
+                       two_sided, provoking, out, pos, nrm, lit, tmp, tex):
+    """shade_plain for every face of faces (F, 3) (one object, one material) into out (F, 3),
+    BATCH faces at a time through shade_batch; pos, nrm, lit, tmp, tex: see _batch_buffers."""
     with_uv = mat[DIFFUSE_MAP] >= 0
-    for f in range(faces.shape[0]):   # the arrays are slices: a loop from 0 (no negative-index test) is faster
-        # no tangent is read (p stands in for the tangent array)
-        px, py, pz, nx, ny, nz, _, _, _, u, v = _flat_point(f, faces, p, n, p, uv, provoking, False, with_uv)
-        back = two_sided and not face_front[f]
-        res = shade_plain(px, py, pz, nx, ny, nz, back, view, lights, mat, params, dist_scale)
-        out[f, 0], out[f, 1], out[f, 2] = _face_color(res, mat, tex_data, tex_info, u, v)
+    F = faces.shape[0]
+    for b0 in range(0, F, BATCH):
+        m = min(BATCH, F - b0)
+        for j in range(m):
+            f = b0 + j
+            # no tangent is read (p stands in for the tangent array)
+            px, py, pz, nx, ny, nz, _, _, _, u, v = _flat_point(f, faces, p, n, p, uv, provoking, False, with_uv)
+            pos[0, j], pos[1, j], pos[2, j] = px, py, pz
+            nrm[0, j], nrm[1, j], nrm[2, j] = plain_normal(nx, ny, nz, two_sided and not face_front[f])
+            tex[0, j], tex[1, j] = u, v
+        shade_batch(m, pos, nrm, view, lights, mat, params, dist_scale, lit, tmp)
+        for j in range(m):
+            out[b0 + j, 0], out[b0 + j, 1], out[b0 + j, 2] = _face_color(
+                (lit[0, j], lit[1, j], lit[2, j], lit[3, j], lit[4, j], lit[5, j], lit[6, j], lit[7, j], lit[8, j]),
+                mat, tex_data, tex_info, tex[0, j], tex[1, j])
 
 
 @njit(cache=True, error_model="numpy")
 def _light_face_range(start, end, p, n, tan, uv, faces, face_obj, face_mat, face_front, materials, lights,
                       views, dist_scale, params, tex_data, tex_info, two_sided, tangent_space, provoking, out):
     """Faces start..end, by runs of one object and material."""
-    scratch = np.empty((lights.shape[1] + 1, LIGHT_FIELDS))
+    pos, nrm, lit, tmp, tex, scratch = _batch_buffers(lights)
     i = start
     while i < end:
         j = _run_end(i, end, face_obj, face_mat)
         obj, mat = face_obj[i], materials[face_mat[i]]
         if uses_plain(mat, tangent_space):
             _light_plain_faces(faces[i:j], face_front[i:j], p, n, uv, views[obj], lights[obj], mat, params,
-                               dist_scale[obj], tex_data, tex_info, two_sided, provoking, out[i:j])
+                               dist_scale[obj], tex_data, tex_info, two_sided, provoking, out[i:j], pos, nrm, lit,
+                               tmp, tex)
         else:
             for f in range(i, j):
                 px, py, pz, nx, ny, nz, tx, ty, tz, u, v = _flat_point(f, faces, p, n, tan, uv, provoking, True,
