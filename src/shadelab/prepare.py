@@ -36,6 +36,7 @@ class Prepared:
     tangents (V, 4): unit tangent xyz in the frame and handedness w.  uv (V, 2).
     vert_obj, vert_mat (V,): object and material of each vertex.
     faces (F, 3), face_obj, face_mat (F,), face_front (F,) bool: CCW as seen by the camera.
+    (With one object, faces is that object's own face array, not a copy: read it, do not write it.)
     draw (D,): the faces to rasterize (after culling).
     lights (O, L, LIGHT_FIELDS), view (O, 3): eye position (local) or unit v (infinite),
     dist_scale (O,): frame length -> world length.  materials (M, MAT_FIELDS).
