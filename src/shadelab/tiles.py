@@ -17,12 +17,13 @@ from numba import njit, prange
 
 from .lighting import BATCH_ROWS, DIFFUSE_MAP, NORMAL_MAP, normalize3, shade_batch
 from .lights import LIGHT_FIELDS
-from .raster.kernels import (HALF, SUBPIXEL, TILE, perspective_bary, rasterize_tile, tile_order, tile_pixel,
+from .raster.kernels import (BLOCK, BLOCKS_X, BH, BW, HALF, SUBPIXEL, TILE, perspective_bary, rasterize_tile, tile_order, tile_pixel,
                              winner_bary)
 from .shading import gouraud_pixel, phong_pixel, sample_texture, uses_maps
 
 FLAT, GOURAUD, PHONG = 0, 1, 2   # as prepare.FLAT, GOURAUD, PHONG
 BATCH = 256                      # pixels per lighting batch
+PAD = 24                         # extra entries per buffer row: rows 2**k bytes apart share cache sets
 # rows of a tile's batch buffer
 _POS, _NRM, _TEX, _OUT, _TMP = 0, 3, 6, 9, 18
 _ROWS = _TMP + BATCH_ROWS
@@ -48,68 +49,84 @@ def render_tiles(xy, z, invw, face, clip_index, clip_bary, bounds, starts, items
     for i in range(plain_colors.shape[0]):
         for c in range(3):
             plain_colors[i, c] = front_colors[i, c] + front_colors[i, 3 + c] + front_colors[i, 6 + c]
+    color_px = out_color.reshape(-1)       # raveled (y * width + x) * 3 + channel: plain index arithmetic
+    face_px = out_face.reshape(-1)
     for kk in prange(tiles_x * tiles_y):
         _render_tile(order[kk], xy, z, invw, face, clip_index, clip_bary, bounds, starts, items, tiles_x,
                      mode, faces, p, n, tan, uv, face_obj, face_mat, face_front, materials, lights, views,
                      dist_scale, params, tex_data, tex_info, two_sided, tangent_space,
-                     face_colors, front_colors, back_colors, plain_colors, background, final, out_color, out_face)
+                     face_colors, front_colors, back_colors, plain_colors, background, final, width, height,
+                     color_px, face_px)
 
 
 @njit(cache=True, inline="always")
-def _put(out_color, y, x, r, g, b, final):
+def _put(color_px, width, y, x, r, g, b, final):
+    """Pixel (x, y) of the raveled (H * W * 3) colour buffer; clamped to [0, 1] when final."""
     if final:
         r, g, b = min(max(r, 0.0), 1.0), min(max(g, 0.0), 1.0), min(max(b, 0.0), 1.0)
-    out_color[y, x, 0], out_color[y, x, 1], out_color[y, x, 2] = r, g, b
+    o = np.uint64(3 * (y * width + x))         # unsigned: no negative-index wraparound test
+    color_px[o], color_px[o + np.uint64(1)], color_px[o + np.uint64(2)] = r, g, b
 
 
 @njit(cache=True, error_model="numpy")
 def _render_tile(k, xy, z, invw, face, clip_index, clip_bary, bounds, starts, items, tiles_x,
                  mode, faces, p, n, tan, uv, face_obj, face_mat, face_front, materials, lights, views,
                  dist_scale, params, tex_data, tex_info, two_sided, tangent_space,
-                 face_colors, front_colors, back_colors, plain_colors, background, final, out_color, out_face):
-    height, width = out_face.shape
+                 face_colors, front_colors, back_colors, plain_colors, background, final, width, height,
+                 color_px, face_px):
     x_lo, y_lo, x_hi, y_hi, tri, _ = rasterize_tile(k, tiles_x, width, height, xy, z, bounds, items, starts)
     bg0 = min(max(background[0], 0.0), 1.0)
     bg1 = min(max(background[1], 0.0), 1.0)
     bg2 = min(max(background[2], 0.0), 1.0)
-    lit = np.empty((3, TILE * TILE), np.int64)   # Gouraud, Phong: covered tile entries, raster triangle, face
+    lit = np.empty((3, TILE * TILE + PAD), np.int64)   # Gouraud, Phong: covered tile entries, raster triangle, face
     count = 0
-    for j in range(TILE * TILE):
-        tx, ty = tile_pixel(j)
-        x, y = x_lo + tx, y_lo + ty
-        if (x > x_hi) | (y > y_hi):
+    for blk in range(TILE * TILE // BLOCK):      # block rows: up to BW pixels side by side
+        bx, by = x_lo + (blk % BLOCKS_X) * BW, y_lo + (blk // BLOCKS_X) * BH
+        if (bx > x_hi) | (by > y_hi):
             continue
-        t = tri[j]
-        if t < 0:
-            out_face[y, x] = -1
-            if final:
-                out_color[y, x, 0], out_color[y, x, 1], out_color[y, x, 2] = bg0, bg1, bg2
-            continue
-        f = face[t]
-        out_face[y, x] = f
-        if mode == FLAT:
-            _put(out_color, y, x, face_colors[f, 0], face_colors[f, 1], face_colors[f, 2], final)
-        else:
-            lit[0, count], lit[1, count], lit[2, count] = j, t, f
-            count += 1
+        nx = min(BW, x_hi - bx + 1)
+        for r in range(min(BH, y_hi - by + 1)):
+            j0 = blk * BLOCK + r * BW
+            o0 = (by + r) * width + bx
+            for i in range(nx):
+                t = tri[j0 + i]
+                covered = t >= 0
+                f = face[max(t, 0)]
+                o = np.uint64(o0 + i)
+                face_px[o] = f if covered else -1
+                if mode == FLAT:
+                    cr, cg, cb = face_colors[f, 0], face_colors[f, 1], face_colors[f, 2]
+                    if final:
+                        cr, cg, cb = min(max(cr, 0.0), 1.0), min(max(cg, 0.0), 1.0), min(max(cb, 0.0), 1.0)
+                    if final or covered:
+                        color_px[np.uint64(3) * o] = cr if covered else bg0
+                        color_px[np.uint64(3) * o + np.uint64(1)] = cg if covered else bg1
+                        color_px[np.uint64(3) * o + np.uint64(2)] = cb if covered else bg2
+                else:
+                    if final and not covered:
+                        color_px[np.uint64(3) * o] = bg0
+                        color_px[np.uint64(3) * o + np.uint64(1)] = bg1
+                        color_px[np.uint64(3) * o + np.uint64(2)] = bg2
+                    lit[0, count], lit[1, count], lit[2, count] = j0 + i, t, f     # kept only if covered
+                    count += 1 if covered else 0
     if count > 0 and mode == GOURAUD:
         _gouraud_tile(lit, count, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, uv, face_mat, face_front,
                       materials, front_colors, back_colors, plain_colors, two_sided, tex_data, tex_info, final,
-                      out_color)
+                      width, color_px)
     elif count > 0:
         _phong_tile(lit, count, x_lo, y_lo, xy, invw, face, clip_index, clip_bary, faces, p, n, tan, uv,
                     face_obj, face_mat, face_front, materials, lights, views, dist_scale, params, tex_data,
-                    tex_info, two_sided, tangent_space, final, out_color)
+                    tex_info, two_sided, tangent_space, final, width, color_px)
 
 
 @njit(cache=True, inline="always")
 def _phong_tile(lit, count, x_lo, y_lo, xy, invw, face, clip_index, clip_bary, faces, p, n, tan, uv,
                 face_obj, face_mat, face_front, materials, lights, views, dist_scale, params, tex_data,
-                tex_info, two_sided, tangent_space, final, out_color):
+                tex_info, two_sided, tangent_space, final, width, color_px):
     """Light the tile entries lit[:, :count], one (object, material) at a time, BATCH at a time."""
     use_tangents, use_uv = uses_maps(materials, tangent_space)
-    buf = np.empty((_ROWS, BATCH))
-    idx = np.empty((3, BATCH), np.int64)       # per batch slot: tile entry, raster triangle, face
+    buf = np.empty((_ROWS, BATCH + PAD))
+    idx = np.empty((3, BATCH + PAD), np.int64)       # per batch slot: tile entry, raster triangle, face
     scratch = np.empty((lights.shape[1] + 1, LIGHT_FIELDS))
     # group the entries by (object, material), in tile order within a group
     fs = lit[2]
@@ -146,12 +163,12 @@ def _phong_tile(lit, count, x_lo, y_lo, xy, invw, face, clip_index, clip_bary, f
                     r, g, b = phong_pixel(f, b0, b1, b2, faces, p, n, tan, uv, face_obj, face_mat, face_front,
                                           materials, lights, views, dist_scale, params, tex_data, tex_info,
                                           two_sided, tangent_space, use_tangents, use_uv, scratch)
-                    _put(out_color, y, x, r, g, b, final)
+                    _put(color_px, width, y, x, r, g, b, final)
                 continue
             _gather(m, idx, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, p, n, uv, face_front,
                     two_sided, int(mat[DIFFUSE_MAP]), tex_data, tex_info)
             _light_batch(m, buf, idx, x_lo, y_lo, views[obj], lights[obj], mat, params, dist_scale[obj],
-                         final, out_color)
+                         final, width, color_px)
         first = nxt
 
 
@@ -174,13 +191,14 @@ def _batch_bary(m, idx, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary):
 
 @njit(cache=True, inline="always")
 def _gouraud_tile(lit, count, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, uv, face_mat, face_front,
-                  materials, front_colors, back_colors, plain_colors, two_sided, tex_data, tex_info, final, out_color):
+                  materials, front_colors, back_colors, plain_colors, two_sided, tex_data, tex_info, final, width,
+                  color_px):
     """gouraud_pixel at the tile entries lit[:, :count], BATCH at a time.  Without textures and
     two-sided lighting (plain_colors has rows) the three parts are interpolated summed:
     plain_colors (V, 3) = emission + ambient_diffuse + specular per vertex, which is the same
     model (it is linear) in a third of the work; the sums round differently by ~1e-16."""
-    buf = np.empty((_TMP + 3, BATCH))
-    idx = np.empty((3, BATCH), np.int64)
+    buf = np.empty((_TMP + 3, BATCH + PAD))
+    idx = np.empty((3, BATCH + PAD), np.int64)
     plain = plain_colors.shape[0] > 0
     col = plain_colors
     for c0 in range(0, count, BATCH):
@@ -202,7 +220,7 @@ def _gouraud_tile(lit, count, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces
                     materials, front_colors, back_colors, two_sided, tex_data, tex_info)
         for q in range(m):
             tx, ty = tile_pixel(idx[0, q])
-            _put(out_color, y_lo + ty, x_lo + tx, buf[_OUT, q], buf[_OUT + 1, q], buf[_OUT + 2, q], final)
+            _put(color_px, width, y_lo + ty, x_lo + tx, buf[_OUT, q], buf[_OUT + 1, q], buf[_OUT + 2, q], final)
 
 
 @njit(cache=True, inline="always")
@@ -239,13 +257,13 @@ def _gather(m, idx, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, p, 
 
 
 @njit(cache=True, inline="always")
-def _light_batch(m, buf, idx, x_lo, y_lo, view, lights, mat, params, dist_scale, final, out_color):
+def _light_batch(m, buf, idx, x_lo, y_lo, view, lights, mat, params, dist_scale, final, width, color_px):
     """shade_batch, then colour = emission + texel * (ambient + diffuse) + specular per pixel."""
     shade_batch(m, buf[_POS:_NRM], buf[_NRM:_TEX], view, lights, mat, params, dist_scale, buf[_OUT:_TMP],
                 buf[_TMP:])
     for q in range(m):
         tx, ty = tile_pixel(idx[0, q])
-        _put(out_color, y_lo + ty, x_lo + tx,
+        _put(color_px, width, y_lo + ty, x_lo + tx,
              buf[_OUT, q] + buf[_TEX, q] * buf[_OUT + 3, q] + buf[_OUT + 6, q],
              buf[_OUT + 1, q] + buf[_TEX + 1, q] * buf[_OUT + 4, q] + buf[_OUT + 7, q],
              buf[_OUT + 2, q] + buf[_TEX + 2, q] * buf[_OUT + 5, q] + buf[_OUT + 8, q], final)
