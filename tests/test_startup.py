@@ -110,6 +110,9 @@ KERNELS = textwrap.dedent("""
     def blas(a, b):                   # BLAS at code generation (np.dot), np.convolve asks _HAVE_BLAS
         return np.dot(a, b), np.convolve(a, b)
 """)
+HAVE_SCIPY = importlib.util.find_spec("scipy") is not None
+if not HAVE_SCIPY:      # Numba's np.dot needs scipy: a cold compile of plain array code instead
+    KERNELS = KERNELS.replace("return np.dot(a, b), np.convolve(a, b)", "return (a * b).sum(), a + b")
 
 QUICK = """
 import gc, json, sys
@@ -139,7 +142,7 @@ def test_compiling_after_a_quick_load_still_works_and_caches(tmp_path):
     for r in (first, _run(QUICK, tmp_path, cwd=tmp_path)):        # the second loads both from the cache
         assert r["ramp"] == [0.0, 1.0, 2.0, 3.0, 4.0] and r["sum"] == 10.0
         assert r["dot"] == float(np.dot(x, x))
-        np.testing.assert_allclose(r["conv"], np.convolve(x, x))
+        np.testing.assert_allclose(r["conv"], np.convolve(x, x) if HAVE_SCIPY else x + x)
         assert "numba.np.random.generator_methods" not in r["after_load"]
         assert r["have_blas"] == "_LazyHaveBlas"           # arraymath came in during a quick load
         if importlib.util.find_spec("scipy") is not None:
