@@ -15,11 +15,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .lighting import BATCH_ROWS, DIFFUSE_MAP, NORMAL_MAP, normalize3, shade_batch
+from .lighting import BATCH_ROWS, DIFFUSE_MAP, shade_batch
 from .lights import LIGHT_FIELDS
-from .raster.kernels import (BLOCK, BLOCKS_X, BH, BW, HALF, SUBPIXEL, TILE, perspective_bary, rasterize_tile, tile_order, tile_pixel,
-                             winner_bary)
-from .shading import gouraud_pixel, phong_pixel, sample_texture, uses_maps
+from .raster.kernels import (BLOCK, BLOCKS_X, BW, BH, HALF, SUBPIXEL, TILE, face_bary, perspective_bary,
+                             rasterize_tile, tile_order, tile_pixel)
+from .shading import gouraud_pixel, phong_pixel, plain_normal, sample_texture, uses_maps, uses_plain
 
 FLAT, GOURAUD, PHONG = 0, 1, 2   # as prepare.FLAT, GOURAUD, PHONG
 BATCH = 256                      # pixels per lighting batch
@@ -60,11 +60,12 @@ def render_tiles(xy, z, invw, face, clip_index, clip_bary, bounds, starts, items
 
 
 @njit(cache=True, inline="always")
-def _put(color_px, width, y, x, r, g, b, final):
-    """Pixel (x, y) of the raveled (H * W * 3) colour buffer; clamped to [0, 1] when final."""
+def _put(color_px, pixel, r, g, b, final):
+    """Pixel number ``pixel`` (y * width + x) of the raveled (H * W * 3) colour buffer; clamped
+    to [0, 1] when final."""
     if final:
         r, g, b = min(max(r, 0.0), 1.0), min(max(g, 0.0), 1.0), min(max(b, 0.0), 1.0)
-    o = np.uint64(3 * (y * width + x))         # unsigned: no negative-index wraparound test
+    o = np.uint64(3 * pixel)                   # unsigned: no negative-index wraparound test
     color_px[o], color_px[o + np.uint64(1)], color_px[o + np.uint64(2)] = r, g, b
 
 
@@ -95,18 +96,12 @@ def _render_tile(k, xy, z, invw, face, clip_index, clip_bary, bounds, starts, it
                 o = np.uint64(o0 + i)
                 face_px[o] = f if covered else -1
                 if mode == FLAT:
-                    cr, cg, cb = face_colors[f, 0], face_colors[f, 1], face_colors[f, 2]
-                    if final:
-                        cr, cg, cb = min(max(cr, 0.0), 1.0), min(max(cg, 0.0), 1.0), min(max(cb, 0.0), 1.0)
-                    if final or covered:
-                        color_px[np.uint64(3) * o] = cr if covered else bg0
-                        color_px[np.uint64(3) * o + np.uint64(1)] = cg if covered else bg1
-                        color_px[np.uint64(3) * o + np.uint64(2)] = cb if covered else bg2
+                    if final or covered:        # (the background is already in [0, 1])
+                        _put(color_px, o0 + i, face_colors[f, 0] if covered else bg0,
+                             face_colors[f, 1] if covered else bg1, face_colors[f, 2] if covered else bg2, final)
                 else:
                     if final and not covered:
-                        color_px[np.uint64(3) * o] = bg0
-                        color_px[np.uint64(3) * o + np.uint64(1)] = bg1
-                        color_px[np.uint64(3) * o + np.uint64(2)] = bg2
+                        _put(color_px, o0 + i, bg0, bg1, bg2, final)
                     lit[0, count], lit[1, count], lit[2, count] = j0 + i, t, f     # kept only if covered
                     count += 1 if covered else 0
     if count > 0 and mode == GOURAUD:
@@ -153,17 +148,14 @@ def _phong_tile(lit, count, x_lo, y_lo, xy, invw, face, clip_index, clip_bary, f
             for q in range(m):
                 i = order[c0 + q]
                 idx[0, q], idx[1, q], idx[2, q] = lit[0, i], lit[1, i], lit[2, i]
-            if tangent_space or mat[NORMAL_MAP] >= 0:
+            if not uses_plain(mat, tangent_space):
+                _batch_bary(m, idx, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary)
                 for q in range(m):
-                    f, t = idx[2, q], idx[1, q]
                     tx, ty = tile_pixel(idx[0, q])
-                    x, y = x_lo + tx, y_lo + ty
-                    b0, b1, b2 = winner_bary(xy, invw, clip_index, clip_bary, t, x * SUBPIXEL + HALF,
-                                             y * SUBPIXEL + HALF)
-                    r, g, b = phong_pixel(f, b0, b1, b2, faces, p, n, tan, uv, face_obj, face_mat, face_front,
+                    r, g, b = phong_pixel(idx[2, q], buf[_TMP, q], buf[_TMP + 1, q], buf[_TMP + 2, q], faces, p, n, tan, uv, face_obj, face_mat, face_front,
                                           materials, lights, views, dist_scale, params, tex_data, tex_info,
                                           two_sided, tangent_space, use_tangents, use_uv, scratch)
-                    _put(color_px, width, y, x, r, g, b, final)
+                    _put(color_px, (y_lo + ty) * width + x_lo + tx, r, g, b, final)
                 continue
             _gather(m, idx, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, p, n, uv, face_front,
                     two_sided, int(mat[DIFFUSE_MAP]), tex_data, tex_info)
@@ -182,11 +174,8 @@ def _batch_bary(m, idx, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary):
     for q in range(m):                          # clipped triangles: back to the face's vertices
         c = clip_index[idx[1, q]]
         if c >= 0:
-            b0, b1, b2 = buf[_TMP, q], buf[_TMP + 1, q], buf[_TMP + 2, q]
-            cb = clip_bary[c]
-            buf[_TMP, q] = b0 * cb[0, 0] + b1 * cb[1, 0] + b2 * cb[2, 0]
-            buf[_TMP + 1, q] = b0 * cb[0, 1] + b1 * cb[1, 1] + b2 * cb[2, 1]
-            buf[_TMP + 2, q] = b0 * cb[0, 2] + b1 * cb[1, 2] + b2 * cb[2, 2]
+            buf[_TMP, q], buf[_TMP + 1, q], buf[_TMP + 2, q] = face_bary(
+                buf[_TMP, q], buf[_TMP + 1, q], buf[_TMP + 2, q], clip_bary[c])
 
 
 @njit(cache=True, inline="always")
@@ -220,7 +209,7 @@ def _gouraud_tile(lit, count, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces
                     materials, front_colors, back_colors, two_sided, tex_data, tex_info)
         for q in range(m):
             tx, ty = tile_pixel(idx[0, q])
-            _put(color_px, width, y_lo + ty, x_lo + tx, buf[_OUT, q], buf[_OUT + 1, q], buf[_OUT + 2, q], final)
+            _put(color_px, (y_lo + ty) * width + x_lo + tx, buf[_OUT, q], buf[_OUT + 1, q], buf[_OUT + 2, q], final)
 
 
 @njit(cache=True, inline="always")
@@ -236,13 +225,9 @@ def _gather(m, idx, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, p, 
         buf[_POS, q] = b0 * p[i0, 0] + b1 * p[i1, 0] + b2 * p[i2, 0]
         buf[_POS + 1, q] = b0 * p[i0, 1] + b1 * p[i1, 1] + b2 * p[i2, 1]
         buf[_POS + 2, q] = b0 * p[i0, 2] + b1 * p[i1, 2] + b2 * p[i2, 2]
-        nx, ny, nz = normalize3(b0 * n[i0, 0] + b1 * n[i1, 0] + b2 * n[i2, 0],
-                                b0 * n[i0, 1] + b1 * n[i1, 1] + b2 * n[i2, 1],
-                                b0 * n[i0, 2] + b1 * n[i1, 2] + b2 * n[i2, 2])
-        back = two_sided and not face_front[f]
-        buf[_NRM, q] = -nx if back else nx
-        buf[_NRM + 1, q] = -ny if back else ny
-        buf[_NRM + 2, q] = -nz if back else nz
+        buf[_NRM, q], buf[_NRM + 1, q], buf[_NRM + 2, q] = plain_normal(
+            b0 * n[i0, 0] + b1 * n[i1, 0] + b2 * n[i2, 0], b0 * n[i0, 1] + b1 * n[i1, 1] + b2 * n[i2, 1],
+            b0 * n[i0, 2] + b1 * n[i1, 2] + b2 * n[i2, 2], two_sided and not face_front[f])
     if dmap >= 0:
         for q in range(m):
             f = idx[2, q]
@@ -263,7 +248,7 @@ def _light_batch(m, buf, idx, x_lo, y_lo, view, lights, mat, params, dist_scale,
                 buf[_TMP:])
     for q in range(m):
         tx, ty = tile_pixel(idx[0, q])
-        _put(color_px, width, y_lo + ty, x_lo + tx,
+        _put(color_px, (y_lo + ty) * width + x_lo + tx,
              buf[_OUT, q] + buf[_TEX, q] * buf[_OUT + 3, q] + buf[_OUT + 6, q],
              buf[_OUT + 1, q] + buf[_TEX + 1, q] * buf[_OUT + 4, q] + buf[_OUT + 7, q],
              buf[_OUT + 2, q] + buf[_TEX + 2, q] * buf[_OUT + 5, q] + buf[_OUT + 8, q], final)

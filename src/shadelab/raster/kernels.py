@@ -215,11 +215,16 @@ def winner_bary(xy, invw, clip_index, clip_bary, t, px, py):
     b0, b1, b2 = perspective_bary(xy, invw, t, px, py)
     c = clip_index[t]
     if c >= 0:
-        cb = clip_bary[c]
-        b0, b1, b2 = (b0 * cb[0, 0] + b1 * cb[1, 0] + b2 * cb[2, 0],
-                      b0 * cb[0, 1] + b1 * cb[1, 1] + b2 * cb[2, 1],
-                      b0 * cb[0, 2] + b1 * cb[1, 2] + b2 * cb[2, 2])
+        b0, b1, b2 = face_bary(b0, b1, b2, clip_bary[c])
     return b0, b1, b2
+
+
+@njit(cache=True, inline="always")
+def face_bary(b0, b1, b2, cb):
+    """Barycentrics in a clipped raster triangle -> in its face's vertices (cb: its (3, 3) clip_bary)."""
+    return (b0 * cb[0, 0] + b1 * cb[1, 0] + b2 * cb[2, 0],
+            b0 * cb[0, 1] + b1 * cb[1, 1] + b2 * cb[2, 1],
+            b0 * cb[0, 2] + b1 * cb[1, 2] + b2 * cb[2, 2])
 
 
 @njit(cache=True, inline="always")
