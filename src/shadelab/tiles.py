@@ -8,7 +8,10 @@ with supersampling it writes the sample colours and face ids for shading.resolve
 
 Phong pixels are lit in batches (lighting.shade_batch: one pass per step over up to
 BATCH pixels of one object and material, which LLVM vectorizes); materials with a
-normal map and tangent-space lighting take phong_pixel one pixel at a time.
+normal map and tangent-space lighting take phong_pixel one pixel at a time.  Positions
+and normals (Phong) and plain Gouraud colours are interpolated through per-triangle planes
+(raster.kernels.bary_planes), set up once per run of a triangle's pixels, with the
+divisions and square roots in straight loops of their own.
 """
 from __future__ import annotations
 
@@ -17,8 +20,8 @@ from numba import njit, prange
 
 from .lighting import BATCH_ROWS, DIFFUSE_MAP, shade_batch
 from .lights import LIGHT_FIELDS
-from .raster.kernels import (BLOCK, BLOCKS_X, BW, BH, HALF, SUBPIXEL, TILE, face_bary, perspective_bary,
-                             rasterize_tile, tile_order, tile_pixel)
+from .raster.kernels import (BLOCK, BLOCKS_X, BW, BH, HALF, SUBPIXEL, TILE, bary_planes,
+                             plane_terms, rasterize_tile, tile_order, tile_pixel)
 from .shading import gouraud_pixel, phong_pixel, plain_normal, sample_texture, uses_maps, uses_plain
 
 FLAT, GOURAUD, PHONG = 0, 1, 2   # as prepare.FLAT, GOURAUD, PHONG
@@ -121,61 +124,84 @@ def _phong_tile(lit, count, x_lo, y_lo, xy, invw, face, clip_index, clip_bary, f
     """Light the tile entries lit[:, :count], one (object, material) at a time, BATCH at a time."""
     use_tangents, use_uv = uses_maps(materials, tangent_space)
     buf = np.empty((_ROWS, BATCH + PAD))
-    idx = np.empty((3, BATCH + PAD), np.int64)       # per batch slot: tile entry, raster triangle, face
     scratch = np.empty((lights.shape[1] + 1, LIGHT_FIELDS))
-    # group the entries by (object, material), in tile order within a group
-    fs = lit[2]
-    order = np.empty(count, np.int64)
+    ent = _grouped(lit, count, face_obj, face_mat)
+    start = 0
+    while start < count:                        # one run of entries of one (object, material)
+        f0 = ent[2, start]
+        obj, mi = face_obj[f0], face_mat[f0]
+        end = start + 1
+        while end < count and face_obj[ent[2, end]] == obj and face_mat[ent[2, end]] == mi:
+            end += 1
+        mat = materials[mi]
+        for c0 in range(start, end, BATCH):
+            m = min(BATCH, end - c0)
+            if not uses_plain(mat, tangent_space):
+                _batch_bary(m, ent, c0, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary)
+                for q in range(m):
+                    tx, ty = tile_pixel(ent[0, c0 + q])
+                    r, g, b = phong_pixel(ent[2, c0 + q], buf[_TMP, q], buf[_TMP + 1, q], buf[_TMP + 2, q], faces, p,
+                                          n, tan, uv, face_obj, face_mat, face_front, materials, lights, views,
+                                          dist_scale, params, tex_data, tex_info, two_sided, tangent_space,
+                                          use_tangents, use_uv, scratch)
+                    _put(color_px, (y_lo + ty) * width + x_lo + tx, r, g, b, final)
+                continue
+            _gather(m, ent, c0, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, p, n, uv, face_front,
+                    two_sided, int(mat[DIFFUSE_MAP]), tex_data, tex_info)
+            _light_batch(m, buf, ent, c0, x_lo, y_lo, views[obj], lights[obj], mat, params, dist_scale[obj],
+                         final, width, color_px)
+        start = end
+
+
+@njit(cache=True, inline="always")
+def _grouped(lit, count, face_obj, face_mat):
+    """The entries lit[:, :count] grouped by (object, material), in tile order within a group:
+    lit itself when they all share one (the common case), else a regrouped copy."""
+    obj, mi = face_obj[lit[2, 0]], face_mat[lit[2, 0]]
+    mixed = False
+    for i in range(count):
+        if face_obj[lit[2, i]] != obj or face_mat[lit[2, i]] != mi:
+            mixed = True
+            break
+    if not mixed:
+        return lit
+    out = np.empty((3, count), np.int64)
     done = np.zeros(count, np.bool_)
     placed = 0
     first = 0
     while first < count:
-        obj, mi = face_obj[fs[first]], face_mat[fs[first]]
-        start = placed
+        obj, mi = face_obj[lit[2, first]], face_mat[lit[2, first]]
         nxt = count
         for i in range(first, count):
             if done[i]:
                 continue
-            if face_obj[fs[i]] == obj and face_mat[fs[i]] == mi:
-                order[placed] = i
+            if face_obj[lit[2, i]] == obj and face_mat[lit[2, i]] == mi:
+                out[0, placed], out[1, placed], out[2, placed] = lit[0, i], lit[1, i], lit[2, i]
                 placed += 1
                 done[i] = True
             elif nxt == count:
                 nxt = i
-        mat = materials[mi]
-        for c0 in range(start, placed, BATCH):
-            m = min(BATCH, placed - c0)
-            for q in range(m):
-                i = order[c0 + q]
-                idx[0, q], idx[1, q], idx[2, q] = lit[0, i], lit[1, i], lit[2, i]
-            if not uses_plain(mat, tangent_space):
-                _batch_bary(m, idx, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary)
-                for q in range(m):
-                    tx, ty = tile_pixel(idx[0, q])
-                    r, g, b = phong_pixel(idx[2, q], buf[_TMP, q], buf[_TMP + 1, q], buf[_TMP + 2, q], faces, p, n, tan, uv, face_obj, face_mat, face_front,
-                                          materials, lights, views, dist_scale, params, tex_data, tex_info,
-                                          two_sided, tangent_space, use_tangents, use_uv, scratch)
-                    _put(color_px, (y_lo + ty) * width + x_lo + tx, r, g, b, final)
-                continue
-            _gather(m, idx, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, p, n, uv, face_front,
-                    two_sided, int(mat[DIFFUSE_MAP]), tex_data, tex_info)
-            _light_batch(m, buf, idx, x_lo, y_lo, views[obj], lights[obj], mat, params, dist_scale[obj],
-                         final, width, color_px)
         first = nxt
+    return out
 
 
 @njit(cache=True, inline="always")
-def _batch_bary(m, idx, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary):
-    """winner_bary of batch slots idx[:, :m] into buf[_TMP:_TMP + 3], in straight loops."""
-    for q in range(m):                          # perspective-correct barycentrics (in tmp rows)
-        tx, ty = tile_pixel(idx[0, q])
-        buf[_TMP, q], buf[_TMP + 1, q], buf[_TMP + 2, q] = perspective_bary(
-            xy, invw, idx[1, q], (x_lo + tx) * SUBPIXEL + HALF, (y_lo + ty) * SUBPIXEL + HALF)
-    for q in range(m):                          # clipped triangles: back to the face's vertices
-        c = clip_index[idx[1, q]]
-        if c >= 0:
-            buf[_TMP, q], buf[_TMP + 1, q], buf[_TMP + 2, q] = face_bary(
-                buf[_TMP, q], buf[_TMP + 1, q], buf[_TMP + 2, q], clip_bary[c])
+def _batch_bary(m, idx, off, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary):
+    """winner_bary (plane_bary) of the entries idx[:, off:off + m] (tile entry, raster triangle) into
+    buf[_TMP:_TMP + 3, :m] (row _TMP + 3: scratch).  A raster triangle's planes are set up once
+    per run of its pixels; the division is a straight second loop, which LLVM vectorizes."""
+    t = idx[1, off]
+    pl = bary_planes(xy, invw, clip_index, clip_bary, t)
+    for q in range(m):
+        if idx[1, off + q] != t:
+            t = idx[1, off + q]
+            pl = bary_planes(xy, invw, clip_index, clip_bary, t)
+        tx, ty = tile_pixel(idx[0, off + q])
+        buf[_TMP + 3, q], buf[_TMP, q], buf[_TMP + 1, q], buf[_TMP + 2, q] = plane_terms(
+            pl, (x_lo + tx) * SUBPIXEL + HALF, (y_lo + ty) * SUBPIXEL + HALF)
+    for q in range(m):
+        r = 1.0 / buf[_TMP + 3, q]
+        buf[_TMP, q], buf[_TMP + 1, q], buf[_TMP + 2, q] = buf[_TMP, q] * r, buf[_TMP + 1, q] * r, buf[_TMP + 2, q] * r
 
 
 @njit(cache=True, inline="always")
@@ -186,68 +212,135 @@ def _gouraud_tile(lit, count, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces
     two-sided lighting (plain_colors has rows) the three parts are interpolated summed:
     plain_colors (V, 3) = emission + ambient_diffuse + specular per vertex, which is the same
     model (it is linear) in a third of the work; the sums round differently by ~1e-16."""
-    buf = np.empty((_TMP + 3, BATCH + PAD))
-    idx = np.empty((3, BATCH + PAD), np.int64)
+    buf = np.empty((_TMP + 4, BATCH + PAD))
     plain = plain_colors.shape[0] > 0
     col = plain_colors
     for c0 in range(0, count, BATCH):
         m = min(BATCH, count - c0)
-        for q in range(m):
-            idx[0, q], idx[1, q], idx[2, q] = lit[0, c0 + q], lit[1, c0 + q], lit[2, c0 + q]
-        _batch_bary(m, idx, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary)
         if plain:
-            for q in range(m):
-                f = idx[2, q]
-                i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
-                b0, b1, b2 = buf[_TMP, q], buf[_TMP + 1, q], buf[_TMP + 2, q]
-                for c in range(3):
-                    buf[_OUT + c, q] = b0 * col[i0, c] + b1 * col[i1, c] + b2 * col[i2, c]
+            _interp_planes(m, lit, c0, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, col, col, False,
+                           face_front, False)              # (into rows _POS: the colours)
         else:
+            _batch_bary(m, lit, c0, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary)
             for q in range(m):
                 buf[_OUT, q], buf[_OUT + 1, q], buf[_OUT + 2, q] = gouraud_pixel(
-                    idx[2, q], buf[_TMP, q], buf[_TMP + 1, q], buf[_TMP + 2, q], faces, uv, face_mat, face_front,
+                    lit[2, c0 + q], buf[_TMP, q], buf[_TMP + 1, q], buf[_TMP + 2, q], faces, uv, face_mat, face_front,
                     materials, front_colors, back_colors, two_sided, tex_data, tex_info)
+        row = _POS if plain else _OUT
         for q in range(m):
-            tx, ty = tile_pixel(idx[0, q])
-            _put(color_px, (y_lo + ty) * width + x_lo + tx, buf[_OUT, q], buf[_OUT + 1, q], buf[_OUT + 2, q], final)
+            tx, ty = tile_pixel(lit[0, c0 + q])
+            _put(color_px, (y_lo + ty) * width + x_lo + tx, buf[row, q], buf[row + 1, q], buf[row + 2, q], final)
 
 
 @njit(cache=True, inline="always")
-def _gather(m, idx, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, p, n, uv, face_front, two_sided,
+def _gather(m, idx, off, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, p, n, uv, face_front, two_sided,
             dmap, tex_data, tex_info):
-    """Batch slots idx[:, :m] -> positions, unit normals (flipped on the back) and texels in buf,
-    as phong_pixel and shade_surface compute them.  Straight loops (no branches) so they vectorize."""
-    _batch_bary(m, idx, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary)
+    """Entries idx[:, off:off + m] -> positions, unit normals (flipped on the back) and texels in buf,
+    as phong_pixel and shade_surface compute them: through per-triangle planes (_interp_planes)
+    without a diffuse map, else from the barycentrics."""
+    if dmap < 0:
+        _interp_planes(m, idx, off, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, p, n, True,
+                       face_front, two_sided)
+        _unit_normals(m, buf)
+        for q in range(m):
+            buf[_TEX, q] = buf[_TEX + 1, q] = buf[_TEX + 2, q] = 1.0
+        return
+    _batch_bary(m, idx, off, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary)
     for q in range(m):
-        f = idx[2, q]
+        f = idx[2, off + q]
         i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
         b0, b1, b2 = buf[_TMP, q], buf[_TMP + 1, q], buf[_TMP + 2, q]
         buf[_POS, q] = b0 * p[i0, 0] + b1 * p[i1, 0] + b2 * p[i2, 0]
         buf[_POS + 1, q] = b0 * p[i0, 1] + b1 * p[i1, 1] + b2 * p[i2, 1]
         buf[_POS + 2, q] = b0 * p[i0, 2] + b1 * p[i1, 2] + b2 * p[i2, 2]
-        buf[_NRM, q], buf[_NRM + 1, q], buf[_NRM + 2, q] = plain_normal(
-            b0 * n[i0, 0] + b1 * n[i1, 0] + b2 * n[i2, 0], b0 * n[i0, 1] + b1 * n[i1, 1] + b2 * n[i2, 1],
-            b0 * n[i0, 2] + b1 * n[i1, 2] + b2 * n[i2, 2], two_sided and not face_front[f])
-    if dmap >= 0:
-        for q in range(m):
-            f = idx[2, q]
-            i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
-            b0, b1, b2 = buf[_TMP, q], buf[_TMP + 1, q], buf[_TMP + 2, q]
-            u = b0 * uv[i0, 0] + b1 * uv[i1, 0] + b2 * uv[i2, 0]
-            v = b0 * uv[i0, 1] + b1 * uv[i1, 1] + b2 * uv[i2, 1]
-            buf[_TEX, q], buf[_TEX + 1, q], buf[_TEX + 2, q] = sample_texture(tex_data, tex_info, dmap, u, v)
-    else:
-        for q in range(m):
-            buf[_TEX, q] = buf[_TEX + 1, q] = buf[_TEX + 2, q] = 1.0
+        buf[_NRM, q] = b0 * n[i0, 0] + b1 * n[i1, 0] + b2 * n[i2, 0]
+        buf[_NRM + 1, q] = b0 * n[i0, 1] + b1 * n[i1, 1] + b2 * n[i2, 1]
+        buf[_NRM + 2, q] = b0 * n[i0, 2] + b1 * n[i1, 2] + b2 * n[i2, 2]
+        buf[_TEX, q] = 1.0 if two_sided and not face_front[f] else 0.0      # the back (until the texels)
+    _unit_normals(m, buf)
+    for q in range(m):
+        f = idx[2, off + q]
+        i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
+        b0, b1, b2 = buf[_TMP, q], buf[_TMP + 1, q], buf[_TMP + 2, q]
+        u = b0 * uv[i0, 0] + b1 * uv[i1, 0] + b2 * uv[i2, 0]
+        v = b0 * uv[i0, 1] + b1 * uv[i1, 1] + b2 * uv[i2, 1]
+        buf[_TEX, q], buf[_TEX + 1, q], buf[_TEX + 2, q] = sample_texture(tex_data, tex_info, dmap, u, v)
 
 
 @njit(cache=True, inline="always")
-def _light_batch(m, buf, idx, x_lo, y_lo, view, lights, mat, params, dist_scale, final, width, color_px):
+def _planes3(pl, a, i0, i1, i2):
+    """Numerator planes (c, x, y) of the 3 channels of rows a[i0], a[i1], a[i2] (a face's vertices)
+    for bary_planes pl: channel k at offset (u, v) is (c_k + x_k u + y_k v) / (pl's denominator)."""
+    return (a[i0, 0] * pl[5] + a[i1, 0] * pl[8] + a[i2, 0] * pl[11],
+            a[i0, 0] * pl[6] + a[i1, 0] * pl[9] + a[i2, 0] * pl[12],
+            a[i0, 0] * pl[7] + a[i1, 0] * pl[10] + a[i2, 0] * pl[13],
+            a[i0, 1] * pl[5] + a[i1, 1] * pl[8] + a[i2, 1] * pl[11],
+            a[i0, 1] * pl[6] + a[i1, 1] * pl[9] + a[i2, 1] * pl[12],
+            a[i0, 1] * pl[7] + a[i1, 1] * pl[10] + a[i2, 1] * pl[13],
+            a[i0, 2] * pl[5] + a[i1, 2] * pl[8] + a[i2, 2] * pl[11],
+            a[i0, 2] * pl[6] + a[i1, 2] * pl[9] + a[i2, 2] * pl[12],
+            a[i0, 2] * pl[7] + a[i1, 2] * pl[10] + a[i2, 2] * pl[13])
+
+
+@njit(cache=True, inline="always")
+def _interp_planes(m, idx, off, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, a, b, with_b, face_front,
+                   two_sided):
+    """Perspective-correct interpolation of the 3-channel vertex attributes a (into buf[_POS:_POS + 3])
+    and, with_b, b (into buf[_NRM:_NRM + 3]) at the entries idx[:, off:off + m], through planes
+    (_planes3) set up once per run of a raster triangle's pixels; buf[_TEX] = 1 on the back, 0 on
+    the front.  The same interpolation as through the barycentrics (it rounds differently, ~1e-16);
+    the divisions are a straight second loop, which LLVM vectorizes."""
+    t = idx[1, off]
+    f = idx[2, off]
+    pl = bary_planes(xy, invw, clip_index, clip_bary, t)
+    pa = _planes3(pl, a, faces[f, 0], faces[f, 1], faces[f, 2])
+    pb = _planes3(pl, b, faces[f, 0], faces[f, 1], faces[f, 2]) if with_b else pa
+    back = two_sided and not face_front[f]
+    for q in range(m):
+        if idx[1, off + q] != t:
+            t = idx[1, off + q]
+            f = idx[2, off + q]
+            pl = bary_planes(xy, invw, clip_index, clip_bary, t)
+            pa = _planes3(pl, a, faces[f, 0], faces[f, 1], faces[f, 2])
+            if with_b:
+                pb = _planes3(pl, b, faces[f, 0], faces[f, 1], faces[f, 2])
+            back = two_sided and not face_front[f]
+        tx, ty = tile_pixel(idx[0, off + q])
+        u = (x_lo + tx) * SUBPIXEL + HALF - pl[0]
+        v = (y_lo + ty) * SUBPIXEL + HALF - pl[1]
+        buf[_TMP, q] = pl[2] + pl[3] * u + pl[4] * v
+        buf[_POS, q] = pa[0] + pa[1] * u + pa[2] * v
+        buf[_POS + 1, q] = pa[3] + pa[4] * u + pa[5] * v
+        buf[_POS + 2, q] = pa[6] + pa[7] * u + pa[8] * v
+        if with_b:
+            buf[_NRM, q] = pb[0] + pb[1] * u + pb[2] * v
+            buf[_NRM + 1, q] = pb[3] + pb[4] * u + pb[5] * v
+            buf[_NRM + 2, q] = pb[6] + pb[7] * u + pb[8] * v
+        buf[_TEX, q] = 1.0 if back else 0.0
+    for q in range(m):
+        r = 1.0 / buf[_TMP, q]
+        buf[_POS, q], buf[_POS + 1, q], buf[_POS + 2, q] = buf[_POS, q] * r, buf[_POS + 1, q] * r, buf[_POS + 2, q] * r
+        if with_b:
+            buf[_NRM, q], buf[_NRM + 1, q], buf[_NRM + 2, q] = (buf[_NRM, q] * r, buf[_NRM + 1, q] * r,
+                                                                buf[_NRM + 2, q] * r)
+
+
+@njit(cache=True, inline="always")
+def _unit_normals(m, buf):
+    """plain_normal of the interpolated normals in buf[_NRM:_NRM + 3, :m], the back where buf[_TEX] != 0:
+    a straight loop, so the square roots and divisions are vectorized."""
+    for q in range(m):
+        buf[_NRM, q], buf[_NRM + 1, q], buf[_NRM + 2, q] = plain_normal(
+            buf[_NRM, q], buf[_NRM + 1, q], buf[_NRM + 2, q], buf[_TEX, q] != 0.0)
+
+
+@njit(cache=True, inline="always")
+def _light_batch(m, buf, idx, off, x_lo, y_lo, view, lights, mat, params, dist_scale, final, width, color_px):
     """shade_batch, then colour = emission + texel * (ambient + diffuse) + specular per pixel."""
     shade_batch(m, buf[_POS:_NRM], buf[_NRM:_TEX], view, lights, mat, params, dist_scale, buf[_OUT:_TMP],
                 buf[_TMP:])
     for q in range(m):
-        tx, ty = tile_pixel(idx[0, q])
+        tx, ty = tile_pixel(idx[0, off + q])
         _put(color_px, (y_lo + ty) * width + x_lo + tx,
              buf[_OUT, q] + buf[_TEX, q] * buf[_OUT + 3, q] + buf[_OUT + 6, q],
              buf[_OUT + 1, q] + buf[_TEX + 1, q] * buf[_OUT + 4, q] + buf[_OUT + 7, q],

@@ -195,36 +195,57 @@ def _raster_tile(xy, z, bounds, items, start, end, x_lo, y_lo, x_hi, y_hi, depth
 
 
 @njit(cache=True, inline="always")
-def perspective_bary(xy, invw, t, px, py):
-    """Perspective-correct barycentrics of pixel point (px, py) in triangle t's own vertices."""
+def bary_planes(xy, invw, clip_index, clip_bary, t):
+    """Perspective-correct barycentrics of raster triangle t, w.r.t. the vertices of the *face* it
+    came from, as planes in a pixel point's offset (u, v) = (px - ax, py - ay) from its first vertex:
+
+        b_j = (c_j + x_j u + y_j v) / (c + x u + y v)
+
+    Returns (ax, ay, c, x, y, c0, x0, y0, c1, x1, y1, c2, x2, y2) for plane_bary.  The numerators
+    are the edge functions E_i (E_0 = the doubled area at a, E_1 = E_2 = 0 there) times 1/w_i; the
+    screen area cancels in the normalization.  A clipped triangle combines them by its clip_bary
+    (its rows, face barycentrics of the clip vertices, sum to 1, so the denominator stays).
+    """
     ax, ay = xy[t, 0, 0], xy[t, 0, 1]
     bx, by = xy[t, 1, 0], xy[t, 1, 1]
     cx, cy = xy[t, 2, 0], xy[t, 2, 1]
-    # screen barycentrics are E_i / area; the area cancels in the perspective normalization
-    q0 = edge(bx, by, cx, cy, px, py) * invw[t, 0]
-    q1 = edge(cx, cy, ax, ay, px, py) * invw[t, 1]
-    q2 = edge(ax, ay, bx, by, px, py) * invw[t, 2]
-    r = 1.0 / (q0 + q1 + q2)
-    return q0 * r, q1 * r, q2 * r
+    w0, w1, w2 = invw[t, 0], invw[t, 1], invw[t, 2]
+    c0 = edge(bx, by, cx, cy, ax, ay) * w0
+    x0, y0 = (by - cy) * w0, (cx - bx) * w0
+    x1, y1 = (cy - ay) * w1, (ax - cx) * w1
+    x2, y2 = (ay - by) * w2, (bx - ax) * w2
+    x, y = x0 + x1 + x2, y0 + y1 + y2
+    k = clip_index[t]
+    if k >= 0:
+        cb = clip_bary[k]
+        return (ax, ay, c0, x, y,
+                c0 * cb[0, 0], x0 * cb[0, 0] + x1 * cb[1, 0] + x2 * cb[2, 0], y0 * cb[0, 0] + y1 * cb[1, 0] + y2 * cb[2, 0],
+                c0 * cb[0, 1], x0 * cb[0, 1] + x1 * cb[1, 1] + x2 * cb[2, 1], y0 * cb[0, 1] + y1 * cb[1, 1] + y2 * cb[2, 1],
+                c0 * cb[0, 2], x0 * cb[0, 2] + x1 * cb[1, 2] + x2 * cb[2, 2], y0 * cb[0, 2] + y1 * cb[1, 2] + y2 * cb[2, 2])
+    return ax, ay, c0, x, y, c0, x0, y0, 0.0, x1, y1, 0.0, x2, y2
+
+
+@njit(cache=True, inline="always")
+def plane_terms(pl, px, py):
+    """bary_planes pl at pixel point (px, py): (denominator, numerator 0, numerator 1, numerator 2)."""
+    u, v = px - pl[0], py - pl[1]
+    return (pl[2] + pl[3] * u + pl[4] * v, pl[5] + pl[6] * u + pl[7] * v, pl[8] + pl[9] * u + pl[10] * v,
+            pl[11] + pl[12] * u + pl[13] * v)
+
+
+@njit(cache=True, inline="always")
+def plane_bary(pl, px, py):
+    """The barycentrics (b0, b1, b2) of bary_planes pl at pixel point (px, py)."""
+    d, n0, n1, n2 = plane_terms(pl, px, py)
+    r = 1.0 / d
+    return n0 * r, n1 * r, n2 * r
 
 
 @njit(cache=True, inline="always")
 def winner_bary(xy, invw, clip_index, clip_bary, t, px, py):
     """Perspective-correct barycentrics of pixel point (px, py) w.r.t. the vertices of the *face*
     raster triangle t came from (through its clip barycentrics when it was clipped)."""
-    b0, b1, b2 = perspective_bary(xy, invw, t, px, py)
-    c = clip_index[t]
-    if c >= 0:
-        b0, b1, b2 = face_bary(b0, b1, b2, clip_bary[c])
-    return b0, b1, b2
-
-
-@njit(cache=True, inline="always")
-def face_bary(b0, b1, b2, cb):
-    """Barycentrics in a clipped raster triangle -> in its face's vertices (cb: its (3, 3) clip_bary)."""
-    return (b0 * cb[0, 0] + b1 * cb[1, 0] + b2 * cb[2, 0],
-            b0 * cb[0, 1] + b1 * cb[1, 1] + b2 * cb[2, 1],
-            b0 * cb[0, 2] + b1 * cb[1, 2] + b2 * cb[2, 2])
+    return plane_bary(bary_planes(xy, invw, clip_index, clip_bary, t), px, py)
 
 
 @njit(cache=True, inline="always")
