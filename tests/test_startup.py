@@ -2,6 +2,7 @@
 
 - a `shadelab render` process loads its cached kernels without Numba's registry refresh and
   without importing scipy.linalg, and writes the same pixels as shadelab.render;
+- a kernel's on-disk cache is set up when it is first used, not when its module is imported;
 - code compiled after such a quick load (a cold cache, BLAS, np.convolve's lazy BLAS check) is
   still right, and loads again from the cache the quick way; the garbage collector is off
   only while nothing compiles.
@@ -120,6 +121,7 @@ sys.path.insert(0, sys.argv[1])
 from shadelab._startup import fast_cache_loads
 assert fast_cache_loads()
 import numpy as np, kmod
+lazy = type(kmod.blas._cache).__name__           # the on-disk cache is set up on first use
 a, s = kmod.ramp(5)
 after_load = sorted(sys.modules)
 am = sys.modules.get("numba.np.arraymath")
@@ -127,7 +129,7 @@ have_blas = type(getattr(am, "_HAVE_BLAS", None)).__name__
 gc_after_load = gc.isenabled()
 x = np.arange(4.0)
 d, c = kmod.blas(x, x)
-print(json.dumps({"gc": [gc_after_load, gc.isenabled()], "ramp": a.tolist(), "sum": s, "after_load": after_load, "have_blas": have_blas,
+print(json.dumps({"caches": [lazy, type(kmod.blas._cache).__name__], "gc": [gc_after_load, gc.isenabled()], "ramp": a.tolist(), "sum": s, "after_load": after_load, "have_blas": have_blas,
                   "dot": d, "conv": c.tolist(), "hits": {k: sum(f.stats.cache_hits.values())
                                                           for k, f in (("ramp", kmod.ramp), ("blas", kmod.blas))}}))
 """
@@ -141,6 +143,7 @@ def test_compiling_after_a_quick_load_still_works_and_caches(tmp_path):
     x = np.arange(4.0)
     for r in (first, _run(QUICK, tmp_path, cwd=tmp_path)):        # the second loads both from the cache
         assert r["ramp"] == [0.0, 1.0, 2.0, 3.0, 4.0] and r["sum"] == 10.0
+        assert r["caches"] == ["_LazyFunctionCache", "FunctionCache"]
         assert r["dot"] == float(np.dot(x, x))
         np.testing.assert_allclose(r["conv"], np.convolve(x, x) if HAVE_SCIPY else x + x)
         assert "numba.np.random.generator_methods" not in r["after_load"]

@@ -10,7 +10,7 @@ most of that is not the kernels.  Before the first cached kernel is loaded, Numb
    imports scipy.linalg (and numpy.f2py, scipy's array-API layer...) just to learn whether
    np.correlate/np.convolve may call BLAS (~0.25-0.3 s).  No shadelab kernel uses BLAS.
 
-fast_cache_loads() changes four things, in this process only:
+fast_cache_loads() changes five things, in this process only:
 
 - Python's cyclic garbage collector is switched off: importing Numba and unpickling kernels
   allocate ~100k objects, which costs a fresh process 40-70 ms of collections that find
@@ -33,6 +33,11 @@ fast_cache_loads() changes four things, in this process only:
   np.correlate/np.convolve), so compiled code is the same as without this module.  BLAS
   calls in machine code (np.dot...) resolve scipy's functions when first called, in C
   (numba/_helperlib), so cached code would not need scipy.linalg at load time either.
+
+- A kernel's on-disk cache (Dispatcher.enable_caching: FunctionCache, which locates and
+  checks its cache folder) is set up when the kernel is first compiled or loaded, not when
+  its module is imported.  Most of shadelab's ~80 kernels are helpers inlined into the few
+  that run, so a render never touches their caches (~10-15 ms).
 
 SHADELAB_NO_FAST_START=1 turns this off (for comparisons and debugging).
 """
@@ -77,6 +82,31 @@ class _LazyModule:
     def __getattr__(self, attr):
         import importlib
         return getattr(importlib.import_module(self._name), attr)
+
+
+class _LazyFunctionCache:
+    """A Dispatcher's FunctionCache, created on first use (then the dispatcher holds the real one)."""
+
+    def __init__(self, dispatcher, make):
+        self._dispatcher = dispatcher
+        self._make = make
+
+    def __getattr__(self, attr):
+        real = self._make(self._dispatcher.py_func)
+        self._dispatcher._cache = real
+        return getattr(real, attr)
+
+
+def _lazy_enable_caching() -> None:
+    from numba.core import caching, dispatcher
+    cls = getattr(dispatcher, "Dispatcher", None)
+    if cls is None or not hasattr(caching, "FunctionCache") or not hasattr(cls, "enable_caching"):
+        return
+
+    def enable_caching(self):
+        self._cache = _LazyFunctionCache(self, caching.FunctionCache)
+
+    cls.enable_caching = enable_caching
 
 
 def _import_numba_without_yaml() -> None:
@@ -142,5 +172,6 @@ def fast_cache_loads() -> bool:
         _fix_have_blas()
 
     cache_cls.load_overload = load_overload
+    _lazy_enable_caching()
     _installed = True
     return True
