@@ -196,6 +196,10 @@ def main(argv=None) -> int:
         os.environ["PYTHONPATH"] = os.pathsep.join([os.path.abspath(a.src)] + [
             x for x in os.environ.get("PYTHONPATH", "").split(os.pathsep) if x])
     os.environ.pop("SHADELAB_NO_FAST_START", None)
+    # children may write .pyc files, as every installed package has them (pip byte-compiles at
+    # install); with PYTHONDONTWRITEBYTECODE set, a source tree's modules are recompiled from
+    # source in every process (~50 ms for shadelab's), which no installed shadelab pays
+    os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
     slow_env = dict(os.environ, SHADELAB_NO_FAST_START="1")
     which = subprocess.run([sys.executable, "-c", "import shadelab; print(shadelab.__file__)"],
                            capture_output=True, text=True).stdout.strip()

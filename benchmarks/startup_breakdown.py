@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -150,6 +151,8 @@ ORDER = ["interpreter start (to first line)", "import numpy", "import numba", "i
 def run(cli_args, runs=5, cwd=None, env=None):
     """[{phase: seconds}] for `runs` fresh processes, plus the kernels loaded (names, in order)."""
     results, loads = [], []
+    env = dict(os.environ if env is None else env)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)   # .pyc files, as an installed package has them
     for _ in range(runs):
         w0 = time.time()
         r = subprocess.run([sys.executable, "-c", CHILD, json.dumps(cli_args)], cwd=cwd, env=env,
