@@ -86,3 +86,18 @@ def test_depth_ties_keep_the_earlier_triangle():
     clip = np.array([[-1, -1, 0, 1], [1, -1, 0, 1], [0, 1, 0, 1.0]] * 2)
     fr = rasterize(clip, np.array([[0, 1, 2], [3, 4, 5]]), 16, 16)
     assert set(np.unique(fr.face)) <= {-1, 0}
+
+
+@pytest.mark.parametrize("tiles_x, tiles_y", [(1, 1), (3, 5), (32, 32), (7, 2)])
+@pytest.mark.parametrize("threads", [1, 2, 3, 16])
+def test_tile_order_interleaves_rows_and_covers_every_tile_once(tiles_x, tiles_y, threads):
+    from shadelab.raster.kernels import tile_order
+    order = tile_order(tiles_x, tiles_y, threads)
+    assert sorted(order.tolist()) == list(range(tiles_x * tiles_y))
+    rows = order // tiles_x
+    # rows in the order first, first + threads, ...; within a row left to right
+    expect = [r for first in range(min(threads, tiles_y)) for r in range(first, tiles_y, threads)]
+    assert rows[::tiles_x].tolist() == expect
+    assert np.array_equal(order.reshape(-1, tiles_x) % tiles_x, np.tile(np.arange(tiles_x), (tiles_y, 1)))
+    if threads == 1:
+        assert np.array_equal(order, np.arange(tiles_x * tiles_y))

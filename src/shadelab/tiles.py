@@ -21,7 +21,7 @@ from numba import njit, prange
 from .lighting import BATCH_ROWS, DIFFUSE_MAP, shade_batch
 from .lights import LIGHT_FIELDS
 from .raster.kernels import (BLOCK, BLOCKS_X, BW, BH, HALF, SUBPIXEL, TILE, bary_planes,
-                             plane_terms, rasterize_tile, tile_order, tile_pixel)
+                             plane_terms, rasterize_tile, tile_pixel)
 from .shading import gouraud_pixel, phong_pixel, plain_normal, sample_texture, uses_maps, uses_plain
 
 FLAT, GOURAUD, PHONG = 0, 1, 2   # as prepare.FLAT, GOURAUD, PHONG
@@ -33,11 +33,12 @@ _ROWS = _TMP + BATCH_ROWS
 
 
 @njit(parallel=True, cache=True)
-def render_tiles(xy, z, invw, face, clip_index, clip_bary, bounds, starts, items, tiles_x,
+def render_tiles(xy, z, invw, face, clip_index, clip_bary, bounds, starts, items, tiles_x, order,
                  mode, faces, p, n, tan, uv, face_obj, face_mat, face_front, materials, lights, views,
                  dist_scale, params, tex_data, tex_info, two_sided, tangent_space,
                  face_colors, front_colors, back_colors, background, final, out_color, out_face):
-    """mode: FLAT (face_colors (F, 3)), GOURAUD (front/back_colors (V, 9)) or PHONG.
+    """mode: FLAT (face_colors (F, 3)), GOURAUD (front/back_colors (V, 9)) or PHONG; order: the tiles
+    in the order prange hands them out (raster.kernels.tile_order).
 
     final: write clamped pixels into out_color (H, W, 3) with the background where empty
     (one sample per pixel); else write raw sample colours and out_face (H, W) for resolve.
@@ -45,8 +46,6 @@ def render_tiles(xy, z, invw, face, clip_index, clip_bary, bounds, starts, items
     parallel passes off the big inlined code).
     """
     height, width = out_face.shape
-    tiles_y = (height + TILE - 1) // TILE
-    order = tile_order(tiles_x * tiles_y)
     plain = mode == GOURAUD and not two_sided and not np.any(materials[:, DIFFUSE_MAP] >= 0)
     plain_colors = np.empty((front_colors.shape[0] if plain else 0, 3))
     for i in range(plain_colors.shape[0]):
@@ -54,7 +53,7 @@ def render_tiles(xy, z, invw, face, clip_index, clip_bary, bounds, starts, items
             plain_colors[i, c] = front_colors[i, c] + front_colors[i, 3 + c] + front_colors[i, 6 + c]
     color_px = out_color.reshape(-1)       # raveled (y * width + x) * 3 + channel: plain index arithmetic
     face_px = out_face.reshape(-1)
-    for kk in prange(tiles_x * tiles_y):
+    for kk in prange(order.shape[0]):
         _render_tile(order[kk], xy, z, invw, face, clip_index, clip_bary, bounds, starts, items, tiles_x,
                      mode, faces, p, n, tan, uv, face_obj, face_mat, face_front, materials, lights, views,
                      dist_scale, params, tex_data, tex_info, two_sided, tangent_space,

@@ -9,8 +9,6 @@ from __future__ import annotations
 
 from .. import _kernel_cache  # noqa: F401  (drops stale Numba caches first)
 
-import math
-
 import numpy as np
 from numba import njit, prange
 
@@ -268,23 +266,28 @@ def rasterize_tile(k, tiles_x, width, height, xy, z, bounds, items, starts):
 
 
 @njit(cache=True)
-def tile_order(n_tiles):
-    """A permutation of the tiles that spreads neighbours apart: prange hands each thread one
-    contiguous run of it, so every thread gets tiles from all over the frame (load balance)."""
-    step = max(1, int(n_tiles * 0.6180339887))
-    while math.gcd(step, n_tiles) != 1:
-        step += 1
-    return np.array([(i * step) % n_tiles for i in range(n_tiles)], np.int64)
+def tile_order(tiles_x, tiles_y, threads):
+    """The order prange walks the tiles in: prange hands each of `threads` threads one contiguous
+    run of it, so tile rows are interleaved (thread i gets rows i, i + threads, ...: every thread
+    works all over the frame, for load balance) and each row runs left to right (neighbouring
+    tiles share triangles and frame lines, which keeps them in cache)."""
+    order = np.empty(tiles_x * tiles_y, np.int64)
+    i = 0
+    for first in range(min(max(threads, 1), tiles_y)):
+        for ty in range(first, tiles_y, max(threads, 1)):
+            for tx in range(tiles_x):
+                order[i] = ty * tiles_x + tx
+                i += 1
+    return order
 
 
 @njit(parallel=True, cache=True, error_model="numpy")
-def raster_tiles(xy, z, invw, face, clip_index, clip_bary, bounds, starts, items, tiles_x,
+def raster_tiles(xy, z, invw, face, clip_index, clip_bary, bounds, starts, items, tiles_x, order,
                  out_face, out_bary, out_depth):
-    """Rasterize every tile (in parallel) and resolve its winners; writes every pixel of the outputs."""
+    """Rasterize every tile (in parallel, in tile_order `order`) and resolve its winners; writes every
+    pixel of the outputs."""
     height, width = out_face.shape
-    tiles_y = (height + TILE - 1) // TILE
-    order = tile_order(tiles_x * tiles_y)
-    for kk in prange(tiles_x * tiles_y):
+    for kk in prange(order.shape[0]):
         k = order[kk]
         x_lo, y_lo, x_hi, y_hi, tri, depth = rasterize_tile(k, tiles_x, width, height, xy, z, bounds, items, starts)
         for y in range(y_lo, y_hi + 1):
@@ -307,7 +310,9 @@ def raster_tiles(xy, z, invw, face, clip_index, clip_bary, bounds, starts, items
 
 def setup_and_bin(clip: np.ndarray, faces: np.ndarray, width: int, height: int, ws):
     """Triangle setup and tile lists: (xy, z, invw, face, clip_index, clip_bary, bounds, starts, items,
-    tiles_x), the inputs of raster_tiles and tiles.render_tiles."""
+    tiles_x, order), the inputs of raster_tiles and tiles.render_tiles (order: tile_order for Numba's
+    current thread count)."""
+    from numba import get_num_threads
     from .setup import setup_triangles
     tiles_x, tiles_y = (width + TILE - 1) // TILE, (height + TILE - 1) // TILE
     xy, z, invw, face, ci, cb, bounds, counts, chunk_t = setup_triangles(
@@ -317,7 +322,8 @@ def setup_and_bin(clip: np.ndarray, faces: np.ndarray, width: int, height: int, 
     total = bin_offsets(counts, offsets, starts)
     items = ws.get("bin.items", (total,), np.int64)
     bin_fill(bounds, tiles_x, chunk_t, offsets, items)
-    return xy, z, invw, face, ci, cb, bounds, starts, items, tiles_x
+    order = tile_order(tiles_x, tiles_y, get_num_threads())
+    return xy, z, invw, face, ci, cb, bounds, starts, items, tiles_x, order
 
 
 def rasterize(clip: np.ndarray, faces: np.ndarray, width: int, height: int, ws=None) -> Fragments:
