@@ -31,11 +31,18 @@ def pixel_range(minx, maxx, miny, maxy, width, height):
 
 
 @njit(cache=True, inline="always")
+def vertices(xy, t):
+    """Raster triangle t's vertices (ax, ay, bx, by, cx, cy) in sub-pixels, as float64 (xy holds
+    them as int32: whole numbers; their edge-function products need float64)."""
+    return (np.float64(xy[t, 0, 0]), np.float64(xy[t, 0, 1]), np.float64(xy[t, 1, 0]), np.float64(xy[t, 1, 1]),
+            np.float64(xy[t, 2, 0]), np.float64(xy[t, 2, 1]))
+
+
+@njit(cache=True, inline="always")
 def pixel_bounds(xy, t, width, height):
     """Inclusive pixel range whose centres may lie in triangle t (empty when x0 > x1)."""
-    return pixel_range(min(xy[t, 0, 0], xy[t, 1, 0], xy[t, 2, 0]), max(xy[t, 0, 0], xy[t, 1, 0], xy[t, 2, 0]),
-                       min(xy[t, 0, 1], xy[t, 1, 1], xy[t, 2, 1]), max(xy[t, 0, 1], xy[t, 1, 1], xy[t, 2, 1]),
-                       width, height)
+    ax, ay, bx, by, cx, cy = vertices(xy, t)
+    return pixel_range(min(ax, bx, cx), max(ax, bx, cx), min(ay, by, cy), max(ay, by, cy), width, height)
 
 
 @njit(cache=True, inline="always")
@@ -139,9 +146,7 @@ def _raster_tile(xy, z, bounds, items, start, end, x_lo, y_lo, x_hi, y_hi, depth
         y0, y1 = max(bounds[t, 2], y_lo), min(bounds[t, 3], y_hi)
         if (x0 > x1) | (y0 > y1):
             continue
-        ax, ay = xy[t, 0, 0], xy[t, 0, 1]
-        bx, by = xy[t, 1, 0], xy[t, 1, 1]
-        cx, cy = xy[t, 2, 0], xy[t, 2, 1]
+        ax, ay, bx, by, cx, cy = vertices(xy, t)
         area = edge(ax, ay, bx, by, cx, cy)
         if area == 0.0:
             continue
@@ -204,9 +209,7 @@ def bary_planes(xy, invw, clip_index, clip_bary, t):
     screen area cancels in the normalization.  A clipped triangle combines them by its clip_bary
     (its rows, face barycentrics of the clip vertices, sum to 1, so the denominator stays).
     """
-    ax, ay = xy[t, 0, 0], xy[t, 0, 1]
-    bx, by = xy[t, 1, 0], xy[t, 1, 1]
-    cx, cy = xy[t, 2, 0], xy[t, 2, 1]
+    ax, ay, bx, by, cx, cy = vertices(xy, t)
     w0, w1, w2 = invw[t, 0], invw[t, 1], invw[t, 2]
     c0 = edge(bx, by, cx, cy, ax, ay) * w0
     x0, y0 = (by - cy) * w0, (cx - bx) * w0
@@ -320,7 +323,7 @@ def setup_and_bin(clip: np.ndarray, faces: np.ndarray, width: int, height: int, 
     offsets = ws.get("bin.offsets", counts.shape, np.int64)
     starts = ws.get("bin.starts", (tiles_x * tiles_y + 1,), np.int64)
     total = bin_offsets(counts, offsets, starts)
-    items = ws.get("bin.items", (total,), np.int64)
+    items = ws.get("bin.items", (total,), np.int32)
     bin_fill(bounds, tiles_x, chunk_t, offsets, items)
     order = tile_order(tiles_x, tiles_y, get_num_threads())
     return xy, z, invw, face, ci, cb, bounds, starts, items, tiles_x, order

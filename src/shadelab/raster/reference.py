@@ -25,6 +25,7 @@ def _top_left(ax, ay, bx, by):
 def rasterize_reference(clip: np.ndarray, faces: np.ndarray, width: int, height: int) -> Fragments:
     xy, z, invw, face, clip_index, clip_bary = setup_triangles(
         np.ascontiguousarray(clip, np.float64), np.ascontiguousarray(faces, np.int64), width, height)
+    xy = xy.astype(np.float64)        # whole sub-pixels (int32); their products need float64
     depth = np.full((height, width), np.inf)
     tri = np.full((height, width), -1, np.int64)
     for t in range(len(xy)):

@@ -2,7 +2,8 @@
 
 Input: clip-space vertices (V, 4) (OpenGL: visible when -w <= x, y, z <= w) and faces.
 Output, per raster triangle t (after clipping a face may give several):
-  xy (T, 3, 2) float64 screen coordinates in units of 1/SUBPIXEL pixel, snapped to integers
+  xy (T, 3, 2) int32 screen coordinates in whole units of 1/SUBPIXEL pixel (snapped; within the
+    guard band they stay below 2**24 in size)
   z (T, 3) window depth, invw (T, 3) 1 / w_clip
   face (T,) int64 the face it came from (-1: an unused slot, to be skipped)
   clip_bary (T, 3, 3) rows = barycentrics of its vertices w.r.t. the face's vertices
@@ -227,7 +228,7 @@ def setup_triangles(clip, faces, width, height, ws=None, tiles_x=0):
     slots have face = -1), so depth ties resolve the same on any thread count.
     ws: a workspace.Workspace to take the buffers from (default: fresh arrays).
     tiles_x > 0 (raster.kernels.setup_and_bin): also bin them to tiles; then returns
-    bounds (T, 4), counts (CHUNKS, tiles) and chunk_t (CHUNKS + 1,) (chunk c's triangles) too.
+    bounds (T, 4) int32, counts (CHUNKS, tiles) and chunk_t (CHUNKS + 1,) (chunk c's triangles) too.
     """
     from ..workspace import fresh
     ws = ws or fresh()
@@ -238,13 +239,13 @@ def setup_triangles(clip, faces, width, height, ws=None, tiles_x=0):
     chunk_t = ws.get("setup.chunk_t", (CHUNKS + 1,), np.int64)
     chunk_c = ws.get("setup.chunk_c", (CHUNKS + 1,), np.int64)
     T, n_bary = count_slots(faces, code, chunk_t, chunk_c)
-    xy = ws.get("setup.xy", (T, 3, 2), np.float64)
+    xy = ws.get("setup.xy", (T, 3, 2), np.int32)
     z = ws.get("setup.z", (T, 3), np.float64)
     invw = ws.get("setup.invw", (T, 3), np.float64)
     face = ws.get("setup.face", (T,), np.int64)
     clip_index = ws.get("setup.clip_index", (T,), np.int64)
     clip_bary = ws.get("setup.clip_bary", (n_bary, 3, 3), np.float64)
-    bounds = ws.get("bin.bounds", (T if tiles_x else 0, 4), np.int64)
+    bounds = ws.get("bin.bounds", (T if tiles_x else 0, 4), np.int32)
     n_tiles = tiles_x * ((height + TILE - 1) // TILE)
     counts = ws.get("bin.counts", (CHUNKS, n_tiles), np.int64)
     emit_triangles(clip, faces, code, screen, width, height, chunk_t, chunk_c, xy, z, invw, face, clip_index,
