@@ -25,7 +25,7 @@ STAGES = [("shadelab.prepare", "prepare"), ("shadelab.prepare", "transform_verti
           ("shadelab.prepare", "prepare_faces"), ("shadelab.raster.kernels", "setup_and_bin"),
           ("shadelab.raster.setup", "setup_triangles"), ("shadelab.raster.setup", "snap_vertices"),
           ("shadelab.raster.setup", "count_slots"), ("shadelab.raster.setup", "emit_triangles"),
-          ("shadelab.raster.kernels", "bin_offsets"), ("shadelab.raster.kernels", "bin_fill"),
+          ("shadelab.raster.kernels", "bin_fill"),
           ("shadelab.pipeline", "light_stage"), ("shadelab.tiles", "render_tiles")]
 TOP = ("prepare", "setup_and_bin", "light_stage", "render_tiles")
 

@@ -66,22 +66,18 @@ def bin_triangle(xy, face, t, width, height, tiles_x, bounds, counts, c):
     bin_box(x0, x1, y0, y1, t, tiles_x, bounds, counts, c)
 
 
-@njit(cache=True)
-def bin_offsets(counts, offsets, starts):
-    """Tile-major, then chunk order, so each tile's list is in triangle order.  Returns the total."""
+@njit(parallel=True, cache=True)
+def bin_fill(bounds, tiles_x, chunk_t, counts, offsets, starts, items):
+    """Tile lists: items (sum of counts,) tile-major, then chunk order, so each tile's list is in
+    triangle order; starts (tiles + 1,) where each tile's list starts.  Chunk c's triangles
+    (chunk_t[c] to chunk_t[c + 1], counts[c, k] of them in tile k) go from offsets[c, k] on."""
     total = 0
-    for k in range(counts.shape[1]):
+    for k in range(counts.shape[1]):           # prefix sums (serial: tiles x chunks entries)
         starts[k] = total
         for c in range(counts.shape[0]):
             offsets[c, k] = total
             total += counts[c, k]
     starts[counts.shape[1]] = total
-    return total
-
-
-@njit(parallel=True, cache=True)
-def bin_fill(bounds, tiles_x, chunk_t, offsets, items):
-    """Tile lists: chunk c's triangles (chunk_t[c] to chunk_t[c + 1]) from offsets[c] on, in order."""
     for c in prange(chunk_t.shape[0] - 1):
         fill = offsets[c]
         for t in range(chunk_t[c], chunk_t[c + 1]):
@@ -268,20 +264,14 @@ def rasterize_tile(k, tiles_x, width, height, xy, z, bounds, items, starts):
     return x_lo, y_lo, x_hi, y_hi, tri, depth
 
 
-@njit(cache=True)
-def tile_order(tiles_x, tiles_y, threads):
-    """The order prange walks the tiles in: prange hands each of `threads` threads one contiguous
-    run of it, so tile rows are interleaved (thread i gets rows i, i + threads, ...: every thread
-    works all over the frame, for load balance) and each row runs left to right (neighbouring
-    tiles share triangles and frame lines, which keeps them in cache)."""
-    order = np.empty(tiles_x * tiles_y, np.int64)
-    i = 0
-    for first in range(min(max(threads, 1), tiles_y)):
-        for ty in range(first, tiles_y, max(threads, 1)):
-            for tx in range(tiles_x):
-                order[i] = ty * tiles_x + tx
-                i += 1
-    return order
+def tile_order(tiles_x: int, tiles_y: int, threads: int) -> np.ndarray:
+    """The order prange walks the tiles in (int64, a permutation of tile numbers): prange hands each
+    of `threads` threads one contiguous run of it, so tile rows are interleaved (thread i gets rows
+    i, i + threads, ...: every thread works all over the frame, for load balance) and each row runs
+    left to right (neighbouring tiles share triangles and frame lines, which keeps them in cache)."""
+    threads = max(int(threads), 1)
+    rows = np.concatenate([np.arange(first, tiles_y, threads) for first in range(min(threads, tiles_y))])
+    return (rows[:, None] * tiles_x + np.arange(tiles_x)).ravel().astype(np.int64)
 
 
 @njit(parallel=True, cache=True, error_model="numpy")
@@ -322,9 +312,8 @@ def setup_and_bin(clip: np.ndarray, faces: np.ndarray, width: int, height: int, 
         np.ascontiguousarray(clip, np.float64), np.ascontiguousarray(faces, np.int64), width, height, ws, tiles_x)
     offsets = ws.get("bin.offsets", counts.shape, np.int64)
     starts = ws.get("bin.starts", (tiles_x * tiles_y + 1,), np.int64)
-    total = bin_offsets(counts, offsets, starts)
-    items = ws.get("bin.items", (total,), np.int32)
-    bin_fill(bounds, tiles_x, chunk_t, offsets, items)
+    items = ws.get("bin.items", (int(counts.sum()),), np.int32)
+    bin_fill(bounds, tiles_x, chunk_t, counts, offsets, starts, items)
     order = tile_order(tiles_x, tiles_y, get_num_threads())
     return xy, z, invw, face, ci, cb, bounds, starts, items, tiles_x, order
 

@@ -183,7 +183,7 @@ def emit_triangles(clip, faces, code, screen, width, height, chunk_t, chunk_c, x
 
     Binning (tiles_x > 0): also bounds (T, 4) every triangle's inclusive pixel range
     (x0, x1, y0, y1; empty when x0 > x1) and counts (CHUNKS, tiles) how many triangles of each
-    chunk meet each tile (see raster.kernels.bin_offsets).
+    chunk meet each tile (see raster.kernels.bin_fill).
     """
     gx = GUARD_PIXELS / (0.5 * width)
     gy = GUARD_PIXELS / (0.5 * height)
