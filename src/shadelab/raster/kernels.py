@@ -136,6 +136,7 @@ def _raster_tile(xy, z, bounds, items, start, end, x_lo, y_lo, x_hi, y_hi, depth
     block path and the pixel-by-pixel path give the same bits; strict < keeps the first
     triangle on equal depth.
     """
+    off = np.empty((3, BLOCK))        # per triangle: each edge function's step to every block lane
     for it in range(start, end):
         t = items[it]
         x0, x1 = max(bounds[t, 0], x_lo), min(bounds[t, 1], x_hi)
@@ -173,6 +174,10 @@ def _raster_tile(xy, z, bounds, items, start, end, x_lo, y_lo, x_hi, y_hi, depth
                             depth[k] = zz
                             tri[k] = tt
             continue
+        for q in range(BLOCK):
+            off[0, q] = _LANE_X[q] * d0 + _LANE_Y[q] * e0
+            off[1, q] = _LANE_X[q] * d1 + _LANE_Y[q] * e1
+            off[2, q] = _LANE_X[q] * d2 + _LANE_Y[q] * e2
         for bj in range((y0 - y_lo) // BH, (y1 - y_lo) // BH + 1):
             for bi in range((x0 - x_lo) // BW, (x1 - x_lo) // BW + 1):
                 px = (x_lo + bi * BW) * SUBPIXEL + HALF
@@ -182,9 +187,9 @@ def _raster_tile(xy, z, bounds, items, start, end, x_lo, y_lo, x_hi, y_hi, depth
                 w2b = edge(ax, ay, bx, by, px, py)
                 blk = np.uint64((bj * BLOCKS_X + bi) * BLOCK)   # unsigned: no wraparound test, vectorizes
                 for q in range(BLOCK):
-                    w0 = w0b + _LANE_X[q] * d0 + _LANE_Y[q] * e0
-                    w1 = w1b + _LANE_X[q] * d1 + _LANE_Y[q] * e1
-                    w2 = w2b + _LANE_X[q] * d2 + _LANE_Y[q] * e2
+                    w0 = w0b + off[0, q]
+                    w1 = w1b + off[1, q]
+                    w2 = w2b + off[2, q]
                     zz = (w0 * za + w1 * zb + w2 * zc) * inv_area
                     k = blk + np.uint64(q)
                     dk = depth[k]
