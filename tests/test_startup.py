@@ -3,9 +3,14 @@
 - a `shadelab render` process loads its cached kernels without Numba's registry refresh and
   without importing scipy.linalg, and writes the same pixels as shadelab.render;
 - a kernel's on-disk cache is set up when it is first used, not when its module is imported;
-- code compiled after such a quick load (a cold cache, BLAS, np.convolve's lazy BLAS check) is
-  still right, and loads again from the cache the quick way; the garbage collector is off
-  only while nothing compiles.
+- code compiled after such a quick load (a cold cache, BLAS, np.convolve's lazy BLAS check, a
+  function that inlines a quickly loaded kernel) is still right, and loads again from the cache
+  the quick way; the garbage collector is off only while nothing compiles;
+- a quick load parses no bitcode, imports neither the Numba modules behind its environments
+  nor numpy.ma, SciPy, PyYAML or importlib.metadata, and takes the NRT from its cache file;
+- a cache file written after a quick load holds nothing of shadelab's (no patched function
+  pickled by value);
+- the symbols read from a cached kernel's ELF object are the ones Numba would list.
 """
 import importlib.util
 import json
@@ -110,6 +115,11 @@ KERNELS = textwrap.dedent("""
     @njit(cache=True)
     def blas(a, b):                   # BLAS at code generation (np.dot), np.convolve asks _HAVE_BLAS
         return np.dot(a, b), np.convolve(a, b)
+
+    @njit                             # no cache: compiled in every process, linking ramp's library
+    def twice(n):
+        a, s = ramp(n)
+        return 2.0 * s + a[-1]
 """)
 HAVE_SCIPY = importlib.util.find_spec("scipy") is not None
 if not HAVE_SCIPY:      # Numba's np.dot needs scipy: a cold compile of plain array code instead
@@ -120,16 +130,28 @@ import gc, json, sys
 sys.path.insert(0, sys.argv[1])
 from shadelab._startup import fast_cache_loads
 assert fast_cache_loads()
+import llvmlite.binding as ll
+parsed = []
+_parse = ll.parse_bitcode
+ll.parse_bitcode = lambda data, *a, **k: parsed.append(len(data)) or _parse(data, *a, **k)
 import numpy as np, kmod
+from numba.core.runtime import rtsys
 lazy = type(kmod.blas._cache).__name__           # the on-disk cache is set up on first use
 a, s = kmod.ramp(5)
 after_load = sorted(sys.modules)
-am = sys.modules.get("numba.np.arraymath")
-have_blas = type(getattr(am, "_HAVE_BLAS", None)).__name__
+parsed_at_load = len(parsed)
+nrt_from_file = "_shadelab_bitcode" in vars(rtsys.library)
 gc_after_load = gc.isenabled()
 x = np.arange(4.0)
 d, c = kmod.blas(x, x)
-print(json.dumps({"caches": [lazy, type(kmod.blas._cache).__name__], "gc": [gc_after_load, gc.isenabled()], "ramp": a.tolist(), "sum": s, "after_load": after_load, "have_blas": have_blas,
+t = kmod.twice(5)
+from shadelab import _lazy_libraries
+from numba.core.environment import Environment
+arrayobj_envs = [len(e.globals) for e in list(Environment._memo.values()) if e.globals.get("__name__") == "numba.np.arrayobj"]
+print(json.dumps({"caches": [lazy, type(kmod.blas._cache).__name__], "gc": [gc_after_load, gc.isenabled()],
+                  "ramp": a.tolist(), "sum": s, "after_load": after_load, "twice": t,
+                  "parsed": [parsed_at_load, len(parsed)], "nrt_from_file": nrt_from_file,
+                  "stand_ins_left": len(_lazy_libraries._stand_in_envs), "arrayobj_envs": arrayobj_envs,
                   "dot": d, "conv": c.tolist(), "hits": {k: sum(f.stats.cache_hits.values())
                                                           for k, f in (("ramp", kmod.ramp), ("blas", kmod.blas))}}))
 """
@@ -141,16 +163,56 @@ def test_compiling_after_a_quick_load_still_works_and_caches(tmp_path):
     _run(warm, tmp_path, cwd=tmp_path)                            # ramp in the cache, blas not
     first = _run(QUICK, tmp_path, cwd=tmp_path)                   # ramp: quick load; blas: cold compile
     x = np.arange(4.0)
-    for r in (first, _run(QUICK, tmp_path, cwd=tmp_path)):        # the second loads both from the cache
+    second = _run(QUICK, tmp_path, cwd=tmp_path)                  # loads ramp and blas from the cache
+    for r in (first, second):
         assert r["ramp"] == [0.0, 1.0, 2.0, 3.0, 4.0] and r["sum"] == 10.0
+        assert r["twice"] == 24.0                         # compiled against ramp's deferred module
         assert r["caches"] == ["_LazyFunctionCache", "FunctionCache"]
         assert r["dot"] == float(np.dot(x, x))
         np.testing.assert_allclose(r["conv"], np.convolve(x, x) if HAVE_SCIPY else x + x)
-        assert "numba.np.random.generator_methods" not in r["after_load"]
-        assert r["have_blas"] == "_LazyHaveBlas"           # arraymath came in during a quick load
-        if importlib.util.find_spec("scipy") is not None:
-            assert "scipy.linalg" not in r["after_load"]
+        after_load = set(r["after_load"])
+        for name in ("numba.np.random.generator_methods", "numba.np.arrayobj", "numba.np.arraymath",
+                     "numpy.ma", "scipy", "yaml", "importlib.metadata"):
+            assert name not in after_load, f"a quick load imported {name}"
+        assert r["parsed"][0] == 0 and r["parsed"][1] >= 1    # bitcode: none at load, some to link `twice`
+        assert r["stand_ins_left"] == 0                     # filled before compiling
+        assert r["arrayobj_envs"] and min(r["arrayobj_envs"]) > 100   # ...with numba.np.arrayobj's globals
     assert first["hits"] == {"ramp": 1, "blas": 0}
     assert first["gc"] == [False, True]             # collector off for quick loads, on for compiling
-    second = _run(QUICK, tmp_path, cwd=tmp_path)
-    assert second["hits"]["blas"] >= 1 and second["gc"] == [False, False]
+    assert not first["nrt_from_file"] and second["nrt_from_file"]   # written by the first, read by the second
+    assert list(tmp_path.glob("__pycache__/numba-nrt-*.nbo"))
+    written = list(tmp_path.glob("__pycache__/kmod.blas-*.nbc"))        # compiled after a quick load
+    assert written and not any(b"shadelab" in f.read_bytes() for f in written)   # no patch pickled in
+    assert second["hits"]["blas"] >= 1 and second["gc"] == [False, True]     # `twice` compiles
+    third = _run(QUICK.replace("t = kmod.twice(5)", "t = 24.0"), tmp_path, cwd=tmp_path)   # no `twice`
+    assert third["gc"] == [False, False] and third["parsed"] == [0, 0]       # nothing compiled at all
+
+
+def test_elf_symbols_are_the_defined_symbols_numba_lists():
+    import llvmlite.binding as ll
+    from numba import njit
+    from shadelab._lazy_libraries import elf_defined_symbols
+
+    @njit
+    def f(n):
+        a = np.empty(n)
+        a[:] = 2.0
+        return a.sum()
+
+    assert f(3) == 6.0
+    cres = next(iter(f.overloads.values()))
+    name, kind, (obj, bitcode) = cres.library.serialize_using_object_code()
+    assert kind == "object"
+    elf = elf_defined_symbols(obj)
+    if obj[:4] != b"\x7fELF":
+        assert elf is None
+        return
+    mod = ll.parse_bitcode(bitcode)
+    listed = {g.name for gs in (mod.functions, mod.global_variables) for g in gs if not g.is_declaration}
+    assert cres.fndesc.llvm_func_name in elf and cres.fndesc.llvm_cpython_wrapper_name in elf
+    assert elf <= listed                  # never claims a symbol Numba would not
+    external = {fn.name for fn in mod.functions if not fn.is_declaration and fn.linkage != ll.Linkage.internal
+                and fn.linkage != ll.Linkage.private}
+    assert external <= elf
+    assert elf_defined_symbols(b"not an object file") is None
+    assert elf_defined_symbols(obj[:40]) is None

@@ -10,16 +10,21 @@ most of that is not the kernels.  Before the first cached kernel is loaded, Numb
    imports scipy.linalg (and numpy.f2py, scipy's array-API layer...) just to learn whether
    np.correlate/np.convolve may call BLAS (~0.25-0.3 s).  No shadelab kernel uses BLAS.
 
-fast_cache_loads() changes five things, in this process only:
+fast_cache_loads() changes these things, in this process only:
 
 - Python's cyclic garbage collector is switched off: importing Numba and unpickling kernels
   allocate ~100k objects, which costs a fresh process 40-70 ms of collections that find
   next to no garbage (frames free their big arrays by reference counting).  It is switched
   back on at the first cache miss, before Numba compiles anything (compiling makes garbage).
 
-- ``import numba`` runs without PyYAML (~15 ms) when there is no .numba_config.yaml here to read
-  (the only use Numba has for it); numba.core.config then gets a stand-in that imports yaml
-  when first used, so a config file that appears later is still read as before.
+- ``import numba`` runs without three imports it makes only in case (_import_numba_lean):
+  - PyYAML (~15 ms) when there is no .numba_config.yaml here to read (the only use Numba has
+    for it); numba.core.config then gets a stand-in that imports yaml when first used, so a
+    config file that appears later is still read as before;
+  - SciPy (~10 ms, when installed), which numba/__init__.py imports only to refuse SciPy < 1.0
+    (numba.np.linalg imports what it needs from SciPy itself, when a kernel first needs it);
+  - importlib.metadata (~15-20 ms), which numba.core.entrypoints imports for init_all(): it
+    gets a stand-in that imports the real module when first used.
 
 - Cache.load_overload initialises only what running cached machine code needs (the NRT,
   rtsys.initialize) instead of the full registry refresh.  A cache miss still compiles
@@ -39,6 +44,19 @@ fast_cache_loads() changes five things, in this process only:
   its module is imported.  Most of shadelab's ~80 kernels are helpers inlined into the few
   that run, so a render never touches their caches (~10-15 ms).
 
+- Numba's extension entry points (numba.core.entrypoints.init_all, which reads every installed
+  package's metadata: ~5 ms) are looked up before the first compile, not before the first
+  cache load of a kernel with an on-disk cache.
+
+- _lazy_libraries: a cached kernel's bitcode, its symbol list and the imports of Numba modules
+  behind its environments wait until something compiles; the NRT's own functions are loaded
+  from a file beside the first kernel's cache instead of compiled; typeof(ndarray) does not
+  import numpy.ma (see that module).
+
+Before Numba compiles anything in this process (a cache miss, or a kernel without a cache),
+_before_compile() undoes the deferrals: the garbage collector is on again, the extension
+entry points are loaded, deferred modules are parsed and stand-in environments filled.
+
 SHADELAB_NO_FAST_START=1 turns this off (for comparisons and debugging).
 """
 from __future__ import annotations
@@ -46,6 +64,8 @@ from __future__ import annotations
 import gc
 import os
 import sys
+
+from . import _lazy_libraries
 
 _BLAS_MODULE = "scipy.linalg.cython_blas"
 _installed = False
@@ -74,13 +94,17 @@ def _fix_have_blas() -> None:
 
 
 class _LazyModule:
-    """A module imported on first attribute access."""
+    """A module imported on first attribute access (also while it stands in sys.modules itself)."""
 
     def __init__(self, name: str):
         self._name = name
 
     def __getattr__(self, attr):
+        if attr.startswith("__"):              # the import system's probes (__spec__...): not an import
+            raise AttributeError(attr)
         import importlib
+        if sys.modules.get(self._name) is self:
+            del sys.modules[self._name]
         return getattr(importlib.import_module(self._name), attr)
 
 
@@ -109,17 +133,28 @@ def _lazy_enable_caching() -> None:
     cls.enable_caching = enable_caching
 
 
-def _import_numba_without_yaml() -> None:
-    if "numba" in sys.modules or "yaml" in sys.modules or os.path.exists(".numba_config.yaml"):
+def _import_numba_lean() -> None:
+    """Import numba without PyYAML, SciPy and importlib.metadata (see the module docstring)."""
+    if "numba" in sys.modules:
         return
     import importlib.util
-    have_yaml = importlib.util.find_spec("yaml") is not None
-    sys.modules["yaml"] = None                 # numba.core.config: "import yaml" -> ImportError
+    blocked = {}                                     # name -> what stands in sys.modules meanwhile
+    no_config = not os.path.exists(".numba_config.yaml")
+    have_yaml = no_config and "yaml" not in sys.modules and importlib.util.find_spec("yaml") is not None
+    if no_config and "yaml" not in sys.modules:
+        blocked["yaml"] = None                       # numba.core.config: "import yaml" -> ImportError
+    if "scipy" not in sys.modules:
+        blocked["scipy"] = None                      # numba/__init__.py: "import scipy" -> ImportError
+    if "importlib.metadata" not in sys.modules:
+        blocked["importlib.metadata"] = _LazyModule("importlib.metadata")
+    sys.modules.update(blocked)
     try:
         import numba.core.config as config
+        import numba.core.entrypoints  # noqa: F401 - imported by numba anyway; holds the stand-in
     finally:
-        if sys.modules.get("yaml", 0) is None:
-            del sys.modules["yaml"]
+        for name, stand_in in blocked.items():
+            if sys.modules.get(name, 0) is stand_in:
+                del sys.modules[name]
     if have_yaml and getattr(config, "_HAVE_YAML", None) is False:
         config.yaml = _LazyModule("yaml")
         config._HAVE_YAML = True
@@ -134,7 +169,7 @@ def fast_cache_loads() -> bool:
         return False
     gc.disable()                       # (on again below if this returns False)
     try:
-        _import_numba_without_yaml()
+        _import_numba_lean()
         from numba.core import caching
         from numba.core.runtime import rtsys
     except ImportError:
@@ -146,24 +181,28 @@ def fast_cache_loads() -> bool:
         gc.enable()
         return False     # a Numba whose internals differ: leave it alone
 
+    nrt_cache_set = []              # the NRT's object code is kept beside the first kernel's cache
+
     def load_overload(self, sig, target_context):
         blocked = _BLAS_MODULE not in sys.modules
         if blocked:
             sys.modules[_BLAS_MODULE] = None          # "import scipy.linalg.cython_blas" -> ImportError
         try:
+            if not nrt_cache_set and getattr(self, "_cache_path", None):
+                nrt_cache_set.append(_lazy_libraries.nrt_object_cache(self._cache_path))
             rtsys.initialize(target_context)
             cres = self._load_overload(sig, target_context)
         except Exception:  # noqa: BLE001 - anything unexpected: the normal path, registries and all
             if blocked:
                 _unblock()
                 blocked = False
-            gc.enable()
+            _before_compile()
             return original(self, sig, target_context)
         finally:
             if blocked:
                 _unblock()
         if cres is None:
-            gc.enable()                                 # a cache miss: Numba compiles next
+            _before_compile()                           # a cache miss: Numba compiles next
         return cres
 
     def _unblock():
@@ -173,5 +212,33 @@ def fast_cache_loads() -> bool:
 
     cache_cls.load_overload = load_overload
     _lazy_enable_caching()
+    _defer_entry_points(caching.NullCache)
+    _lazy_libraries.install()
+    _lazy_libraries.skip_masked_array_check()
     _installed = True
     return True
+
+
+def _before_compile() -> None:
+    """Undo the deferrals before Numba compiles anything (see the module docstring)."""
+    gc.enable()
+    from numba.core import entrypoints
+    entrypoints.init_all()
+    _lazy_libraries.materialize()
+
+
+def _defer_entry_points(null_cache_cls) -> None:
+    """Dispatchers with an on-disk cache: entry points at the first compile (_before_compile)."""
+    from numba.core import dispatcher
+    cls = getattr(dispatcher, "Dispatcher", None)
+    original = getattr(cls, "_compilation_chain_init_hook", None)
+    if original is None:
+        return
+
+    def _compilation_chain_init_hook(self):
+        cache = getattr(self, "_cache", None)
+        if cache is None or isinstance(cache, null_cache_cls):
+            _before_compile()                 # no cache: this call compiles
+            original(self)
+
+    cls._compilation_chain_init_hook = _compilation_chain_init_hook
