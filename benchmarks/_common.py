@@ -375,11 +375,25 @@ def source_state() -> str:
     return f"source: {rev}" + (f" + uncommitted edits in {len(dirty.splitlines())} file(s) under src/" if dirty else "")
 
 
+def cpu_line() -> str:
+    """The CPU LLVM compiles the kernels for, and its widest vectors: frame times (and the ratio to
+    llvmpipe, which uses 256-bit vectors at most) differ between hosts with and without AVX-512."""
+    import llvmlite.binding as ll
+    try:
+        ll.initialize_native_target()
+        name = ll.get_host_cpu_name()
+        features = ll.get_host_cpu_features()
+        wide = "avx512f" if features.get("avx512f") else "avx2" if features.get("avx2") else "no avx2"
+    except Exception:  # noqa: BLE001 - just not reported
+        return "cpu unknown"
+    return f"cpu {name} ({wide})"
+
+
 def env_line() -> str:
     import numba
     lp = os.environ.get("LP_NUM_THREADS", f"default ({os.cpu_count()})")
     return (f"python {sys.version.split()[0]}, numba {numba.__version__} ({numba.config.NUMBA_NUM_THREADS} threads, "
-            f"layer {numba.config.THREADING_LAYER}), numpy {np.__version__}, {os.cpu_count()} CPUs, "
+            f"layer {numba.config.THREADING_LAYER}), numpy {np.__version__}, {os.cpu_count()} CPUs, {cpu_line()}, "
             f"LP_NUM_THREADS={lp}; {source_state()}; load average {os.getloadavg()[0]:.1f}")
 
 
