@@ -376,8 +376,8 @@ def source_state() -> str:
 
 
 def cpu_line() -> str:
-    """The CPU LLVM compiles the kernels for, and its widest vectors: frame times (and the ratio to
-    llvmpipe, which uses 256-bit vectors at most) differ between hosts with and without AVX-512."""
+    """The CPU LLVM compiles the kernels for, and its widest vectors (AVX-512 or AVX2): the kernels are
+    compiled for the host, so frame times and the ratios to llvmpipe are only comparable on one kind."""
     import llvmlite.binding as ll
     try:
         ll.initialize_native_target()
