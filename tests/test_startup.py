@@ -4,8 +4,9 @@
   without importing scipy.linalg, and writes the same pixels as shadelab.render;
 - a kernel's on-disk cache is set up when it is first used, not when its module is imported;
 - code compiled after such a quick load (a cold cache, BLAS, np.convolve's lazy BLAS check, a
-  function that inlines a quickly loaded kernel) is still right, and loads again from the cache
-  the quick way; the garbage collector is off only while nothing compiles;
+  function that inlines a quickly loaded kernel, one compiled eagerly from a signature) is
+  still right, and loads again from the cache the quick way; the garbage collector is off
+  only while nothing compiles;
 - a quick load parses no bitcode, imports neither the Numba modules behind its environments
   nor numpy.ma, SciPy, PyYAML or importlib.metadata, and takes the NRT from its cache file;
 - a cache file written after a quick load holds nothing of shadelab's (no patched function
@@ -157,6 +158,21 @@ print(json.dumps({"caches": [lazy, type(kmod.blas._cache).__name__], "gc": [gc_a
 """
 
 
+EAGER = """
+import gc, json, sys
+sys.path.insert(0, sys.argv[1])
+from shadelab._startup import fast_cache_loads
+assert fast_cache_loads()
+import kmod
+from numba import njit
+kmod.ramp(5)
+before = gc.isenabled()
+g = njit("float64(int64)")(lambda n: kmod.ramp(n)[1] * 2.0)
+from shadelab import _lazy_libraries
+print(json.dumps({"gc": [before, gc.isenabled()], "g": g(5), "stand_ins_left": len(_lazy_libraries._stand_in_envs)}))
+"""
+
+
 def test_compiling_after_a_quick_load_still_works_and_caches(tmp_path):
     (tmp_path / "kmod.py").write_text(KERNELS)
     warm = "import sys; sys.path.insert(0, sys.argv[1]); import kmod; kmod.ramp(3); print('{}')"
@@ -186,6 +202,8 @@ def test_compiling_after_a_quick_load_still_works_and_caches(tmp_path):
     assert second["hits"]["blas"] >= 1 and second["gc"] == [False, True]     # `twice` compiles
     third = _run(QUICK.replace("t = kmod.twice(5)", "t = 24.0"), tmp_path, cwd=tmp_path)   # no `twice`
     assert third["gc"] == [False, False] and third["parsed"] == [0, 0]       # nothing compiled at all
+    eager = _run(EAGER, tmp_path, cwd=tmp_path)     # njit("signature") compiles at once, not on a call
+    assert eager == {"gc": [False, True], "g": 20.0, "stand_ins_left": 0}
 
 
 def test_elf_symbols_are_the_defined_symbols_numba_lists():

@@ -53,7 +53,8 @@ fast_cache_loads() changes these things, in this process only:
   from a file beside the first kernel's cache instead of compiled; typeof(ndarray) does not
   import numpy.ma (see that module).
 
-Before Numba compiles anything in this process (a cache miss, or a kernel without a cache),
+Before Numba compiles anything in this process (a cache miss, or a kernel without a cache,
+compiled on its first call or eagerly from a signature),
 _before_compile() undoes the deferrals: the garbage collector is on again, the extension
 entry points are loaded, deferred modules are parsed and stand-in environments filled.
 
@@ -228,17 +229,29 @@ def _before_compile() -> None:
 
 
 def _defer_entry_points(null_cache_cls) -> None:
-    """Dispatchers with an on-disk cache: entry points at the first compile (_before_compile)."""
+    """Dispatchers with an on-disk cache: entry points at the first compile (_before_compile).
+    Dispatchers without one call _before_compile before they compile, lazily or eagerly
+    (njit("signature") calls Dispatcher.compile directly)."""
     from numba.core import dispatcher
     cls = getattr(dispatcher, "Dispatcher", None)
     original = getattr(cls, "_compilation_chain_init_hook", None)
-    if original is None:
+    original_compile = getattr(cls, "compile", None)
+    if original is None or original_compile is None:
         return
 
-    def _compilation_chain_init_hook(self):
+    def uncached(self):
         cache = getattr(self, "_cache", None)
-        if cache is None or isinstance(cache, null_cache_cls):
+        return cache is None or isinstance(cache, null_cache_cls)
+
+    def _compilation_chain_init_hook(self):
+        if uncached(self):
             _before_compile()                 # no cache: this call compiles
             original(self)
 
+    def compile(self, sig):
+        if uncached(self):
+            _before_compile()
+        return original_compile(self, sig)
+
     cls._compilation_chain_init_hook = _compilation_chain_init_hook
+    cls.compile = compile
