@@ -198,7 +198,8 @@ def test_compiling_after_a_quick_load_still_works_and_caches(tmp_path):
     assert not first["nrt_from_file"] and second["nrt_from_file"]   # written by the first, read by the second
     assert list(tmp_path.glob("__pycache__/numba-nrt-*.nbo"))
     written = list(tmp_path.glob("__pycache__/kmod.blas-*.nbc"))        # compiled after a quick load
-    assert written and not any(b"shadelab" in f.read_bytes() for f in written)   # no patch pickled in
+    patched = (b"shadelab._lazy_libraries", b"shadelab._startup", b"_stand_in_envs")   # a patch pickled by value
+    assert written and not any(m in f.read_bytes() for f in written for m in patched)
     assert second["hits"]["blas"] >= 1 and second["gc"] == [False, True]     # `twice` compiles
     third = _run(QUICK.replace("t = kmod.twice(5)", "t = 24.0"), tmp_path, cwd=tmp_path)   # no `twice`
     assert third["gc"] == [False, False] and third["parsed"] == [0, 0]       # nothing compiled at all
