@@ -10,8 +10,10 @@ Phong pixels are lit in batches (lighting.shade_batch: one pass per step over up
 BATCH pixels of one object and material, which LLVM vectorizes); materials with a
 normal map and tangent-space lighting take phong_pixel one pixel at a time.  Positions
 and normals (Phong) and plain Gouraud colours are interpolated through per-triangle planes
-(raster.kernels.bary_planes), set up once per run of a triangle's pixels, with the
-divisions and square roots in straight loops of their own.
+(raster.kernels.bary_planes), set up once per run of a triangle's pixels.  For Phong the
+divisions and square roots run in straight loops of their own, ahead of the batched
+lighting; plain Gouraud colours are interpolated and written in one loop (through a
+buffer they were 10-25 % slower).
 """
 from __future__ import annotations
 
@@ -210,25 +212,45 @@ def _gouraud_tile(lit, count, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces
     """gouraud_pixel at the tile entries lit[:, :count], BATCH at a time.  Without textures and
     two-sided lighting (plain_colors has rows) the three parts are interpolated summed:
     plain_colors (V, 3) = emission + ambient_diffuse + specular per vertex, which is the same
-    model (it is linear) in a third of the work; the sums round differently by ~1e-16."""
+    model (it is linear) in a third of the work; the sums round differently by ~1e-16
+    (_plain_gouraud: one loop, no batches)."""
+    if plain_colors.shape[0] > 0:
+        _plain_gouraud(lit, count, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, plain_colors, final, width,
+                       color_px)
+        return
     buf = np.empty((_TMP + 4, BATCH + PAD))
-    plain = plain_colors.shape[0] > 0
-    col = plain_colors
     for c0 in range(0, count, BATCH):
         m = min(BATCH, count - c0)
-        if plain:
-            _interp_planes(m, lit, c0, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, col, col, False,
-                           face_front, False)              # (into rows _POS: the colours)
-        else:
-            _batch_bary(m, lit, c0, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary)
-            for q in range(m):
-                buf[_OUT, q], buf[_OUT + 1, q], buf[_OUT + 2, q] = gouraud_pixel(
-                    lit[2, c0 + q], buf[_TMP, q], buf[_TMP + 1, q], buf[_TMP + 2, q], faces, uv, face_mat, face_front,
-                    materials, front_colors, back_colors, two_sided, tex_data, tex_info)
-        row = _POS if plain else _OUT
+        _batch_bary(m, lit, c0, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary)
+        for q in range(m):
+            buf[_OUT, q], buf[_OUT + 1, q], buf[_OUT + 2, q] = gouraud_pixel(
+                lit[2, c0 + q], buf[_TMP, q], buf[_TMP + 1, q], buf[_TMP + 2, q], faces, uv, face_mat, face_front,
+                materials, front_colors, back_colors, two_sided, tex_data, tex_info)
         for q in range(m):
             tx, ty = tile_pixel(lit[0, c0 + q])
-            _put(color_px, (y_lo + ty) * width + x_lo + tx, buf[row, q], buf[row + 1, q], buf[row + 2, q], final)
+            _put(color_px, (y_lo + ty) * width + x_lo + tx, buf[_OUT, q], buf[_OUT + 1, q], buf[_OUT + 2, q], final)
+
+
+@njit(cache=True, inline="always")
+def _plain_gouraud(lit, count, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, col, final, width, color_px):
+    """Plain Gouraud colours col (V, 3) at the tile entries lit[:, :count], interpolated and written in
+    one loop: the same expressions as _interp_planes (the same bits), without its buffer."""
+    t = lit[1, 0]
+    f = lit[2, 0]
+    pl = bary_planes(xy, invw, clip_index, clip_bary, t)
+    pa = _planes3(pl, col, faces[f, 0], faces[f, 1], faces[f, 2])
+    for e in range(count):
+        if lit[1, e] != t:
+            t = lit[1, e]
+            f = lit[2, e]
+            pl = bary_planes(xy, invw, clip_index, clip_bary, t)
+            pa = _planes3(pl, col, faces[f, 0], faces[f, 1], faces[f, 2])
+        tx, ty = tile_pixel(lit[0, e])
+        u = (x_lo + tx) * SUBPIXEL + HALF - pl[0]
+        v = (y_lo + ty) * SUBPIXEL + HALF - pl[1]
+        r = 1.0 / (pl[2] + pl[3] * u + pl[4] * v)
+        _put(color_px, (y_lo + ty) * width + x_lo + tx, (pa[0] + pa[1] * u + pa[2] * v) * r,
+             (pa[3] + pa[4] * u + pa[5] * v) * r, (pa[6] + pa[7] * u + pa[8] * v) * r, final)
 
 
 @njit(cache=True, inline="always")
@@ -238,8 +260,8 @@ def _gather(m, idx, off, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces
     as phong_pixel and shade_surface compute them: through per-triangle planes (_interp_planes)
     without a diffuse map, else from the barycentrics."""
     if dmap < 0:
-        _interp_planes(m, idx, off, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, p, n, True,
-                       face_front, two_sided)
+        _interp_planes(m, idx, off, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, p, n, face_front,
+                       two_sided)
         _unit_normals(m, buf)
         for q in range(m):
             buf[_TEX, q] = buf[_TEX + 1, q] = buf[_TEX + 2, q] = 1.0
@@ -282,10 +304,10 @@ def _planes3(pl, a, i0, i1, i2):
 
 
 @njit(cache=True, inline="always")
-def _interp_planes(m, idx, off, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, a, b, with_b, face_front,
+def _interp_planes(m, idx, off, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, a, b, face_front,
                    two_sided):
     """Perspective-correct interpolation of the 3-channel vertex attributes a (into buf[_POS:_POS + 3])
-    and, with_b, b (into buf[_NRM:_NRM + 3]) at the entries idx[:, off:off + m], through planes
+    and b (into buf[_NRM:_NRM + 3]) at the entries idx[:, off:off + m], through planes
     (_planes3) set up once per run of a raster triangle's pixels; buf[_TEX] = 1 on the back, 0 on
     the front.  The same interpolation as through the barycentrics (it rounds differently, ~1e-16);
     the divisions are a straight second loop, which LLVM vectorizes."""
@@ -293,7 +315,7 @@ def _interp_planes(m, idx, off, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary
     f = idx[2, off]
     pl = bary_planes(xy, invw, clip_index, clip_bary, t)
     pa = _planes3(pl, a, faces[f, 0], faces[f, 1], faces[f, 2])
-    pb = _planes3(pl, b, faces[f, 0], faces[f, 1], faces[f, 2]) if with_b else pa
+    pb = _planes3(pl, b, faces[f, 0], faces[f, 1], faces[f, 2])
     back = two_sided and not face_front[f]
     for q in range(m):
         if idx[1, off + q] != t:
@@ -301,8 +323,7 @@ def _interp_planes(m, idx, off, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary
             f = idx[2, off + q]
             pl = bary_planes(xy, invw, clip_index, clip_bary, t)
             pa = _planes3(pl, a, faces[f, 0], faces[f, 1], faces[f, 2])
-            if with_b:
-                pb = _planes3(pl, b, faces[f, 0], faces[f, 1], faces[f, 2])
+            pb = _planes3(pl, b, faces[f, 0], faces[f, 1], faces[f, 2])
             back = two_sided and not face_front[f]
         tx, ty = tile_pixel(idx[0, off + q])
         u = (x_lo + tx) * SUBPIXEL + HALF - pl[0]
@@ -311,17 +332,14 @@ def _interp_planes(m, idx, off, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary
         buf[_POS, q] = pa[0] + pa[1] * u + pa[2] * v
         buf[_POS + 1, q] = pa[3] + pa[4] * u + pa[5] * v
         buf[_POS + 2, q] = pa[6] + pa[7] * u + pa[8] * v
-        if with_b:
-            buf[_NRM, q] = pb[0] + pb[1] * u + pb[2] * v
-            buf[_NRM + 1, q] = pb[3] + pb[4] * u + pb[5] * v
-            buf[_NRM + 2, q] = pb[6] + pb[7] * u + pb[8] * v
+        buf[_NRM, q] = pb[0] + pb[1] * u + pb[2] * v
+        buf[_NRM + 1, q] = pb[3] + pb[4] * u + pb[5] * v
+        buf[_NRM + 2, q] = pb[6] + pb[7] * u + pb[8] * v
         buf[_TEX, q] = 1.0 if back else 0.0
     for q in range(m):
         r = 1.0 / buf[_TMP, q]
         buf[_POS, q], buf[_POS + 1, q], buf[_POS + 2, q] = buf[_POS, q] * r, buf[_POS + 1, q] * r, buf[_POS + 2, q] * r
-        if with_b:
-            buf[_NRM, q], buf[_NRM + 1, q], buf[_NRM + 2, q] = (buf[_NRM, q] * r, buf[_NRM + 1, q] * r,
-                                                                buf[_NRM + 2, q] * r)
+        buf[_NRM, q], buf[_NRM + 1, q], buf[_NRM + 2, q] = buf[_NRM, q] * r, buf[_NRM + 1, q] * r, buf[_NRM + 2, q] * r
 
 
 @njit(cache=True, inline="always")
