@@ -28,6 +28,32 @@ def test_fast_matches_reference_on_random_triangles(seed, size):
     assert (a.face >= 0).sum() > 0
 
 
+def test_tile_lists_are_in_increasing_triangle_order():
+    # the depth test keeps a winner as max(tri, t) (kernels._raster_tile): exact only because
+    # every tile's list is strictly increasing in t, clipped faces' extra triangles included
+    from shadelab.raster.kernels import setup_and_bin
+    from shadelab.workspace import fresh
+    rng = np.random.default_rng(7)
+    clip, faces = _random_clip(rng, 300, near_cross=True)
+    xy, z, invw, face, ci, cb, bounds, starts, items, tiles_x, order = setup_and_bin(clip, faces, 100, 70, fresh())
+    assert (ci >= 0).any()
+    for k in range(len(starts) - 1):
+        lst = items[starts[k]:starts[k + 1]]
+        assert np.all(np.diff(lst) > 0)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_heavy_overdraw_matches_reference(seed):
+    # hundreds of large triangles over one small frame: every pixel is won and lost many times
+    rng = np.random.default_rng(100 + seed)
+    clip, faces = _random_clip(rng, 400, spread=1.2)
+    a = rasterize(clip, faces, 48, 40)
+    b = rasterize_reference(clip, faces, 48, 40)
+    assert np.array_equal(a.face, b.face)
+    assert np.allclose(a.depth, b.depth, atol=1e-6)
+    assert (a.face >= 0).mean() > 0.5
+
+
 def test_shared_edges_claim_each_pixel_once():
     # a fan of triangles around a pixel centre, vertices on pixel centres: every pixel inside exactly once
     W = H = 32

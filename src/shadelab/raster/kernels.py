@@ -130,7 +130,7 @@ def tile_pixel(j):
 
 @njit(cache=True, inline="always")
 def _raster_tile(xy, z, bounds, items, start, end, x_lo, y_lo, x_hi, y_hi, depth, tri):
-    """Depth-test items[start:end] (raster triangles, in order) into one tile's buffers.
+    """Depth-test items[start:end] (raster triangles, in increasing order) into one tile's buffers.
 
     Edge functions are exact (coordinates are whole subpixels, products < 2**53), so the
     block path and the pixel-by-pixel path give the same bits; strict < keeps the first
@@ -178,6 +178,10 @@ def _raster_tile(xy, z, bounds, items, start, end, x_lo, y_lo, x_hi, y_hi, depth
             off[0, q] = _LANE_X[q] * d0 + _LANE_Y[q] * e0
             off[1, q] = _LANE_X[q] * d1 + _LANE_Y[q] * e1
             off[2, q] = _LANE_X[q] * d2 + _LANE_Y[q] * e2
+        # each edge function's largest step within a block: a block whose best lane is outside is skipped
+        mx0 = max(0.0, (BW - 1) * d0) + max(0.0, (BH - 1) * e0)
+        mx1 = max(0.0, (BW - 1) * d1) + max(0.0, (BH - 1) * e1)
+        mx2 = max(0.0, (BW - 1) * d2) + max(0.0, (BH - 1) * e2)
         for bj in range((y0 - y_lo) // BH, (y1 - y_lo) // BH + 1):
             for bi in range((x0 - x_lo) // BW, (x1 - x_lo) // BW + 1):
                 px = (x_lo + bi * BW) * SUBPIXEL + HALF
@@ -185,6 +189,8 @@ def _raster_tile(xy, z, bounds, items, start, end, x_lo, y_lo, x_hi, y_hi, depth
                 w0b = edge(bx, by, cx, cy, px, py)
                 w1b = edge(cx, cy, ax, ay, px, py)
                 w2b = edge(ax, ay, bx, by, px, py)
+                if (w0b + mx0 <= m0) | (w1b + mx1 <= m1) | (w2b + mx2 <= m2):
+                    continue
                 blk = np.uint64((bj * BLOCKS_X + bi) * BLOCK)   # unsigned: no wraparound test, vectorizes
                 for q in range(BLOCK):
                     w0 = w0b + off[0, q]
@@ -194,8 +200,11 @@ def _raster_tile(xy, z, bounds, items, start, end, x_lo, y_lo, x_hi, y_hi, depth
                     k = blk + np.uint64(q)
                     dk = depth[k]
                     hit = (w0 > m0) & (w1 > m1) & (w2 > m2) & (zz < dk)
-                    depth[k] = zz if hit else dk
-                    tri[k] = tt if hit else tri[k]
+                    # = (tt if hit else tri[k], zz if hit else dk), written without a select of the
+                    # loaded value, which LLVM turns into masked stores (slow on AMD: ~35 % of the
+                    # raster); max is exact because a tile's triangles come in increasing t
+                    tri[k] = max(tri[k], tt if hit else np.int32(-1))
+                    depth[k] = min(zz if hit else np.inf, dk)
 
 
 @njit(cache=True, inline="always")
