@@ -12,8 +12,8 @@ normal map and tangent-space lighting take phong_pixel one pixel at a time.  Pos
 and normals (Phong) and plain Gouraud colours are interpolated through per-triangle planes
 (raster.kernels.bary_planes), set up once per run of a triangle's pixels.  For Phong the
 divisions and square roots run in straight loops of their own, ahead of the batched
-lighting; plain Gouraud colours are interpolated and written in one loop (through a
-buffer they were 10-25 % slower).
+lighting; plain Gouraud colours are interpolated and written in the tile's pixel loop
+itself (through the entry list and a buffer they were 10-30 % slower).
 """
 from __future__ import annotations
 
@@ -43,7 +43,11 @@ def render_tiles(xy, z, invw, face, clip_index, clip_bary, bounds, starts, items
     in the order prange hands them out (raster.kernels.tile_order).
 
     final: write clamped pixels into out_color (H, W, 3) with the background where empty
-    (one sample per pixel); else write raw sample colours and out_face (H, W) for resolve.
+    (one sample per pixel; out_face is not written); else write raw sample colours and
+    out_face (H, W) for resolve.
+    Plain Gouraud (no texture, one-sided) is interpolated summed: plain_colors (V, 3) =
+    emission + ambient_diffuse + specular per vertex, the same model (it is linear) in a third
+    of the work; the sums round differently by ~1e-16.
     The parallel loop only hands out tiles (the work is in _render_tile: keeps Numba's
     parallel passes off the big inlined code).
     """
@@ -83,8 +87,10 @@ def _render_tile(k, xy, z, invw, face, clip_index, clip_bary, bounds, starts, it
     bg0 = min(max(background[0], 0.0), 1.0)
     bg1 = min(max(background[1], 0.0), 1.0)
     bg2 = min(max(background[2], 0.0), 1.0)
+    plain = plain_colors.shape[0] > 0          # plain Gouraud: coloured here, pixel by pixel
     lit = np.empty((3, TILE * TILE + PAD), np.int64)   # Gouraud, Phong: covered tile entries, raster triangle, face
     count = 0
+    t_planes, pl, pa = -1, _NO_PLANES, _NO_COLOR_PLANES
     for blk in range(TILE * TILE // BLOCK):      # block rows: up to BW pixels side by side
         bx, by = x_lo + (blk % BLOCKS_X) * BW, y_lo + (blk // BLOCKS_X) * BH
         if (bx > x_hi) | (by > y_hi):
@@ -97,12 +103,23 @@ def _render_tile(k, xy, z, invw, face, clip_index, clip_bary, bounds, starts, it
                 t = tri[j0 + i]
                 covered = t >= 0
                 f = face[max(t, 0)]
-                o = np.uint64(o0 + i)
-                face_px[o] = f if covered else -1
+                if not final:                   # the face ids are for resolve only
+                    face_px[np.uint64(o0 + i)] = f if covered else -1
                 if mode == FLAT:
                     if final or covered:        # (the background is already in [0, 1])
                         _put(color_px, o0 + i, face_colors[f, 0] if covered else bg0,
                              face_colors[f, 1] if covered else bg1, face_colors[f, 2] if covered else bg2, final)
+                elif plain:
+                    if not covered:
+                        if final:
+                            _put(color_px, o0 + i, bg0, bg1, bg2, final)
+                        continue
+                    if t != t_planes:           # a new run of a triangle's pixels
+                        t_planes = t
+                        pl = bary_planes(xy, invw, clip_index, clip_bary, t)
+                        pa = _planes3(pl, plain_colors, faces[f, 0], faces[f, 1], faces[f, 2])
+                    cr, cg, cb = _plane_color(pl, pa, bx + i, by + r)
+                    _put(color_px, o0 + i, cr, cg, cb, final)
                 else:
                     if final and not covered:
                         _put(color_px, o0 + i, bg0, bg1, bg2, final)
@@ -110,8 +127,7 @@ def _render_tile(k, xy, z, invw, face, clip_index, clip_bary, bounds, starts, it
                     count += 1 if covered else 0
     if count > 0 and mode == GOURAUD:
         _gouraud_tile(lit, count, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, uv, face_mat, face_front,
-                      materials, front_colors, back_colors, plain_colors, two_sided, tex_data, tex_info, final,
-                      width, color_px)
+                      materials, front_colors, back_colors, two_sided, tex_data, tex_info, final, width, color_px)
     elif count > 0:
         _phong_tile(lit, count, x_lo, y_lo, xy, invw, face, clip_index, clip_bary, faces, p, n, tan, uv,
                     face_obj, face_mat, face_front, materials, lights, views, dist_scale, params, tex_data,
@@ -207,17 +223,9 @@ def _batch_bary(m, idx, off, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary):
 
 @njit(cache=True, inline="always")
 def _gouraud_tile(lit, count, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, uv, face_mat, face_front,
-                  materials, front_colors, back_colors, plain_colors, two_sided, tex_data, tex_info, final, width,
-                  color_px):
-    """gouraud_pixel at the tile entries lit[:, :count], BATCH at a time.  Without textures and
-    two-sided lighting (plain_colors has rows) the three parts are interpolated summed:
-    plain_colors (V, 3) = emission + ambient_diffuse + specular per vertex, which is the same
-    model (it is linear) in a third of the work; the sums round differently by ~1e-16
-    (_plain_gouraud: one loop, no batches)."""
-    if plain_colors.shape[0] > 0:
-        _plain_gouraud(lit, count, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, plain_colors, final, width,
-                       color_px)
-        return
+                  materials, front_colors, back_colors, two_sided, tex_data, tex_info, final, width, color_px):
+    """gouraud_pixel at the tile entries lit[:, :count], BATCH at a time (textures or two-sided
+    lighting; plain Gouraud is coloured in _render_tile's pixel loop)."""
     buf = np.empty((_TMP + 4, BATCH + PAD))
     for c0 in range(0, count, BATCH):
         m = min(BATCH, count - c0)
@@ -231,26 +239,18 @@ def _gouraud_tile(lit, count, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces
             _put(color_px, (y_lo + ty) * width + x_lo + tx, buf[_OUT, q], buf[_OUT + 1, q], buf[_OUT + 2, q], final)
 
 
+_NO_PLANES = (0.0,) * 14         # typed stand-ins before a tile's first plain Gouraud run
+_NO_COLOR_PLANES = (0.0,) * 9
+
+
 @njit(cache=True, inline="always")
-def _plain_gouraud(lit, count, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, col, final, width, color_px):
-    """Plain Gouraud colours col (V, 3) at the tile entries lit[:, :count], interpolated and written in
-    one loop: the same expressions as _interp_planes (the same bits), without its buffer."""
-    t = lit[1, 0]
-    f = lit[2, 0]
-    pl = bary_planes(xy, invw, clip_index, clip_bary, t)
-    pa = _planes3(pl, col, faces[f, 0], faces[f, 1], faces[f, 2])
-    for e in range(count):
-        if lit[1, e] != t:
-            t = lit[1, e]
-            f = lit[2, e]
-            pl = bary_planes(xy, invw, clip_index, clip_bary, t)
-            pa = _planes3(pl, col, faces[f, 0], faces[f, 1], faces[f, 2])
-        tx, ty = tile_pixel(lit[0, e])
-        u = (x_lo + tx) * SUBPIXEL + HALF - pl[0]
-        v = (y_lo + ty) * SUBPIXEL + HALF - pl[1]
-        r = 1.0 / (pl[2] + pl[3] * u + pl[4] * v)
-        _put(color_px, (y_lo + ty) * width + x_lo + tx, (pa[0] + pa[1] * u + pa[2] * v) * r,
-             (pa[3] + pa[4] * u + pa[5] * v) * r, (pa[6] + pa[7] * u + pa[8] * v) * r, final)
+def _plane_color(pl, pa, x, y):
+    """The colour at pixel (x, y) of bary_planes pl and _planes3 colour planes pa: the same
+    expressions as _interp_planes (the same bits)."""
+    u = x * SUBPIXEL + HALF - pl[0]
+    v = y * SUBPIXEL + HALF - pl[1]
+    r = 1.0 / (pl[2] + pl[3] * u + pl[4] * v)
+    return (pa[0] + pa[1] * u + pa[2] * v) * r, (pa[3] + pa[4] * u + pa[5] * v) * r, (pa[6] + pa[7] * u + pa[8] * v) * r
 
 
 @njit(cache=True, inline="always")
