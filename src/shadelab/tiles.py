@@ -12,8 +12,10 @@ normal map and tangent-space lighting take phong_pixel one pixel at a time.  Pos
 and normals (Phong) and plain Gouraud colours are interpolated through per-triangle planes
 (raster.kernels.bary_planes), set up once per run of a triangle's pixels.  For Phong the
 divisions and square roots run in straight loops of their own, ahead of the batched
-lighting; plain Gouraud colours are interpolated and written in the tile's pixel loop
-itself (through the entry list and a buffer they were 10-30 % slower).
+lighting.  Two common cases skip the tile's list of covered entries: plain Gouraud colours
+are interpolated and written in the tile's pixel loop itself, and when all of a tile's
+triangles share one plain material without a diffuse map, the pixel loop interpolates
+Phong's positions and normals straight into the batch buffer (10-30 % faster tiles).
 """
 from __future__ import annotations
 
@@ -88,9 +90,13 @@ def _render_tile(k, xy, z, invw, face, clip_index, clip_bary, bounds, starts, it
     bg1 = min(max(background[1], 0.0), 1.0)
     bg2 = min(max(background[2], 0.0), 1.0)
     plain = plain_colors.shape[0] > 0          # plain Gouraud: coloured here, pixel by pixel
+    # plain Phong of one object and material: interpolated here into the batch buffer
+    fused, obj, mi = _one_plain_material(mode == PHONG, starts[k], starts[k + 1], items, face, face_obj, face_mat,
+                                         materials, tangent_space)
+    buf = np.empty((_ROWS if fused else 0, BATCH + PAD))
     lit = np.empty((3, TILE * TILE + PAD), np.int64)   # Gouraud, Phong: covered tile entries, raster triangle, face
     count = 0
-    t_planes, pl, pa = -1, _NO_PLANES, _NO_COLOR_PLANES
+    t_planes, pl, pa, pb, back = -1, _NO_PLANES, _NO_PLANES3, _NO_PLANES3, False
     for blk in range(TILE * TILE // BLOCK):      # block rows: up to BW pixels side by side
         bx, by = x_lo + (blk % BLOCKS_X) * BW, y_lo + (blk // BLOCKS_X) * BH
         if (bx > x_hi) | (by > y_hi):
@@ -120,12 +126,33 @@ def _render_tile(k, xy, z, invw, face, clip_index, clip_bary, bounds, starts, it
                         pa = _planes3(pl, plain_colors, faces[f, 0], faces[f, 1], faces[f, 2])
                     cr, cg, cb = _plane_color(pl, pa, bx + i, by + r)
                     _put(color_px, o0 + i, cr, cg, cb, final)
+                elif fused:
+                    if not covered:
+                        if final:
+                            _put(color_px, o0 + i, bg0, bg1, bg2, final)
+                        continue
+                    if t != t_planes:
+                        t_planes = t
+                        pl = bary_planes(xy, invw, clip_index, clip_bary, t)
+                        pa = _planes3(pl, p, faces[f, 0], faces[f, 1], faces[f, 2])
+                        pb = _planes3(pl, n, faces[f, 0], faces[f, 1], faces[f, 2])
+                        back = two_sided and not face_front[f]
+                    _plane_entry(buf, count, pl, pa, pb, bx + i, by + r, back)
+                    lit[0, count] = j0 + i
+                    count += 1
+                    if count == BATCH:
+                        _light_plain(count, buf, lit, x_lo, y_lo, views[obj], lights[obj], materials[mi], params,
+                                     dist_scale[obj], final, width, color_px)
+                        count = 0
                 else:
                     if final and not covered:
                         _put(color_px, o0 + i, bg0, bg1, bg2, final)
                     lit[0, count], lit[1, count], lit[2, count] = j0 + i, t, f     # kept only if covered
                     count += 1 if covered else 0
-    if count > 0 and mode == GOURAUD:
+    if count > 0 and fused:
+        _light_plain(count, buf, lit, x_lo, y_lo, views[obj], lights[obj], materials[mi], params, dist_scale[obj],
+                     final, width, color_px)
+    elif count > 0 and mode == GOURAUD:
         _gouraud_tile(lit, count, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, uv, face_mat, face_front,
                       materials, front_colors, back_colors, two_sided, tex_data, tex_info, final, width, color_px)
     elif count > 0:
@@ -239,8 +266,38 @@ def _gouraud_tile(lit, count, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces
             _put(color_px, (y_lo + ty) * width + x_lo + tx, buf[_OUT, q], buf[_OUT + 1, q], buf[_OUT + 2, q], final)
 
 
-_NO_PLANES = (0.0,) * 14         # typed stand-ins before a tile's first plain Gouraud run
-_NO_COLOR_PLANES = (0.0,) * 9
+_NO_PLANES = (0.0,) * 14         # typed stand-ins before a tile's first run of a triangle's pixels
+_NO_PLANES3 = (0.0,) * 9
+
+
+@njit(cache=True, inline="always")
+def _one_plain_material(phong, start, end, items, face, face_obj, face_mat, materials, tangent_space):
+    """(True, object, material) when phong and the raster triangles items[start:end] (a tile's) all come
+    from one object and material that is lit by shade_plain without a diffuse map (the fused Phong
+    path); else (False, 0, 0)."""
+    if not phong or start == end:
+        return False, 0, 0
+    f0 = face[items[start]]
+    obj, mi = face_obj[f0], face_mat[f0]
+    for it in range(start + 1, end):
+        f = face[items[it]]
+        if face_obj[f] != obj or face_mat[f] != mi:
+            return False, 0, 0
+    mat = materials[mi]
+    if not uses_plain(mat, tangent_space) or mat[DIFFUSE_MAP] >= 0:
+        return False, 0, 0
+    return True, obj, mi
+
+
+@njit(cache=True, inline="always")
+def _light_plain(m, buf, ent, x_lo, y_lo, view, lights, mat, params, dist_scale, final, width, color_px):
+    """Light and write the m entries that _plane_entry wrote into buf (tile entries in ent[0, :m]):
+    _gather's path without a diffuse map, from the divisions on."""
+    _divide_planes(m, buf)
+    _unit_normals(m, buf)
+    for q in range(m):
+        buf[_TEX, q] = buf[_TEX + 1, q] = buf[_TEX + 2, q] = 1.0
+    _light_batch(m, buf, ent, 0, x_lo, y_lo, view, lights, mat, params, dist_scale, final, width, color_px)
 
 
 @njit(cache=True, inline="always")
@@ -326,16 +383,30 @@ def _interp_planes(m, idx, off, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary
             pb = _planes3(pl, b, faces[f, 0], faces[f, 1], faces[f, 2])
             back = two_sided and not face_front[f]
         tx, ty = tile_pixel(idx[0, off + q])
-        u = (x_lo + tx) * SUBPIXEL + HALF - pl[0]
-        v = (y_lo + ty) * SUBPIXEL + HALF - pl[1]
-        buf[_TMP, q] = pl[2] + pl[3] * u + pl[4] * v
-        buf[_POS, q] = pa[0] + pa[1] * u + pa[2] * v
-        buf[_POS + 1, q] = pa[3] + pa[4] * u + pa[5] * v
-        buf[_POS + 2, q] = pa[6] + pa[7] * u + pa[8] * v
-        buf[_NRM, q] = pb[0] + pb[1] * u + pb[2] * v
-        buf[_NRM + 1, q] = pb[3] + pb[4] * u + pb[5] * v
-        buf[_NRM + 2, q] = pb[6] + pb[7] * u + pb[8] * v
-        buf[_TEX, q] = 1.0 if back else 0.0
+        _plane_entry(buf, q, pl, pa, pb, x_lo + tx, y_lo + ty, back)
+    _divide_planes(m, buf)
+
+
+@njit(cache=True, inline="always")
+def _plane_entry(buf, q, pl, pa, pb, x, y, back):
+    """Entry q of buf: the numerators of planes pa (into _POS) and pb (into _NRM) and their
+    denominator (into _TMP) at pixel (x, y), and the back flag (into _TEX)."""
+    u = x * SUBPIXEL + HALF - pl[0]
+    v = y * SUBPIXEL + HALF - pl[1]
+    buf[_TMP, q] = pl[2] + pl[3] * u + pl[4] * v
+    buf[_POS, q] = pa[0] + pa[1] * u + pa[2] * v
+    buf[_POS + 1, q] = pa[3] + pa[4] * u + pa[5] * v
+    buf[_POS + 2, q] = pa[6] + pa[7] * u + pa[8] * v
+    buf[_NRM, q] = pb[0] + pb[1] * u + pb[2] * v
+    buf[_NRM + 1, q] = pb[3] + pb[4] * u + pb[5] * v
+    buf[_NRM + 2, q] = pb[6] + pb[7] * u + pb[8] * v
+    buf[_TEX, q] = 1.0 if back else 0.0
+
+
+@njit(cache=True, inline="always")
+def _divide_planes(m, buf):
+    """buf[_POS:_TEX, :m] /= buf[_TMP, :m] (_plane_entry's numerators by their denominator): a straight
+    loop, which LLVM vectorizes."""
     for q in range(m):
         r = 1.0 / buf[_TMP, q]
         buf[_POS, q], buf[_POS + 1, q], buf[_POS + 2, q] = buf[_POS, q] * r, buf[_POS + 1, q] * r, buf[_POS + 2, q] * r
