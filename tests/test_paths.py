@@ -35,3 +35,25 @@ def test_fused_equals_fragments_equals_reference(shading, samples, cull, two_sid
     np.testing.assert_allclose(fused, staged, atol=1e-6)
     assert np.array_equal(fused == sc.image.background[0], staged == sc.image.background[0])
     np.testing.assert_allclose(fused, ref, atol=2e-5)
+
+
+@pytest.mark.parametrize("two_sided", [False, True])
+def test_fused_phong_tiles_equal_the_general_path_bit_for_bit(two_sided):
+    # one object: every tile takes the fused plain-Phong path (tiles._one_plain_material); the same
+    # torus split into two objects (odd and even faces): every tile mixes them and takes
+    # _phong_tile (entry list, regrouped by object).  Same pixels, bit for bit.
+    from shadelab import Mesh
+    from shadelab.mesh import torus
+    t = torus(0.7, 0.3, 12, 24)
+    mat = Material(specular=(0.6, 0.6, 0.6), shininess=25)
+    common = dict(rotate=(70, 10, 0), material=mat)
+    whole = (Object(mesh=t, **common),)
+    halves = tuple(Object(mesh=Mesh(t.positions, t.faces[k::2], t.normals, t.uvs), **common) for k in (0, 1))
+    shots = []
+    for objs in (whole, halves):
+        sc = Scene(objects=objs, lights=LIGHTS, camera=Camera(eye=(0.3, 0.8, 2.6)),
+                   image=ImageSettings(width=80, height=72, background=(0.1, 0.2, 0.3)),
+                   render=RenderSettings(shading="phong", two_sided=two_sided))
+        shots.append(render(sc))
+    assert (shots[0] != np.float32(0.1)).any() and shots[0].max() > 0.3
+    assert np.array_equal(shots[0].view(np.uint32), shots[1].view(np.uint32))
