@@ -39,8 +39,8 @@ def test_fused_equals_fragments_equals_reference(shading, samples, cull, two_sid
 
 @pytest.mark.parametrize("two_sided", [False, True])
 def test_fused_phong_tiles_equal_the_general_path_bit_for_bit(two_sided):
-    # one object: every tile takes the fused plain-Phong path (tiles._one_plain_material); the same
-    # torus split into two objects (odd and even faces): every tile mixes them and takes
+    # one object: every tile takes the fused plain-Phong path (tiles._plain_phong_pixels); the same
+    # torus split into two objects (odd and even faces): every tile mixes them, so leaves it and takes
     # _phong_tile (entry list, regrouped by object).  Same pixels, bit for bit.
     from shadelab import Mesh
     from shadelab.mesh import torus

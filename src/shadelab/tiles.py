@@ -14,8 +14,8 @@ and normals (Phong) and plain Gouraud colours are interpolated through per-trian
 divisions and square roots run in straight loops of their own, ahead of the batched
 lighting.  Two common cases skip the tile's list of covered entries: plain Gouraud colours
 are interpolated and written in the tile's pixel loop itself, and when all of a tile's
-triangles share one plain material without a diffuse map, the pixel loop interpolates
-Phong's positions and normals straight into the batch buffer (10-30 % faster tiles).
+pixels show one object and one plain material without a diffuse map, the pixel loop
+interpolates Phong's positions and normals straight into the batch buffer (10-30 % faster tiles).
 """
 from __future__ import annotations
 
@@ -85,80 +85,154 @@ def _render_tile(k, xy, z, invw, face, clip_index, clip_bary, bounds, starts, it
                  dist_scale, params, tex_data, tex_info, two_sided, tangent_space,
                  face_colors, front_colors, back_colors, plain_colors, background, final, width, height,
                  color_px, face_px):
+    """Rasterize tile k and colour its pixels: one pixel loop per path (each stays simple enough
+    for LLVM to keep its inner loop tight)."""
     x_lo, y_lo, x_hi, y_hi, tri, _ = rasterize_tile(k, tiles_x, width, height, xy, z, bounds, items, starts)
-    bg0 = min(max(background[0], 0.0), 1.0)
-    bg1 = min(max(background[1], 0.0), 1.0)
-    bg2 = min(max(background[2], 0.0), 1.0)
-    plain = plain_colors.shape[0] > 0          # plain Gouraud: coloured here, pixel by pixel
-    # plain Phong of one object and material: interpolated here into the batch buffer
-    fused, obj, mi = _one_plain_material(mode == PHONG, starts[k], starts[k + 1], items, face, face_obj, face_mat,
-                                         materials, tangent_space)
-    buf = np.empty((_ROWS if fused else 0, BATCH + PAD))
-    lit = np.empty((3, TILE * TILE + PAD), np.int64)   # Gouraud, Phong: covered tile entries, raster triangle, face
+    bg = (min(max(background[0], 0.0), 1.0), min(max(background[1], 0.0), 1.0), min(max(background[2], 0.0), 1.0))
+    if not final:                               # the face ids are for resolve only
+        _face_ids(tri, face, x_lo, y_lo, x_hi, y_hi, width, face_px)
+    if mode == FLAT:
+        _flat_pixels(tri, face, face_colors, bg, x_lo, y_lo, x_hi, y_hi, final, width, color_px)
+        return
+    if plain_colors.shape[0] > 0:               # plain Gouraud (render_tiles fills plain_colors only then)
+        _plain_gouraud_pixels(tri, face, xy, invw, clip_index, clip_bary, faces, plain_colors, bg, x_lo, y_lo,
+                              x_hi, y_hi, final, width, color_px)
+        return
+    if mode == PHONG and _plain_phong_pixels(tri, face, xy, invw, clip_index, clip_bary, faces, p, n, face_obj,
+                                             face_mat, face_front, two_sided, tangent_space, materials, views, lights,
+                                             params, dist_scale, bg, x_lo, y_lo, x_hi, y_hi, final, width, color_px):
+        return
+    lit = np.empty((3, TILE * TILE + PAD), np.int64)   # covered tile entries, raster triangle, face
     count = 0
-    t_planes, pl, pa, pb, back = -1, _NO_PLANES, _NO_PLANES3, _NO_PLANES3, False
-    for blk in range(TILE * TILE // BLOCK):      # block rows: up to BW pixels side by side
-        bx, by = x_lo + (blk % BLOCKS_X) * BW, y_lo + (blk // BLOCKS_X) * BH
-        if (bx > x_hi) | (by > y_hi):
-            continue
-        nx = min(BW, x_hi - bx + 1)
-        for r in range(min(BH, y_hi - by + 1)):
-            j0 = blk * BLOCK + r * BW
-            o0 = (by + r) * width + bx
+    for blk in range(TILE * TILE // BLOCK):
+        bx, by, nx, ny = _block_span(blk, x_lo, y_lo, x_hi, y_hi)
+        for r in range(ny):
+            j0, o0 = blk * BLOCK + r * BW, (by + r) * width + bx
             for i in range(nx):
                 t = tri[j0 + i]
                 covered = t >= 0
-                f = face[max(t, 0)]
-                if not final:                   # the face ids are for resolve only
-                    face_px[np.uint64(o0 + i)] = f if covered else -1
-                if mode == FLAT:
-                    if final or covered:        # (the background is already in [0, 1])
-                        _put(color_px, o0 + i, face_colors[f, 0] if covered else bg0,
-                             face_colors[f, 1] if covered else bg1, face_colors[f, 2] if covered else bg2, final)
-                elif plain:
-                    if not covered:
-                        if final:
-                            _put(color_px, o0 + i, bg0, bg1, bg2, final)
-                        continue
-                    if t != t_planes:           # a new run of a triangle's pixels
-                        t_planes = t
-                        pl = bary_planes(xy, invw, clip_index, clip_bary, t)
-                        pa = _planes3(pl, plain_colors, faces[f, 0], faces[f, 1], faces[f, 2])
-                    cr, cg, cb = _plane_color(pl, pa, bx + i, by + r)
-                    _put(color_px, o0 + i, cr, cg, cb, final)
-                elif fused:
-                    if not covered:
-                        if final:
-                            _put(color_px, o0 + i, bg0, bg1, bg2, final)
-                        continue
-                    if t != t_planes:
-                        t_planes = t
-                        pl = bary_planes(xy, invw, clip_index, clip_bary, t)
-                        pa = _planes3(pl, p, faces[f, 0], faces[f, 1], faces[f, 2])
-                        pb = _planes3(pl, n, faces[f, 0], faces[f, 1], faces[f, 2])
-                        back = two_sided and not face_front[f]
-                    _plane_entry(buf, count, pl, pa, pb, bx + i, by + r, back)
-                    lit[0, count] = j0 + i
-                    count += 1
-                    if count == BATCH:
-                        _light_plain(count, buf, lit, x_lo, y_lo, views[obj], lights[obj], materials[mi], params,
-                                     dist_scale[obj], final, width, color_px)
-                        count = 0
-                else:
-                    if final and not covered:
-                        _put(color_px, o0 + i, bg0, bg1, bg2, final)
-                    lit[0, count], lit[1, count], lit[2, count] = j0 + i, t, f     # kept only if covered
-                    count += 1 if covered else 0
-    if count > 0 and fused:
-        _light_plain(count, buf, lit, x_lo, y_lo, views[obj], lights[obj], materials[mi], params, dist_scale[obj],
-                     final, width, color_px)
-    elif count > 0 and mode == GOURAUD:
+                if final and not covered:
+                    _put(color_px, o0 + i, bg[0], bg[1], bg[2], final)
+                lit[0, count], lit[1, count], lit[2, count] = j0 + i, t, face[max(t, 0)]     # kept only if covered
+                count += 1 if covered else 0
+    if count > 0 and mode == GOURAUD:
         _gouraud_tile(lit, count, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, uv, face_mat, face_front,
                       materials, front_colors, back_colors, two_sided, tex_data, tex_info, final, width, color_px)
     elif count > 0:
         _phong_tile(lit, count, x_lo, y_lo, xy, invw, face, clip_index, clip_bary, faces, p, n, tan, uv,
                     face_obj, face_mat, face_front, materials, lights, views, dist_scale, params, tex_data,
                     tex_info, two_sided, tangent_space, final, width, color_px)
+
+
+@njit(cache=True, inline="always")
+def _block_span(blk, x_lo, y_lo, x_hi, y_hi):
+    """Block blk of the tile (x_lo, y_lo)-(x_hi, y_hi): its first pixel (bx, by) and how many of
+    its columns and rows lie in the frame (0 when none)."""
+    bx, by = x_lo + (blk % BLOCKS_X) * BW, y_lo + (blk // BLOCKS_X) * BH
+    return bx, by, max(0, min(BW, x_hi - bx + 1)), max(0, min(BH, y_hi - by + 1))
+
+
+@njit(cache=True, inline="always")
+def _face_ids(tri, face, x_lo, y_lo, x_hi, y_hi, width, face_px):
+    """The tile's face ids (-1 where empty) into the raveled face_px."""
+    for blk in range(TILE * TILE // BLOCK):
+        bx, by, nx, ny = _block_span(blk, x_lo, y_lo, x_hi, y_hi)
+        for r in range(ny):
+            j0, o0 = blk * BLOCK + r * BW, (by + r) * width + bx
+            for i in range(nx):
+                t = tri[j0 + i]
+                face_px[np.uint64(o0 + i)] = face[t] if t >= 0 else -1
+
+
+@njit(cache=True, inline="always")
+def _flat_pixels(tri, face, face_colors, bg, x_lo, y_lo, x_hi, y_hi, final, width, color_px):
+    """Flat: each covered pixel its face's colour, the background elsewhere when final."""
+    for blk in range(TILE * TILE // BLOCK):
+        bx, by, nx, ny = _block_span(blk, x_lo, y_lo, x_hi, y_hi)
+        for r in range(ny):
+            j0, o0 = blk * BLOCK + r * BW, (by + r) * width + bx
+            for i in range(nx):
+                t = tri[j0 + i]
+                covered = t >= 0
+                f = face[max(t, 0)]
+                if final or covered:        # (the background is already in [0, 1])
+                    _put(color_px, o0 + i, face_colors[f, 0] if covered else bg[0],
+                         face_colors[f, 1] if covered else bg[1], face_colors[f, 2] if covered else bg[2], final)
+
+
+@njit(cache=True, inline="always")
+def _plain_gouraud_pixels(tri, face, xy, invw, clip_index, clip_bary, faces, col, bg, x_lo, y_lo, x_hi, y_hi, final,
+                          width, color_px):
+    """Plain Gouraud colours col (V, 3) interpolated and written pixel by pixel, the planes set up once
+    per run of a triangle's pixels."""
+    t_planes, pl, pa = -1, _NO_PLANES, _NO_PLANES3
+    for blk in range(TILE * TILE // BLOCK):
+        bx, by, nx, ny = _block_span(blk, x_lo, y_lo, x_hi, y_hi)
+        for r in range(ny):
+            j0, o0 = blk * BLOCK + r * BW, (by + r) * width + bx
+            for i in range(nx):
+                t = tri[j0 + i]
+                if t < 0:
+                    if final:
+                        _put(color_px, o0 + i, bg[0], bg[1], bg[2], final)
+                    continue
+                if t != t_planes:           # a new run of a triangle's pixels
+                    t_planes = t
+                    f = face[t]
+                    pl = bary_planes(xy, invw, clip_index, clip_bary, t)
+                    pa = _planes3(pl, col, faces[f, 0], faces[f, 1], faces[f, 2])
+                cr, cg, cb = _plane_color(pl, pa, bx + i, by + r)
+                _put(color_px, o0 + i, cr, cg, cb, final)
+
+
+@njit(cache=True, inline="always")
+def _plain_phong_pixels(tri, face, xy, invw, clip_index, clip_bary, faces, p, n, face_obj, face_mat, face_front,
+                        two_sided, tangent_space, materials, views, lights, params, dist_scale, bg, x_lo, y_lo, x_hi,
+                        y_hi, final, width, color_px):
+    """Phong where the tile's covered pixels all show one object and one material that shade_plain
+    lights without a diffuse map: positions and normals interpolated pixel by pixel straight into the
+    batch buffer (_plane_entry), lit BATCH at a time (_light_plain).  Returns False, part done, at
+    the first pixel of another object or material (the caller's general path then colours every
+    pixel again, with the same bits)."""
+    buf = np.empty((_ROWS, BATCH + PAD))
+    ent = np.empty((1, BATCH), np.int64)        # the buffer's tile entries
+    count = 0
+    obj = mi = -1
+    t_planes, pl, pa, pb, back = -1, _NO_PLANES, _NO_PLANES3, _NO_PLANES3, False
+    for blk in range(TILE * TILE // BLOCK):
+        bx, by, nx, ny = _block_span(blk, x_lo, y_lo, x_hi, y_hi)
+        for r in range(ny):
+            j0, o0 = blk * BLOCK + r * BW, (by + r) * width + bx
+            for i in range(nx):
+                t = tri[j0 + i]
+                if t < 0:
+                    if final:
+                        _put(color_px, o0 + i, bg[0], bg[1], bg[2], final)
+                    continue
+                if t != t_planes:
+                    t_planes = t
+                    f = face[t]
+                    if obj < 0:                 # the tile's first covered pixel
+                        obj, mi = face_obj[f], face_mat[f]
+                        if not uses_plain(materials[mi], tangent_space) or materials[mi, DIFFUSE_MAP] >= 0:
+                            return False
+                    elif face_obj[f] != obj or face_mat[f] != mi:
+                        return False
+                    pl = bary_planes(xy, invw, clip_index, clip_bary, t)
+                    pa = _planes3(pl, p, faces[f, 0], faces[f, 1], faces[f, 2])
+                    pb = _planes3(pl, n, faces[f, 0], faces[f, 1], faces[f, 2])
+                    back = two_sided and not face_front[f]
+                _plane_entry(buf, count, pl, pa, pb, bx + i, by + r, back)
+                ent[0, count] = j0 + i
+                count += 1
+                if count == BATCH:
+                    _light_plain(count, buf, ent, x_lo, y_lo, views[obj], lights[obj], materials[mi], params,
+                                 dist_scale[obj], final, width, color_px)
+                    count = 0
+    if count > 0:
+        _light_plain(count, buf, ent, x_lo, y_lo, views[obj], lights[obj], materials[mi], params, dist_scale[obj],
+                     final, width, color_px)
+    return True
 
 
 @njit(cache=True, inline="always")
@@ -268,25 +342,6 @@ def _gouraud_tile(lit, count, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces
 
 _NO_PLANES = (0.0,) * 14         # typed stand-ins before a tile's first run of a triangle's pixels
 _NO_PLANES3 = (0.0,) * 9
-
-
-@njit(cache=True, inline="always")
-def _one_plain_material(phong, start, end, items, face, face_obj, face_mat, materials, tangent_space):
-    """(True, object, material) when phong and the raster triangles items[start:end] (a tile's) all come
-    from one object and material that is lit by shade_plain without a diffuse map (the fused Phong
-    path); else (False, 0, 0)."""
-    if not phong or start == end:
-        return False, 0, 0
-    f0 = face[items[start]]
-    obj, mi = face_obj[f0], face_mat[f0]
-    for it in range(start + 1, end):
-        f = face[items[it]]
-        if face_obj[f] != obj or face_mat[f] != mi:
-            return False, 0, 0
-    mat = materials[mi]
-    if not uses_plain(mat, tangent_space) or mat[DIFFUSE_MAP] >= 0:
-        return False, 0, 0
-    return True, obj, mi
 
 
 @njit(cache=True, inline="always")
