@@ -112,7 +112,7 @@ BLOCKS_X = TILE // BW
 _LANE_X = np.array([q % BW for q in range(BLOCK)], np.float64)
 _LANE_Y = np.array([q // BW for q in range(BLOCK)], np.float64)
 #: triangles whose clipped pixel box has at most this many pixels are tested pixel by pixel
-SMALL_BOX = 4
+SMALL_BOX = 9   # (4: 10-18 % slower rasters at 1M and at 100k 512, the same elsewhere)
 
 
 @njit(cache=True, inline="always")
