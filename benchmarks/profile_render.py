@@ -26,8 +26,9 @@ STAGES = [("shadelab.prepare", "prepare"), ("shadelab.prepare", "transform_verti
           ("shadelab.raster.setup", "setup_triangles"), ("shadelab.raster.setup", "snap_vertices"),
           ("shadelab.raster.setup", "count_slots"), ("shadelab.raster.setup", "emit_triangles"),
           ("shadelab.raster.kernels", "bin_fill"),
-          ("shadelab.pipeline", "light_stage"), ("shadelab.tiles", "render_tiles")]
-TOP = ("prepare", "setup_and_bin", "light_stage", "render_tiles")
+          ("shadelab.pipeline", "raster_ahead"), ("shadelab.pipeline", "light_stage"),
+          ("shadelab.tiles", "render_tiles")]
+TOP = ("prepare", "setup_and_bin", "raster_ahead", "light_stage", "render_tiles")
 
 
 def main(argv=None):

@@ -57,3 +57,63 @@ def test_fused_phong_tiles_equal_the_general_path_bit_for_bit(two_sided):
         shots.append(render(sc))
     assert (shots[0] != np.float32(0.1)).any() and shots[0].max() > 0.3
     assert np.array_equal(shots[0].view(np.uint32), shots[1].view(np.uint32))
+
+
+def _textured_scene(tmp_path, samples, cull, two_sided, near, space):
+    """_scene's objects plus a sphere with a diffuse map and one with a normal map (lit per face by
+    shade_surface in tangent space: the non-plain path of shading.light_faces)."""
+    from PIL import Image
+    rng = np.random.default_rng(7)
+    tex = str(tmp_path / "tex.png")
+    Image.fromarray(rng.integers(0, 256, (8, 8, 3), dtype=np.uint8)).save(tex)
+    bumps = rng.normal(0, 0.3, (8, 8, 3)) + (0, 0, 1)
+    bumps /= np.linalg.norm(bumps, axis=-1, keepdims=True)
+    nmap = str(tmp_path / "nmap.png")
+    Image.fromarray(np.floor((bumps + 1) / 2 * 255 + 0.5).astype(np.uint8)).save(nmap)
+    sc = _scene("flat", samples, cull, two_sided, near)
+    extra = (Object(primitive="sphere", translate=(-0.7, 0.3, 0.6), scale=(0.4, 0.4, 0.4),
+                    material=Material(diffuse_map=tex)),
+             Object(primitive="sphere", translate=(0.8, 0.4, 0.3), scale=(0.35, 0.35, 0.35),
+                    material=Material(normal_map=nmap, specular=(0.5, 0.5, 0.5), shininess=12)))
+    return dataclasses.replace(sc, objects=sc.objects + extra,
+                               render=dataclasses.replace(sc.render, space=space))
+
+
+@pytest.mark.parametrize("samples,cull,two_sided,near,space", [(1, "none", False, 0.1, "eye"),
+                                                                (2, "back", True, 0.1, "tangent"),
+                                                                (1, "front", True, 1.5, "world"),
+                                                                (3, "none", False, 1.5, "tangent")])
+def test_flat_lit_only_where_seen_equals_every_face_lit_bit_for_bit(tmp_path, monkeypatch, samples, cull, two_sided,
+                                                                     near, space):
+    # pipeline.raster_ahead: rasterize first, light only the faces that win a sample, shade from the
+    # stored winners; against lighting every face and rasterizing each tile as it is shaded
+    from shadelab import pipeline
+    sc = _textured_scene(tmp_path, samples, cull, two_sided, near, space)
+    shots = []
+    for per_sample in (0.0, 1e9):              # always, never
+        monkeypatch.setattr(pipeline, "VISIBLE_ONLY_PER_SAMPLE", per_sample)
+        shots.append(render(sc))
+    assert (shots[0] != np.float32(0.1)).any() and shots[0].max() > 0.3
+    assert np.array_equal(shots[0].view(np.uint32), shots[1].view(np.uint32))
+
+
+@pytest.mark.parametrize("samples,cull", [(1, "none"), (2, "back"), (1, "front")])
+def test_raster_ahead_marks_exactly_the_faces_that_win_a_sample(samples, cull):
+    from shadelab.pipeline import _drawn_faces, _face_ids, raster_ahead, rasterize
+    from shadelab.prepare import prepare
+    from shadelab.raster.kernels import setup_and_bin
+    from shadelab.workspace import fresh
+    prep = prepare(_scene("flat", samples, cull, near=1.5))
+    setup = list(setup_and_bin(prep.clip, _drawn_faces(prep), prep.width, prep.height, fresh()))
+    setup[3] = _face_ids(prep, setup[3])
+    mark, winners = raster_ahead(prep, setup, fresh(), per_sample=0.0)
+    frags = rasterize(prep)
+    seen = np.unique(frags.face[frags.face >= 0])
+    assert len(seen) > 50 and mark.shape == (len(prep.faces),)
+    assert np.array_equal(np.flatnonzero(mark), seen)
+    # winners holds raster triangles per tile entry; their faces cover what the frame shows
+    assert np.array_equal(np.unique(setup[3][winners[winners >= 0]]), seen)
+    # the decision: not for Gouraud or Phong, nor when the faces are few for the samples
+    assert raster_ahead(prep, setup, fresh(), per_sample=1e9)[0].shape == (0,)
+    prep_g = prepare(_scene("gouraud", samples, cull, near=1.5))
+    assert raster_ahead(prep_g, setup, fresh(), per_sample=0.0)[1].shape[0] == 0

@@ -59,12 +59,13 @@ def render(scene: Scene | str | os.PathLike, backend: str = "cpu", max_memory: i
     H, W = prep.height, prep.width
     setup = list(setup_and_bin(prep.clip, _drawn_faces(prep), W, H, ws))
     setup[3] = _face_ids(prep, setup[3])
-    face_colors, front, back = light_stage(prep, ws)
+    mark, winners = raster_ahead(prep, setup, ws)
+    face_colors, front, back = light_stage(prep, ws, mark)
     final = prep.samples == 1
     out = np.empty((scene.image.height, scene.image.width, 3), np.float32)
     color = out if final else ws.get("color", (H, W, 3), np.float32)
     face = ws.get("frag.face", (H, W), np.int32)
-    render_tiles(*setup, prep.shading, prep.faces, prep.p, prep.n, prep.tangents, prep.uv, prep.face_obj,
+    render_tiles(*setup, winners, prep.shading, prep.faces, prep.p, prep.n, prep.tangents, prep.uv, prep.face_obj,
                  prep.face_mat, prep.face_front, prep.materials, prep.lights, prep.view, prep.dist_scale,
                  prep.params, prep.tex_data, prep.tex_info, prep.two_sided, prep.tangent_space,
                  face_colors, front, back, prep.background, final, color, face)
@@ -84,23 +85,52 @@ def _face_ids(prep, raster_face: np.ndarray) -> np.ndarray:
     return np.where(raster_face >= 0, prep.draw[np.maximum(raster_face, 0)], -1)
 
 
-def light_stage(prep, ws=None):
-    """The lighting done before rasterizing: (face colours (F, 3) for flat, front and back vertex
+#: flat lights only the faces that win a pixel when there are at least this many faces per sample
+#: (below it, rasterizing ahead costs more than the lighting it saves; measured on
+#: benchmarks/bm_llvmpipe.py's meshes: 0.04 faces per sample (10k at 512x512) 6 % slower that way,
+#: 0.07-0.1 about the same, 1M faces 15-20 % faster).  Gouraud's vertices gain nothing (measured).
+VISIBLE_ONLY_PER_SAMPLE = 1 / 20
+
+
+def raster_ahead(prep, setup, ws, per_sample=None):
+    """Flat with many faces for its samples (VISIBLE_ONLY_PER_SAMPLE, or per_sample): rasterize every
+    tile now (tiles.raster_winners), so that light_stage lights only the faces the frame shows.
+    Returns (mark, winners) for light_stage and tiles.render_tiles, arrays of no rows otherwise
+    (each tile is then rasterized as it is shaded)."""
+    from .prepare import FLAT
+    from .raster.kernels import TILE
+    from .tiles import raster_winners
+    per_sample = VISIBLE_ONLY_PER_SAMPLE if per_sample is None else per_sample
+    if prep.shading != FLAT or len(prep.faces) < per_sample * prep.width * prep.height:
+        return np.zeros(0, np.uint8), np.zeros((0, TILE * TILE), np.int32)
+    xy, z, _, face, _, _, bounds, starts, items, tiles_x, order = setup
+    mark = ws.get("light.mark", (len(prep.faces),), np.uint8)
+    mark[:] = 0
+    winners = ws.get("tiles.winners", (len(starts) - 1, TILE * TILE), np.int32)
+    raster_winners(xy, z, face, bounds, starts, items, tiles_x, order, prep.width, prep.height, winners, mark)
+    return mark, winners
+
+
+def light_stage(prep, ws=None, mark=None):
+    """The lighting done before shading pixels: (face colours (F, 3) for flat, front and back vertex
     colours (V, 9) for Gouraud); arrays of no rows where the mode does not use them.
 
     ws: a workspace.Workspace to take the colour arrays from (default: fresh arrays).
+    mark: raster_ahead's (F,) uint8 for flat, nonzero where a face is to be lit (the other rows of
+    the face colours are left undefined), or None / empty: light them all.
     """
     from . import shading as sh
     from .prepare import FLAT, GOURAUD
     from .workspace import fresh
     ws = ws or fresh()
+    mark = np.zeros(0, np.uint8) if mark is None else mark
     common = (prep.materials, prep.lights, prep.view, prep.dist_scale, prep.params, prep.tex_data, prep.tex_info)
     face_colors = np.zeros((0, 3))
     front = back = np.zeros((0, 9))
     if prep.shading == FLAT:
         face_colors = ws.get("light.face", (len(prep.faces), 3), np.float64)
         sh.light_faces(prep.p, prep.n, prep.tangents, prep.uv, prep.faces, prep.face_obj, prep.face_mat,
-                       prep.face_front, *common, prep.two_sided, prep.tangent_space, prep.provoking, face_colors)
+                       prep.face_front, *common, prep.two_sided, prep.tangent_space, prep.provoking, mark, face_colors)
     elif prep.shading == GOURAUD:
         front = ws.get("light.front", (len(prep.p), 9), np.float64)
         sh.light_vertices(prep.p, prep.n, prep.tangents, prep.uv, prep.vert_obj, prep.vert_mat, *common,

@@ -356,44 +356,57 @@ def _face_color(res, mat, tex_data, tex_info, u, v):
     return er + tr * ar + sr, eg + tg * ag + sg, eb + tb * ab + sb
 
 
+@njit(cache=True, inline="always")
+def _selected(mark, f):
+    """Whether face f is lit: mark (F,) uint8, nonzero for the faces the frame shows, or empty: all."""
+    return mark.shape[0] == 0 or mark[f] != 0
+
+
 @njit(cache=True, error_model="numpy")
-def _light_plain_faces(faces, face_front, p, n, uv, view, lights, mat, params, dist_scale, tex_data, tex_info,
-                       two_sided, provoking, out, pos, nrm, lit, tmp, tex):
-    """shade_plain for every face of faces (F, 3) (one object, one material) into out (F, 3),
-    BATCH faces at a time through shade_batch; pos, nrm, lit, tmp, tex: see _batch_buffers."""
+def _light_plain_faces(start, end, mark, faces, face_front, p, n, uv, view, lights, mat, params, dist_scale, tex_data,
+                       tex_info, two_sided, provoking, out, pos, nrm, lit, tmp, tex, ids):
+    """shade_plain for the faces start..end of faces (F, 3) that mark selects (one object, one material)
+    into out (F, 3), BATCH faces at a time through shade_batch (which works point by point: a face's
+    bits do not depend on its batch); pos, nrm, lit, tmp, tex: see _batch_buffers; ids (BATCH,)."""
     with_uv = mat[DIFFUSE_MAP] >= 0
-    F = faces.shape[0]
-    for b0 in range(0, F, BATCH):
-        m = min(BATCH, F - b0)
-        for j in range(m):
-            f = b0 + j
-            # no tangent is read (p stands in for the tangent array)
-            px, py, pz, nx, ny, nz, _, _, _, u, v = _flat_point(f, faces, p, n, p, uv, provoking, False, with_uv)
-            pos[0, j], pos[1, j], pos[2, j] = px, py, pz
-            nrm[0, j], nrm[1, j], nrm[2, j] = plain_normal(nx, ny, nz, two_sided and not face_front[f])
-            tex[0, j], tex[1, j] = u, v
+    f = start
+    while f < end:
+        m = 0
+        while f < end and m < BATCH:
+            if _selected(mark, f):
+                # no tangent is read (p stands in for the tangent array)
+                px, py, pz, nx, ny, nz, _, _, _, u, v = _flat_point(f, faces, p, n, p, uv, provoking, False, with_uv)
+                ids[m] = f
+                pos[0, m], pos[1, m], pos[2, m] = px, py, pz
+                nrm[0, m], nrm[1, m], nrm[2, m] = plain_normal(nx, ny, nz, two_sided and not face_front[f])
+                tex[0, m], tex[1, m] = u, v
+                m += 1
+            f += 1
         shade_batch(m, pos, nrm, view, lights, mat, params, dist_scale, lit, tmp)
         for j in range(m):
-            out[b0 + j, 0], out[b0 + j, 1], out[b0 + j, 2] = _face_color(
+            out[ids[j], 0], out[ids[j], 1], out[ids[j], 2] = _face_color(
                 (lit[0, j], lit[1, j], lit[2, j], lit[3, j], lit[4, j], lit[5, j], lit[6, j], lit[7, j], lit[8, j]),
                 mat, tex_data, tex_info, tex[0, j], tex[1, j])
 
 
 @njit(cache=True, error_model="numpy")
-def _light_face_range(start, end, p, n, tan, uv, faces, face_obj, face_mat, face_front, materials, lights,
+def _light_face_range(start, end, mark, p, n, tan, uv, faces, face_obj, face_mat, face_front, materials, lights,
                       views, dist_scale, params, tex_data, tex_info, two_sided, tangent_space, provoking, out):
-    """Faces start..end, by runs of one object and material."""
+    """Faces start..end that mark selects, by runs of one object and material."""
     pos, nrm, lit, tmp, tex, scratch = _batch_buffers(lights)
+    ids = np.empty(BATCH, np.int64)             # the batch's face numbers
     i = start
     while i < end:
         j = _run_end(i, end, face_obj, face_mat)
         obj, mat = face_obj[i], materials[face_mat[i]]
         if uses_plain(mat, tangent_space):
-            _light_plain_faces(faces[i:j], face_front[i:j], p, n, uv, views[obj], lights[obj], mat, params,
-                               dist_scale[obj], tex_data, tex_info, two_sided, provoking, out[i:j], pos, nrm, lit,
-                               tmp, tex)
+            _light_plain_faces(i, j, mark, faces, face_front, p, n, uv, views[obj], lights[obj], mat, params,
+                               dist_scale[obj], tex_data, tex_info, two_sided, provoking, out, pos, nrm, lit, tmp,
+                               tex, ids)
         else:
             for f in range(i, j):
+                if not _selected(mark, f):
+                    continue
                 px, py, pz, nx, ny, nz, tx, ty, tz, u, v = _flat_point(f, faces, p, n, tan, uv, provoking, True,
                                                                        True)
                 back = two_sided and not face_front[f]
@@ -405,15 +418,16 @@ def _light_face_range(start, end, p, n, tan, uv, faces, face_obj, face_mat, face
 
 @njit(parallel=True, cache=True)
 def light_faces(p, n, tan, uv, faces, face_obj, face_mat, face_front, materials, lights, views, dist_scale,
-                params, tex_data, tex_info, two_sided, tangent_space, provoking, out):
-    """Flat: one colour per face (F, 3), texture included.
+                params, tex_data, tex_info, two_sided, tangent_space, provoking, mark, out):
+    """Flat: one colour per face (F, 3), texture included.  mark (F,) uint8: light only the faces where
+    it is nonzero (the others' rows are left as they are), or empty: all faces.
 
     face: the geometric normal (p1 - p0) x (p2 - p0) at the centroid, texel at the centroid's uv.
     provoking: the last vertex, its normal and its uv (OpenGL's GL_FLAT).
     """
     F = faces.shape[0]
     for c in prange((F + CHUNK - 1) // CHUNK):
-        _light_face_range(c * CHUNK, min(F, (c + 1) * CHUNK), p, n, tan, uv, faces, face_obj, face_mat, face_front,
+        _light_face_range(c * CHUNK, min(F, (c + 1) * CHUNK), mark, p, n, tan, uv, faces, face_obj, face_mat, face_front,
                           materials, lights, views, dist_scale, params, tex_data, tex_info, two_sided,
                           tangent_space, provoking, out)
 

@@ -25,7 +25,7 @@ from numba import njit, prange
 from .lighting import BATCH_ROWS, DIFFUSE_MAP, shade_batch
 from .lights import LIGHT_FIELDS
 from .raster.kernels import (BLOCK, BLOCKS_X, BW, BH, HALF, SUBPIXEL, TILE, bary_planes,
-                             plane_terms, rasterize_tile, tile_pixel)
+                             plane_terms, rasterize_tile, tile_pixel, tile_rect)
 from .shading import gouraud_pixel, phong_pixel, plain_normal, sample_texture, uses_maps, uses_plain
 
 FLAT, GOURAUD, PHONG = 0, 1, 2   # as prepare.FLAT, GOURAUD, PHONG
@@ -37,12 +37,31 @@ _ROWS = _TMP + BATCH_ROWS
 
 
 @njit(parallel=True, cache=True)
-def render_tiles(xy, z, invw, face, clip_index, clip_bary, bounds, starts, items, tiles_x, order,
+def raster_winners(xy, z, face, bounds, starts, items, tiles_x, order, width, height, winners, mark):
+    """Rasterize every tile ahead of shading: winners (tiles, TILE * TILE) int32 gets each tile's
+    winning raster triangles (rasterize_tile's buffer, -1 = none), and mark (F,) uint8 is set to 1
+    for the faces that win a pixel (it is not cleared here).  Then flat lights only those
+    (shading.light_faces) before render_tiles shades from winners."""
+    for kk in prange(order.shape[0]):
+        k = order[kk]
+        _, _, _, _, tri, _ = rasterize_tile(k, tiles_x, width, height, xy, z, bounds, items, starts)
+        last = -1
+        for j in range(TILE * TILE):
+            t = tri[j]
+            winners[k, j] = t
+            if t >= 0 and t != last:            # once per run of a triangle's entries
+                last = t
+                mark[face[t]] = 1
+
+
+@njit(parallel=True, cache=True)
+def render_tiles(xy, z, invw, face, clip_index, clip_bary, bounds, starts, items, tiles_x, order, winners,
                  mode, faces, p, n, tan, uv, face_obj, face_mat, face_front, materials, lights, views,
                  dist_scale, params, tex_data, tex_info, two_sided, tangent_space,
                  face_colors, front_colors, back_colors, background, final, out_color, out_face):
     """mode: FLAT (face_colors (F, 3)), GOURAUD (front/back_colors (V, 9)) or PHONG; order: the tiles
-    in the order prange hands them out (raster.kernels.tile_order).
+    in the order prange hands them out (raster.kernels.tile_order); winners: raster_winners' output
+    (the tiles are then not rasterized again), or of no rows (each tile is rasterized here).
 
     final: write clamped pixels into out_color (H, W, 3) with the background where empty
     (one sample per pixel; out_face is not written); else write raw sample colours and
@@ -62,7 +81,7 @@ def render_tiles(xy, z, invw, face, clip_index, clip_bary, bounds, starts, items
     color_px = out_color.reshape(-1)       # raveled (y * width + x) * 3 + channel: plain index arithmetic
     face_px = out_face.reshape(-1)
     for kk in prange(order.shape[0]):
-        _render_tile(order[kk], xy, z, invw, face, clip_index, clip_bary, bounds, starts, items, tiles_x,
+        _render_tile(order[kk], xy, z, invw, face, clip_index, clip_bary, bounds, starts, items, tiles_x, winners,
                      mode, faces, p, n, tan, uv, face_obj, face_mat, face_front, materials, lights, views,
                      dist_scale, params, tex_data, tex_info, two_sided, tangent_space,
                      face_colors, front_colors, back_colors, plain_colors, background, final, width, height,
@@ -80,14 +99,18 @@ def _put(color_px, pixel, r, g, b, final):
 
 
 @njit(cache=True, error_model="numpy")
-def _render_tile(k, xy, z, invw, face, clip_index, clip_bary, bounds, starts, items, tiles_x,
+def _render_tile(k, xy, z, invw, face, clip_index, clip_bary, bounds, starts, items, tiles_x, winners,
                  mode, faces, p, n, tan, uv, face_obj, face_mat, face_front, materials, lights, views,
                  dist_scale, params, tex_data, tex_info, two_sided, tangent_space,
                  face_colors, front_colors, back_colors, plain_colors, background, final, width, height,
                  color_px, face_px):
     """Rasterize tile k and colour its pixels: one pixel loop per path (each stays simple enough
     for LLVM to keep its inner loop tight)."""
-    x_lo, y_lo, x_hi, y_hi, tri, _ = rasterize_tile(k, tiles_x, width, height, xy, z, bounds, items, starts)
+    if winners.shape[0] > 0:
+        x_lo, y_lo, x_hi, y_hi = tile_rect(k, tiles_x, width, height)
+        tri = winners[k]
+    else:
+        x_lo, y_lo, x_hi, y_hi, tri, _ = rasterize_tile(k, tiles_x, width, height, xy, z, bounds, items, starts)
     bg = (min(max(background[0], 0.0), 1.0), min(max(background[1], 0.0), 1.0), min(max(background[2], 0.0), 1.0))
     if not final:                               # the face ids are for resolve only
         _face_ids(tri, face, x_lo, y_lo, x_hi, y_hi, width, face_px)
