@@ -10,12 +10,16 @@ Phong pixels are lit in batches (lighting.shade_batch: one pass per step over up
 BATCH pixels of one object and material, which LLVM vectorizes); materials with a
 normal map and tangent-space lighting take phong_pixel one pixel at a time.  Positions
 and normals (Phong) and plain Gouraud colours are interpolated through per-triangle planes
-(raster.kernels.bary_planes), set up once per run of a triangle's pixels.  For Phong the
+(raster.kernels.bary_planes), set up once per run of a triangle's pixels (the fused paths keep
+them per tile in a small cache, _plane_cache, for the triangle's later runs).  For Phong the
 divisions and square roots run in straight loops of their own, ahead of the batched
 lighting.  Two common cases skip the tile's list of covered entries: plain Gouraud colours
 are interpolated and written in the tile's pixel loop itself, and when all of a tile's
 pixels show one object and one plain material without a diffuse map, the pixel loop
 interpolates Phong's positions and normals straight into the batch buffer (10-30 % faster tiles).
+Flat frames with many faces per sample are rasterized ahead (raster_winners, driven by
+pipeline.raster_ahead) so that only the faces that win a pixel are lit; render_tiles then
+shades from the stored winners.
 """
 from __future__ import annotations
 
@@ -189,6 +193,7 @@ def _plain_gouraud_pixels(tri, face, xy, invw, clip_index, clip_bary, faces, col
     """Plain Gouraud colours col (V, 3) interpolated and written pixel by pixel, the planes set up once
     per run of a triangle's pixels."""
     t_planes, pl, pa = -1, _NO_PLANES, _NO_PLANES3
+    tags, kept = _plane_cache(_PL + _P3)
     for blk in range(TILE * TILE // BLOCK):
         bx, by, nx, ny = _block_span(blk, x_lo, y_lo, x_hi, y_hi)
         for r in range(ny):
@@ -201,9 +206,16 @@ def _plain_gouraud_pixels(tri, face, xy, invw, clip_index, clip_bary, faces, col
                     continue
                 if t != t_planes:           # a new run of a triangle's pixels
                     t_planes = t
-                    f = face[t]
-                    pl = bary_planes(xy, invw, clip_index, clip_bary, t)
-                    pa = _planes3(pl, col, faces[f, 0], faces[f, 1], faces[f, 2])
+                    s = t & (_SLOTS - 1)
+                    if tags[s] == t:
+                        pl, pa = _kept_planes(kept, s), _kept_planes3(kept, s, _PL)
+                    else:
+                        f = face[t]
+                        pl = bary_planes(xy, invw, clip_index, clip_bary, t)
+                        pa = _planes3(pl, col, faces[f, 0], faces[f, 1], faces[f, 2])
+                        tags[s] = t
+                        _keep(kept, s, 0, pl)
+                        _keep(kept, s, _PL, pa)
                 cr, cg, cb = _plane_color(pl, pa, bx + i, by + r)
                 _put(color_px, o0 + i, cr, cg, cb, final)
 
@@ -222,6 +234,7 @@ def _plain_phong_pixels(tri, face, xy, invw, clip_index, clip_bary, faces, p, n,
     count = 0
     obj = mi = -1
     t_planes, pl, pa, pb, back = -1, _NO_PLANES, _NO_PLANES3, _NO_PLANES3, False
+    tags, kept = _plane_cache(_PL + 2 * _P3 + 1)
     for blk in range(TILE * TILE // BLOCK):
         bx, by, nx, ny = _block_span(blk, x_lo, y_lo, x_hi, y_hi)
         for r in range(ny):
@@ -234,17 +247,28 @@ def _plain_phong_pixels(tri, face, xy, invw, clip_index, clip_bary, faces, p, n,
                     continue
                 if t != t_planes:
                     t_planes = t
-                    f = face[t]
-                    if obj < 0:                 # the tile's first covered pixel
-                        obj, mi = face_obj[f], face_mat[f]
-                        if not uses_plain(materials[mi], tangent_space) or materials[mi, DIFFUSE_MAP] >= 0:
+                    s = t & (_SLOTS - 1)
+                    if tags[s] == t:            # (its object and material were checked)
+                        pl, pa = _kept_planes(kept, s), _kept_planes3(kept, s, _PL)
+                        pb = _kept_planes3(kept, s, _PL + _P3)
+                        back = kept[s, _PL + 2 * _P3] != 0.0
+                    else:
+                        f = face[t]
+                        if obj < 0:                 # the tile's first covered pixel
+                            obj, mi = face_obj[f], face_mat[f]
+                            if not uses_plain(materials[mi], tangent_space) or materials[mi, DIFFUSE_MAP] >= 0:
+                                return False
+                        elif face_obj[f] != obj or face_mat[f] != mi:
                             return False
-                    elif face_obj[f] != obj or face_mat[f] != mi:
-                        return False
-                    pl = bary_planes(xy, invw, clip_index, clip_bary, t)
-                    pa = _planes3(pl, p, faces[f, 0], faces[f, 1], faces[f, 2])
-                    pb = _planes3(pl, n, faces[f, 0], faces[f, 1], faces[f, 2])
-                    back = two_sided and not face_front[f]
+                        pl = bary_planes(xy, invw, clip_index, clip_bary, t)
+                        pa = _planes3(pl, p, faces[f, 0], faces[f, 1], faces[f, 2])
+                        pb = _planes3(pl, n, faces[f, 0], faces[f, 1], faces[f, 2])
+                        back = two_sided and not face_front[f]
+                        tags[s] = t
+                        _keep(kept, s, 0, pl)
+                        _keep(kept, s, _PL, pa)
+                        _keep(kept, s, _PL + _P3, pb)
+                        kept[s, _PL + 2 * _P3] = 1.0 if back else 0.0
                 _plane_entry(buf, count, pl, pa, pb, bx + i, by + r, back)
                 ent[0, count] = j0 + i
                 count += 1
@@ -365,6 +389,40 @@ def _gouraud_tile(lit, count, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces
 
 _NO_PLANES = (0.0,) * 14         # typed stand-ins before a tile's first run of a triangle's pixels
 _NO_PLANES3 = (0.0,) * 9
+_PL, _P3 = 14, 9                 # their lengths (bary_planes, _planes3)
+# A tile's pixel loops meet a triangle in several runs, one per block row it crosses (1.8 runs per
+# triangle and tile on the 1M sphere at 1024x1024, 4-6 on the bunny and 100k, 13 on 10k).  Its
+# planes are kept in a direct-mapped cache, slot t % _SLOTS, instead of being set up again at each
+# run: tiles 2-6 % faster for plain Phong, 0-3 % for plain Gouraud (one thread, 10k, 100k, bunny).
+_SLOTS = 64
+
+
+@njit(cache=True, inline="always")
+def _plane_cache(width):
+    """A tile's empty plane cache: tags (_SLOTS,) (-1: empty, else the raster triangle kept there)
+    and kept (_SLOTS, width) its planes."""
+    return np.full(_SLOTS, -1, np.int64), np.empty((_SLOTS, width))
+
+
+@njit(cache=True, inline="always")
+def _keep(kept, s, at, planes):
+    """kept[s, at:at + len(planes)] = planes (a tuple)."""
+    for c in range(len(planes)):
+        kept[s, at + c] = planes[c]
+
+
+@njit(cache=True, inline="always")
+def _kept_planes(kept, s):
+    """The bary_planes tuple kept in slot s."""
+    return (kept[s, 0], kept[s, 1], kept[s, 2], kept[s, 3], kept[s, 4], kept[s, 5], kept[s, 6], kept[s, 7],
+            kept[s, 8], kept[s, 9], kept[s, 10], kept[s, 11], kept[s, 12], kept[s, 13])
+
+
+@njit(cache=True, inline="always")
+def _kept_planes3(kept, s, at):
+    """The _planes3 tuple kept in slot s from column at."""
+    return (kept[s, at], kept[s, at + 1], kept[s, at + 2], kept[s, at + 3], kept[s, at + 4], kept[s, at + 5],
+            kept[s, at + 6], kept[s, at + 7], kept[s, at + 8])
 
 
 @njit(cache=True, inline="always")
