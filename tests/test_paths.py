@@ -117,3 +117,16 @@ def test_raster_ahead_marks_exactly_the_faces_that_win_a_sample(samples, cull):
     assert raster_ahead(prep, setup, fresh(), per_sample=1e9)[0].shape == (0,)
     prep_g = prepare(_scene("gouraud", samples, cull, near=1.5))
     assert raster_ahead(prep_g, setup, fresh(), per_sample=0.0)[1].shape[0] == 0
+
+
+def test_facing_is_worked_out_only_for_culling_and_two_sided_lighting():
+    # prepare skips the facing test (face_front has no rows) when nothing reads it; the images of
+    # every combination are pinned by the tests above (fused == Fragments == reference)
+    from shadelab.prepare import prepare
+    faces = len(prepare(_scene("phong")).faces)
+    assert prepare(_scene("phong")).face_front.shape == (0,)
+    assert prepare(_scene("flat", cull="none", two_sided=True)).face_front.shape == (faces,)
+    for cull in ("back", "front"):
+        prep = prepare(_scene("gouraud", cull=cull))
+        assert prep.face_front.shape == (faces,)
+        assert len(prep.draw) == (prep.face_front if cull == "back" else ~prep.face_front).sum() < faces

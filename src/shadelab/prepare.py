@@ -35,7 +35,9 @@ class Prepared:
     clip (V, 4): clip-space positions.  p, n (V, 3): positions and unit normals in the frame.
     tangents (V, 4): unit tangent xyz in the frame and handedness w.  uv (V, 2).
     vert_obj, vert_mat (V,): object and material of each vertex.
-    faces (F, 3), face_obj, face_mat (F,), face_front (F,) bool: CCW as seen by the camera.
+    faces (F, 3), face_obj, face_mat (F,), face_front (F,) bool: CCW as seen by the camera, or (0,)
+    when neither culling nor two-sided lighting asks (then nothing reads it: every use is under
+    two_sided).
     (With one object, faces is that object's own face array, not a copy: read it, do not write it.)
     draw (D,): the faces to rasterize (after culling).
     lights (O, L, LIGHT_FIELDS), view (O, 3): eye position (local) or unit v (infinite),
@@ -204,12 +206,15 @@ def prepare(scene: Scene, ws=None) -> Prepared:
     n_frame, t_frame = ws.get("prep.n", (V, 3), np.float64), ws.get("prep.t", (V, 4), np.float64)
     uv = ws.get("prep.uv", (V, 2), np.float64)
     vert_obj, vert_mat = ws.get("prep.vobj", (V,), np.int32), ws.get("prep.vmat", (V,), np.int32)
+    # the facing test matters only for culling and two-sided lighting (8 of 9 ms of prepare_faces on a
+    # 1M-face sphere); without them face_front has no rows, and every reader checks two_sided first
+    need_front = rs.cull != "none" or rs.two_sided
     # view-space positions for the facing test: the frame positions themselves when the frame is view space
-    view_p = p_frame if view_is_frame else ws.get("prep.view_p", (V, 3), np.float64)
+    view_p = p_frame if view_is_frame or not need_front else ws.get("prep.view_p", (V, 3), np.float64)
     # one object: its own face array is already the global one (no copy)
     faces_all = parts[0][1] if len(parts) == 1 else ws.get("prep.faces", (F, 3), np.int64)
     face_obj, face_mat = ws.get("prep.fobj", (F,), np.int32), ws.get("prep.fmat", (F,), np.int32)
-    face_front = ws.get("prep.front", (F,), np.bool_)
+    face_front = ws.get("prep.front", (F if need_front else 0,), np.bool_)
     vo = fo = 0
     no_tangents, no_uvs = np.zeros((0, 4)), np.zeros((0, 2))
     no_view, no_faces = np.zeros((0, 3)), np.zeros((0, 3), np.int64)
@@ -219,7 +224,7 @@ def prepare(scene: Scene, ws=None) -> Prepared:
                            uvs if uvs is not None else no_uvs, vmat, oi, clip_from_view @ view_from_object,
                            frame_from_object, tf.normal_matrix(frame_from_object), view_from_object, vo,
                            clip, p_frame, n_frame, t_frame, uv, vert_obj, vert_mat,
-                           no_view if view_is_frame else view_p)
+                           no_view if view_p is p_frame else view_p)
         prepare_faces(faces, fmat, oi, view_p, cam.projection == "perspective", vo, fo,
                       no_faces if faces is faces_all else faces_all, face_obj, face_mat, face_front)
         vo, fo = vo + len(positions), fo + len(faces)
@@ -229,7 +234,7 @@ def prepare(scene: Scene, ws=None) -> Prepared:
     elif rs.cull == "front":
         draw = np.nonzero(~face_front)[0]
     else:
-        draw = np.arange(len(face_front), dtype=np.int64)
+        draw = np.arange(F, dtype=np.int64)
     if not mat_rows:
         material_id(None)
     tex_data, tex_info = textures.arrays()

@@ -86,13 +86,15 @@ def prepare_faces(faces, fmat, obj, view_p, perspective, v_offset, f_offset, out
     In: faces (F, 3) indices into the object's vertices; fmat (F,) material rows, or (1,): one row
     for all; view_p (., 3) view-space positions of all objects' vertices (the object's at v_offset).
     Out: out_faces (., 3) = faces + v_offset, or (0, 3) to skip it (prepare then uses ``faces``
-    itself); out_obj, out_mat (.,); out_front (.,) the face is counter-clockwise as seen by the camera.
+    itself); out_obj, out_mat (.,); out_front (.,) the face is counter-clockwise as seen by the camera,
+    or (0,) to skip the facing test (view_p is then not read).
 
     In view space the camera sits at the origin (perspective) or looks along -Z (orthographic):
     front when ((p1 - p0) x (p2 - p0)) . (eye - p0) > 0.
     """
     one_mat = fmat.shape[0] == 1
     copy_faces = out_faces.shape[0] > 0
+    facing = out_front.shape[0] > 0
     for f in prange(faces.shape[0]):
         i0, i1, i2 = faces[f, 0] + v_offset, faces[f, 1] + v_offset, faces[f, 2] + v_offset
         o = f_offset + f
@@ -100,6 +102,8 @@ def prepare_faces(faces, fmat, obj, view_p, perspective, v_offset, f_offset, out
             out_faces[o, 0], out_faces[o, 1], out_faces[o, 2] = i0, i1, i2
         out_obj[o] = obj
         out_mat[o] = fmat[0] if one_mat else fmat[f]
+        if not facing:
+            continue
         ax, ay, az = view_p[i0, 0], view_p[i0, 1], view_p[i0, 2]
         e1x, e1y, e1z = view_p[i1, 0] - ax, view_p[i1, 1] - ay, view_p[i1, 2] - az
         e2x, e2y, e2z = view_p[i2, 0] - ax, view_p[i2, 1] - ay, view_p[i2, 2] - az

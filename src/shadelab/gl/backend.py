@@ -124,7 +124,7 @@ def _vertex_attributes(prep) -> dict[str, tuple[np.ndarray, str]]:
         t = np.take(_f4(prep.tangents), idx, axis=0)
         if prep.shading == PHONG:
             t[:, 3] = np.repeat(_f4(prep.tangents[faces[:, 0], 3]), 3)      # w from the face's first vertex
-    back = np.logical_and(prep.two_sided, ~prep.face_front[prep.draw])
+    back = ~prep.face_front[prep.draw] if prep.two_sided else np.zeros(len(prep.draw), bool)
 
     def per_face_int(a):
         return np.ascontiguousarray(np.repeat(a, 3), np.int32), "1i"
