@@ -190,8 +190,8 @@ def _flat_pixels(tri, face, face_colors, bg, x_lo, y_lo, x_hi, y_hi, final, widt
 @njit(cache=True, inline="always")
 def _plain_gouraud_pixels(tri, face, xy, invw, clip_index, clip_bary, faces, col, bg, x_lo, y_lo, x_hi, y_hi, final,
                           width, color_px):
-    """Plain Gouraud colours col (V, 3) interpolated and written pixel by pixel, the planes set up once
-    per run of a triangle's pixels."""
+    """Plain Gouraud colours col (V, 3) interpolated and written pixel by pixel, a triangle's planes set
+    up at its first run of pixels in the tile and kept for its later runs (_plane_cache)."""
     t_planes, pl, pa = -1, _NO_PLANES, _NO_PLANES3
     tags, kept = _plane_cache(_PL + _P3)
     for blk in range(TILE * TILE // BLOCK):
