@@ -114,6 +114,29 @@ def test_depth_ties_keep_the_earlier_triangle():
     assert set(np.unique(fr.face)) <= {-1, 0}
 
 
+@pytest.mark.parametrize("gap", [1e-15, 1e-9, 1e-3])
+def test_covered_blocks_behind_are_skipped_with_the_same_winners(gap):
+    # full-frame quads, slightly tilted, a gap apart in depth, drawn in shuffled order: the raster skips
+    # a block when all of it is nearer than a quad's nearest vertex; near-ties (1e-15) must still be
+    # decided lane by lane, exactly as the reference decides them
+    rng = np.random.default_rng(3)
+    layers = rng.permutation(12)
+    verts = []
+    for k in layers:
+        tilt = 0.1 * gap * rng.uniform(-1, 1, 2)        # layers never cross
+        for x, y in ((-1.1, -1.1), (1.1, -1.1), (1.1, 1.1), (-1.1, 1.1)):
+            verts.append([x, y, 0.2 + k * gap + tilt[0] * x + tilt[1] * y, 1.0])
+    faces = np.array([[4 * i, 4 * i + 1, 4 * i + 2] if j == 0 else [4 * i, 4 * i + 2, 4 * i + 3]
+                      for i in range(len(layers)) for j in range(2)])
+    a = rasterize(np.array(verts), faces, 70, 45)
+    b = rasterize_reference(np.array(verts), faces, 70, 45)
+    assert np.array_equal(a.face, b.face)
+    assert np.array_equal(a.depth, b.depth)
+    assert (a.face >= 0).all()
+    if gap >= 1e-9:             # far above rounding: the nearest layer (k = 0) wins every pixel
+        assert set(np.unique(a.face // 2)) == {int(np.argmin(layers))}
+
+
 @pytest.mark.parametrize("tiles_x, tiles_y", [(1, 1), (3, 5), (32, 32), (7, 2)])
 @pytest.mark.parametrize("threads", [1, 2, 3, 16])
 def test_tile_order_interleaves_rows_and_covers_every_tile_once(tiles_x, tiles_y, threads):

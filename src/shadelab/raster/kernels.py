@@ -128,15 +128,32 @@ def tile_pixel(j):
     return (blk % BLOCKS_X) * BW + q % BW, (blk // BLOCKS_X) * BH + q // BW
 
 
+#: zlo's relative slack for rounding (the depth of a covered lane is rounded by ~4e-16 of the largest
+#: vertex depth)
+Z_SLACK = 1e-12
+
+
+@njit(cache=True, fastmath={"nnan", "nsz", "reassoc"})    # not inline (keeps its flags): vectorized
+def _block_max(depth, blk):
+    """The largest of block blk's BLOCK depths (depth[blk:blk + BLOCK]; never NaN)."""
+    m = depth[blk]
+    for q in range(1, BLOCK):
+        m = max(m, depth[blk + np.uint64(q)])
+    return m
+
+
 @njit(cache=True, inline="always")
 def _raster_tile(xy, z, bounds, items, start, end, x_lo, y_lo, x_hi, y_hi, depth, tri):
     """Depth-test items[start:end] (raster triangles, in increasing order) into one tile's buffers.
 
     Edge functions are exact (coordinates are whole subpixels, products < 2**53), so the
     block path and the pixel-by-pixel path give the same bits; strict < keeps the first
-    triangle on equal depth.
+    triangle on equal depth.  A block whose depths are all nearer than the triangle's nearest
+    vertex is skipped (zmax: the block's largest depth, kept after each block pass): none of its
+    lanes could pass the depth test, so the result is the same.
     """
     off = np.empty((3, BLOCK))        # per triangle: each edge function's step to every block lane
+    zmax = np.full(TILE * TILE // BLOCK, np.inf)    # per block: its largest depth (or more)
     for it in range(start, end):
         t = items[it]
         x0, x1 = max(bounds[t, 0], x_lo), min(bounds[t, 1], x_hi)
@@ -182,6 +199,9 @@ def _raster_tile(xy, z, bounds, items, start, end, x_lo, y_lo, x_hi, y_hi, depth
         mx0 = max(0.0, (BW - 1) * d0) + max(0.0, (BH - 1) * e0)
         mx1 = max(0.0, (BW - 1) * d1) + max(0.0, (BH - 1) * e1)
         mx2 = max(0.0, (BW - 1) * d2) + max(0.0, (BH - 1) * e2)
+        # every depth the triangle gives a covered lane is >= zlo (a convex combination of za, zb, zc,
+        # rounded by a few ulps of the largest, far less than the slack)
+        zlo = min(za, zb, zc) - Z_SLACK * (abs(za) + abs(zb) + abs(zc))
         for bj in range((y0 - y_lo) // BH, (y1 - y_lo) // BH + 1):
             for bi in range((x0 - x_lo) // BW, (x1 - x_lo) // BW + 1):
                 px = (x_lo + bi * BW) * SUBPIXEL + HALF
@@ -191,7 +211,10 @@ def _raster_tile(xy, z, bounds, items, start, end, x_lo, y_lo, x_hi, y_hi, depth
                 w2b = edge(ax, ay, bx, by, px, py)
                 if (w0b + mx0 <= m0) | (w1b + mx1 <= m1) | (w2b + mx2 <= m2):
                     continue
-                blk = np.uint64((bj * BLOCKS_X + bi) * BLOCK)   # unsigned: no wraparound test, vectorizes
+                bn = bj * BLOCKS_X + bi
+                if zlo >= zmax[bn]:             # all of the block is nearer already
+                    continue
+                blk = np.uint64(bn * BLOCK)     # unsigned: no wraparound test, vectorizes
                 for q in range(BLOCK):
                     w0 = w0b + off[0, q]
                     w1 = w1b + off[1, q]
@@ -205,6 +228,7 @@ def _raster_tile(xy, z, bounds, items, start, end, x_lo, y_lo, x_hi, y_hi, depth
                     # raster); max is exact because a tile's triangles come in increasing t
                     tri[k] = max(tri[k], tt if hit else np.int32(-1))
                     depth[k] = min(zz if hit else np.inf, dk)
+                zmax[bn] = _block_max(depth, blk)
 
 
 @njit(cache=True, inline="always")
