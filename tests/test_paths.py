@@ -37,6 +37,33 @@ def test_fused_equals_fragments_equals_reference(shading, samples, cull, two_sid
     np.testing.assert_allclose(fused, ref, atol=2e-5)
 
 
+@pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
+@pytest.mark.parametrize("samples", [1, 2])
+def test_tiles_without_triangles_get_the_background(shading, samples):
+    # a small, finely divided sphere in one corner of a wide frame: most tiles meet no triangle and
+    # are filled without a pixel loop (tiles._empty_tile); flat has enough faces per sample to be
+    # rasterized ahead (pipeline.raster_ahead).  The background is clamped like every other pixel.
+    from shadelab.prepare import prepare
+    from shadelab.raster.kernels import setup_and_bin
+    from shadelab.workspace import fresh
+    obj = Object(primitive="sphere", params=(("rings", 40), ("segments", 80)), translate=(-1.6, 0.9, 0),
+                 scale=(0.3, 0.3, 0.3), material=Material(specular=(0.5, 0.5, 0.5), shininess=20))
+    sc = Scene(objects=(obj,), lights=LIGHTS, camera=Camera(eye=(0, 0, 3)),
+               image=ImageSettings(width=150, height=100, samples=samples, background=(0.2, 1.5, -0.5)),
+               render=RenderSettings(shading=shading))
+    prep = prepare(sc)
+    starts = setup_and_bin(prep.clip, prep.faces, prep.width, prep.height, fresh())[7]
+    assert (starts[1:] == starts[:-1]).mean() > 0.5          # most tiles are empty
+    if shading == "flat" and samples == 1:
+        assert len(prep.faces) >= prep.width * prep.height / 20  # rasterized ahead (VISIBLE_ONLY_PER_SAMPLE)
+    fused = render(sc)
+    staged = render_via_fragments(sc)
+    np.testing.assert_allclose(fused, staged, atol=1e-6)
+    empty = np.all(fused == np.float32([0.2, 1.0, 0.0]), axis=-1)
+    assert empty.mean() > 0.8 and (~empty).sum() > 100
+    assert np.array_equal(empty, np.all(staged == np.float32([0.2, 1.0, 0.0]), axis=-1))
+
+
 @pytest.mark.parametrize("two_sided", [False, True])
 def test_fused_phong_tiles_equal_the_general_path_bit_for_bit(two_sided):
     # one object: every tile takes the fused plain-Phong path (tiles._plain_phong_pixels); the same

@@ -54,6 +54,9 @@ def raster_winners(xy, z, face, bounds, starts, items, tiles_x, order, width, he
     (shading.light_faces) before render_tiles shades from winners."""
     for kk in prange(order.shape[0]):
         k = order[kk]
+        if starts[k] == starts[k + 1]:          # no triangle meets the tile
+            winners[k, :] = -1
+            continue
         _, _, _, _, tri, _ = rasterize_tile(k, tiles_x, width, height, xy, z, bounds, items, starts)
         last = -1
         for j in range(TILE * TILE):
@@ -116,12 +119,15 @@ def _render_tile(k, xy, z, invw, face, clip_index, clip_bary, bounds, starts, it
                  color_px, face_px):
     """Rasterize tile k and colour its pixels: one pixel loop per path (each stays simple enough
     for LLVM to keep its inner loop tight)."""
+    bg = (min(max(background[0], 0.0), 1.0), min(max(background[1], 0.0), 1.0), min(max(background[2], 0.0), 1.0))
+    if starts[k] == starts[k + 1]:              # no triangle meets the tile
+        _empty_tile(k, tiles_x, width, height, bg, final, color_px, face_px)
+        return
     if winners.shape[0] > 0:
         x_lo, y_lo, x_hi, y_hi = tile_rect(k, tiles_x, width, height)
         tri = winners[k]
     else:
         x_lo, y_lo, x_hi, y_hi, tri, _ = rasterize_tile(k, tiles_x, width, height, xy, z, bounds, items, starts)
-    bg = (min(max(background[0], 0.0), 1.0), min(max(background[1], 0.0), 1.0), min(max(background[2], 0.0), 1.0))
     if not final:                               # the face ids are for resolve only
         _face_ids(tri, face, x_lo, y_lo, x_hi, y_hi, width, face_px)
     if mode == FLAT:
@@ -155,6 +161,27 @@ def _render_tile(k, xy, z, invw, face, clip_index, clip_bary, bounds, starts, it
         _phong_tile(lit, count, x_lo, y_lo, xy, invw, face, clip_index, clip_bary, faces, p, n, tan, uv,
                     face_obj, face_mat, face_front, materials, lights, views, dist_scale, params, tex_data,
                     tex_info, two_sided, tangent_space, final, width, color_px)
+
+
+@njit(cache=True)    # once per tile: a call of its own keeps _render_tile smaller
+def _empty_tile(k, tiles_x, width, height, bg, final, color_px, face_px):
+    """Tile k with no triangle: the background (bg, clamped) when final, else face ids -1 (resolve
+    needs no colour there); what the pixel loops write for it, in straight loops over its rows."""
+    x_lo, y_lo, x_hi, y_hi = tile_rect(k, tiles_x, width, height)
+    n = x_hi - x_lo + 1
+    if not final:
+        for y in range(y_lo, y_hi + 1):
+            o = np.uint64(y * width + x_lo)
+            for i in range(n):
+                face_px[o + np.uint64(i)] = -1
+        return
+    row = np.empty(3 * TILE, color_px.dtype)   # one tile row of background pixels
+    for i in range(TILE):
+        row[3 * i], row[3 * i + 1], row[3 * i + 2] = bg[0], bg[1], bg[2]
+    for y in range(y_lo, y_hi + 1):
+        o = np.uint64(3 * (y * width + x_lo))
+        for c in range(3 * n):
+            color_px[o + np.uint64(c)] = row[c]
 
 
 @njit(cache=True, inline="always")
