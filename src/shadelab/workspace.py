@@ -18,19 +18,27 @@ import numpy as np
 class Workspace:
     def __init__(self) -> None:
         self._buffers: dict[str, np.ndarray] = {}
+        self._last: dict[str, tuple] = {}     # name -> (shape, dtype, the view get last returned)
 
     def get(self, name: str, shape: tuple[int, ...], dtype) -> np.ndarray:
-        """An uninitialised C-contiguous array of this shape, reusing the buffer called ``name``."""
-        dtype = np.dtype(dtype)
-        n = math.prod(shape) * dtype.itemsize
+        """An uninitialised C-contiguous array of this shape, reusing the buffer called ``name``
+        (the same view as last time when the shape and dtype are the same: a frame asks for ~30)."""
+        last = self._last.get(name)
+        if last is not None and last[0] == shape and last[1] == dtype:
+            return last[2]
+        dt = np.dtype(dtype)
+        n = math.prod(shape) * dt.itemsize
         buf = self._buffers.get(name)
         if buf is None or buf.nbytes < n:
             buf = np.empty(max(n, 1), np.uint8)
             self._buffers[name] = buf
-        return buf[:n].view(dtype).reshape(shape)
+        view = buf[:n].view(dt).reshape(shape)
+        self._last[name] = (shape, dtype, view)
+        return view
 
     def clear(self) -> None:
         self._buffers.clear()
+        self._last.clear()
 
 
 _local = threading.local()
