@@ -235,3 +235,59 @@ def test_elf_symbols_are_the_defined_symbols_numba_lists():
     assert external <= elf
     assert elf_defined_symbols(b"not an object file") is None
     assert elf_defined_symbols(obj[:40]) is None
+
+
+HELPERS = textwrap.dedent("""
+    from numba import njit, prange
+
+    @njit(cache=True, inline="always")
+    def square(x):
+        return x * x
+
+    @njit(cache=True, inline="always")
+    def plus_square(x, y):            # an inlined helper calling another
+        return x + square(y)
+
+    @njit(parallel=True, cache=True)
+    def kernel(a):                    # the kind the command calls: loaded from the cache when warm
+        out = a.copy()
+        for i in prange(a.size):
+            out[i] = plus_square(a[i], a[i])
+        return out
+""")
+
+# the helpers' module is named inside the shadelab package, as _lazy_helpers only treats those
+LAZY = """
+import json, sys, importlib.util
+from shadelab._startup import fast_cache_loads
+assert fast_cache_loads()
+spec = importlib.util.spec_from_file_location("shadelab._helpers_for_test", sys.argv[1] + "/hmod.py")
+hmod = importlib.util.module_from_spec(spec)
+sys.modules[spec.name] = hmod
+spec.loader.exec_module(hmod)
+import numpy as np
+from numba.core.dispatcher import Dispatcher
+kinds = lambda: [type(hmod.square).__name__, type(hmod.plus_square).__name__]
+at_import = kinds()
+out = hmod.kernel(np.arange(4.0))
+after_kernel = kinds()
+direct = hmod.plus_square(2.0, 3.0)              # a helper called from Python
+from numba.np.ufunc import parallel
+print(json.dumps({"at_import": at_import, "after_kernel": after_kernel, "out": out.tolist(), "direct": direct,
+                  "hits": sum(hmod.kernel.stats.cache_hits.values()), "kernel": type(hmod.kernel).__name__,
+                  "mp": "multiprocessing.synchronize" in sys.modules, "layer": parallel.threading_layer()}))
+"""
+
+
+def test_inlined_helpers_get_their_dispatcher_before_a_compile_and_never_for_a_cache_load(tmp_path):
+    (tmp_path / "hmod.py").write_text(HELPERS)
+    cold = _run(LAZY, tmp_path, cwd=tmp_path)        # kernel compiles: the helpers must be real by then
+    warm = _run(LAZY, tmp_path, cwd=tmp_path)        # kernel from the cache: the helpers stay stand-ins
+    for r in (cold, warm):
+        assert r["out"] == [0.0, 2.0, 6.0, 12.0] and r["direct"] == 11.0
+        assert r["at_import"] == ["_LazyDispatcher", "_LazyDispatcher"] and r["kernel"] == "CPUDispatcher"
+        assert not r["mp"] and r["layer"]            # threads launched under a threading lock
+    assert cold["hits"] == 0 and cold["after_kernel"] == ["CPUDispatcher", "CPUDispatcher"]
+    assert warm["hits"] == 1 and warm["after_kernel"] == ["_LazyDispatcher", "_LazyDispatcher"]
+    off = _run(LAZY.replace("assert fast_cache_loads()", "pass"), tmp_path, cwd=tmp_path)
+    assert off["at_import"] == ["CPUDispatcher", "CPUDispatcher"] and off["out"] == cold["out"]

@@ -48,10 +48,18 @@ fast_cache_loads() changes these things, in this process only:
   package's metadata: ~5 ms) are looked up before the first compile, not before the first
   cache load of a kernel with an on-disk cache.
 
+- Numba's thread pool is launched under a threading lock instead of a multiprocessing one.
+  Under the "fork" start method Numba takes a multiprocessing RLock around launching its
+  threads, for processes forked from this one; importing multiprocessing and its
+  synchronize module costs ~2.5 ms, and the command forks nothing.
+
 - _lazy_libraries: a cached kernel's bitcode, its symbol list and the imports of Numba modules
   behind its environments wait until something compiles; the NRT's own functions are loaded
   from a file beside the first kernel's cache instead of compiled; typeof(ndarray) does not
   import numpy.ma (see that module).
+
+- _lazy_helpers: helpers declared ``@njit(inline="always")`` get their dispatcher when first
+  used or before a compile, not at import (~70 of them, ~8 ms; see that module).
 
 Before Numba compiles anything in this process (a cache miss, or a kernel without a cache,
 compiled on its first call or eagerly from a signature),
@@ -66,7 +74,7 @@ import gc
 import os
 import sys
 
-from . import _lazy_libraries
+from . import _lazy_helpers, _lazy_libraries
 
 _BLAS_MODULE = "scipy.linalg.cython_blas"
 _installed = False
@@ -214,8 +222,10 @@ def fast_cache_loads() -> bool:
     cache_cls.load_overload = load_overload
     _lazy_enable_caching()
     _defer_entry_points(caching.NullCache)
+    _thread_lock_for_thread_launch()
     _lazy_libraries.install()
     _lazy_libraries.skip_masked_array_check()
+    _lazy_helpers.install()
     _installed = True
     return True
 
@@ -226,6 +236,16 @@ def _before_compile() -> None:
     from numba.core import entrypoints
     entrypoints.init_all()
     _lazy_libraries.materialize()
+    _lazy_helpers.materialize()
+
+
+def _thread_lock_for_thread_launch() -> None:
+    """numba.np.ufunc.parallel: launch the thread pool under a threading lock (see the module docstring)."""
+    import threading
+    parallel = sys.modules.get("numba.np.ufunc.parallel")
+    if parallel is not None and getattr(parallel, "_backend_init_process_lock", 0) is None \
+            and hasattr(parallel, "_set_init_process_lock"):
+        parallel._backend_init_process_lock = threading.RLock()
 
 
 def _defer_entry_points(null_cache_cls) -> None:

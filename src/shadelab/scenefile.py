@@ -6,8 +6,6 @@ file's folder here, so the Scene holds absolute paths.
 """
 from __future__ import annotations
 
-import difflib
-import json
 import math
 import os
 from typing import Any
@@ -38,6 +36,7 @@ def _check_keys(table: Any, allowed: tuple[str, ...], where: str, file: str) -> 
         raise ShadelabError(f"expected a table, got {type(table).__name__}", file=file, field=where or "scene")
     for key in table:
         if key not in allowed:
+            import difflib
             near = difflib.get_close_matches(str(key), allowed, n=1)
             hint = f"; did you mean {near[0]!r}?" if near else f"; valid keys: {', '.join(allowed)}"
             raise ShadelabError(f"unknown key{hint}", file=file, field=f"{where}.{key}" if where else str(key))
@@ -153,6 +152,7 @@ def read_tree(path: str) -> Any:
     except UnicodeDecodeError:
         raise ShadelabError("not UTF-8 text", file=path) from None
     if ext == ".json":
+        import json
         try:
             return json.loads(text, parse_constant=lambda c: float(c))
         except (json.JSONDecodeError, RecursionError, ValueError) as e:
