@@ -19,7 +19,8 @@ pixels show one object and one plain material without a diffuse map, the pixel l
 interpolates Phong's positions and normals straight into the batch buffer (10-30 % faster tiles).
 Flat frames with many faces per sample are rasterized ahead (raster_winners, driven by
 pipeline.raster_ahead) so that only the faces that win a pixel are lit; render_tiles then
-shades from the stored winners.
+shades from the stored winners.  A tile that no triangle meets is only filled with the
+background (_empty_tile).
 """
 from __future__ import annotations
 
@@ -423,10 +424,11 @@ def _gouraud_tile(lit, count, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces
 _NO_PLANES = (0.0,) * 14         # typed stand-ins before a tile's first run of a triangle's pixels
 _NO_PLANES3 = (0.0,) * 9
 _PL, _P3 = 14, 9                 # their lengths (bary_planes, _planes3)
-# A tile's pixel loops meet a triangle in several runs, one per block row it crosses (1.8 runs per
-# triangle and tile on the 1M sphere at 1024x1024, 4-6 on the bunny and 100k, 13 on 10k).  Its
-# planes are kept in a direct-mapped cache, slot t % _SLOTS, instead of being set up again at each
-# run: tiles 2-6 % faster for plain Phong, 0-3 % for plain Gouraud (one thread, 10k, 100k, bunny).
+# A tile's pixel loops meet a triangle in several runs, one per block row it crosses (with 32x32
+# tiles: 1.8 runs per triangle and tile on the 1M sphere at 1024x1024, 4-6 on the bunny and 100k, 13
+# on 10k).  Its planes are kept in a direct-mapped cache, slot t % _SLOTS, instead of being set up
+# again at each run: tiles 2-6 % faster for plain Phong, 0-3 % for plain Gouraud (one thread, 10k,
+# 100k, bunny, 32x32 tiles; with 64x64 tiles 256 slots are no faster than 64).
 _SLOTS = 64
 
 

@@ -15,7 +15,10 @@ from numba import njit, prange
 from ..conventions import SUBPIXEL
 from .fragments import Fragments
 
-TILE = 32
+#: 64: a triangle is set up once per tile it meets, and larger tiles meet fewer (32: frames 5-14 %
+#: slower, the same bits); 128: 2-5 % faster still on the benchmark's centred meshes, but up to 20 %
+#: slower on a small object in a corner at 512x512 (16 tiles: one thread gets most of the work)
+TILE = 64
 HALF = SUBPIXEL // 2
 
 
