@@ -140,8 +140,14 @@ def test_raster_ahead_marks_exactly_the_faces_that_win_a_sample(samples, cull):
     assert np.array_equal(np.flatnonzero(mark), seen)
     # winners holds raster triangles per tile entry; their faces cover what the frame shows
     assert np.array_equal(np.unique(setup[3][winners[winners >= 0]]), seen)
-    # the decision: not for Gouraud or Phong, nor when the faces are few for the samples
-    assert raster_ahead(prep, setup, fresh(), per_sample=1e9)[0].shape == (0,)
+    # the decision: not for Gouraud or Phong, nor when the faces are few for the samples; then flat
+    # with culling lights the faces that are drawn (a culled face's colour is never read), else all
+    never = raster_ahead(prep, setup, fresh(), per_sample=1e9)[0]
+    if cull == "none":
+        assert never.shape == (0,)
+    else:
+        assert never.shape == (len(prep.faces),) and 0 < len(prep.draw) < len(prep.faces)
+        assert np.array_equal(np.flatnonzero(never), prep.draw)
     prep_g = prepare(_scene("gouraud", samples, cull, near=1.5))
     assert raster_ahead(prep_g, setup, fresh(), per_sample=0.0)[1].shape[0] == 0
 

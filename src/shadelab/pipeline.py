@@ -95,20 +95,33 @@ VISIBLE_ONLY_PER_SAMPLE = 1 / 20
 def raster_ahead(prep, setup, ws, per_sample=None):
     """Flat with many faces for its samples (VISIBLE_ONLY_PER_SAMPLE, or per_sample): rasterize every
     tile now (tiles.raster_winners), so that light_stage lights only the faces the frame shows.
-    Returns (mark, winners) for light_stage and tiles.render_tiles, arrays of no rows otherwise
-    (each tile is then rasterized as it is shaded)."""
+    Returns (mark, winners) for light_stage and tiles.render_tiles; otherwise winners has no rows
+    (each tile is then rasterized as it is shaded) and mark is _drawn_mark's."""
     from .prepare import FLAT
     from .raster.kernels import TILE
     from .tiles import raster_winners
     per_sample = VISIBLE_ONLY_PER_SAMPLE if per_sample is None else per_sample
     if prep.shading != FLAT or len(prep.faces) < per_sample * prep.width * prep.height:
-        return np.zeros(0, np.uint8), np.zeros((0, TILE * TILE), np.int32)
+        return _drawn_mark(prep, ws), np.zeros((0, TILE * TILE), np.int32)
     xy, z, _, face, _, _, bounds, starts, items, tiles_x, order = setup
     mark = ws.get("light.mark", (len(prep.faces),), np.uint8)
     mark[:] = 0
     winners = ws.get("tiles.winners", (len(starts) - 1, TILE * TILE), np.int32)
     raster_winners(xy, z, face, bounds, starts, items, tiles_x, order, prep.width, prep.height, winners, mark)
     return mark, winners
+
+
+def _drawn_mark(prep, ws) -> np.ndarray:
+    """Flat with culling: (F,) uint8, 1 for the faces that are drawn, so that light_stage lights only
+    those (a culled face's colour is never read; half the faces of a closed mesh); otherwise an
+    array of no rows (light them all)."""
+    from .prepare import FLAT
+    if prep.shading != FLAT or len(prep.draw) == len(prep.faces):
+        return np.zeros(0, np.uint8)
+    mark = ws.get("light.mark", (len(prep.faces),), np.uint8)
+    mark[:] = 0
+    mark[prep.draw] = 1
+    return mark
 
 
 def light_stage(prep, ws=None, mark=None):
