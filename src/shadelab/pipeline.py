@@ -113,8 +113,9 @@ def raster_ahead(prep, setup, ws, per_sample=None):
 
 def _drawn_mark(prep, ws) -> np.ndarray:
     """Flat with culling: (F,) uint8, 1 for the faces that are drawn, so that light_stage lights only
-    those (a culled face's colour is never read; half the faces of a closed mesh); otherwise an
-    array of no rows (light them all)."""
+    those (a culled face's colour is never read; back-face culling drops half or more of a closed
+    mesh's faces, 2/3 of the benchmark sphere's in perspective); otherwise an array of no rows
+    (light them all)."""
     from .prepare import FLAT
     if prep.shading != FLAT or len(prep.draw) == len(prep.faces):
         return np.zeros(0, np.uint8)
