@@ -46,3 +46,27 @@ def test_spaces_really_differ_in_their_frames():
     assert not np.allclose(a.lights[0, 0, 1:4], b.lights[0, 0, 1:4])
     assert not np.allclose(a.p, b.p)
     assert a.dist_scale[0] == pytest.approx(1.3)
+
+
+def test_camera_matrices_and_world_lights_are_shared_read_only_and_follow_the_scene():
+    # prepare caches them per (frozen, hashable) camera and lights; a changed camera or light must
+    # still change the image, and going back must give the first image again, bit for bit
+    import dataclasses
+
+    from shadelab import transforms as tf
+    from shadelab.lights import pack_lights_world
+    from shadelab.prepare import _camera_matrices, _lights_world
+    sc = _scene("phong", "world", "blinn-phong", "infinite")
+    v, c, w = _camera_matrices(sc.camera, 1.0)
+    np.testing.assert_array_equal(v, tf.view_from_world(sc.camera))
+    np.testing.assert_array_equal(c, tf.clip_from_view(sc.camera, 1.0))
+    np.testing.assert_array_equal(w, np.linalg.inv(tf.view_from_world(sc.camera)))
+    np.testing.assert_array_equal(_lights_world(sc.lights), pack_lights_world(sc.lights))
+    assert _camera_matrices(sc.camera, 1.0)[0] is v and not v.flags.writeable
+    assert not _lights_world(sc.lights).flags.writeable
+    first = render(sc)
+    moved = dataclasses.replace(sc, camera=dataclasses.replace(sc.camera, eye=(0.6, 1.2, 4.0)))
+    dimmed = dataclasses.replace(sc, lights=(dataclasses.replace(LIGHTS[0], diffuse=(0.3, 0.7, 0.5)),) + LIGHTS[1:])
+    for other in (moved, dimmed):
+        assert not np.array_equal(render(other), first)
+    assert np.array_equal(render(sc).view(np.uint32), first.view(np.uint32))

@@ -9,6 +9,7 @@ the global vertex arrays and know their object and material.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 
@@ -148,6 +149,29 @@ def _material_row(m: Material, exponent_scale: float, textures: _Textures, phong
     return row
 
 
+def _read_only(*arrays: np.ndarray) -> tuple:
+    for a in arrays:
+        a.flags.writeable = False
+    return arrays
+
+
+# The camera's matrices and the packed world-space lights are pure functions of frozen (hashable)
+# scene parts; frames of one camera and one set of lights (a benchmark, a sweep of materials or
+# shading modes) reuse them: ~60 us less per frame (2 % at 10k triangles 512x512).  Read-only, as
+# they are shared; they only ever meet NumPy here (a read-only array would be a new Numba type).
+@functools.lru_cache(maxsize=64)
+def _camera_matrices(cam, aspect: float) -> tuple:
+    """(view_from_world, clip_from_view, world_from_view), each (4, 4), read-only."""
+    view_from_world = tf.view_from_world(cam)
+    return _read_only(view_from_world, tf.clip_from_view(cam, aspect), np.linalg.inv(view_from_world))
+
+
+@functools.lru_cache(maxsize=64)
+def _lights_world(lights: tuple) -> np.ndarray:
+    """pack_lights_world(lights), read-only."""
+    return _read_only(pack_lights_world(lights))[0]
+
+
 def prepare(scene: Scene, ws=None) -> Prepared:
     """The vertex stage for a scene.  ws: a workspace.Workspace to take the big arrays from
     (they then live until its next frame); default: fresh arrays."""
@@ -155,10 +179,8 @@ def prepare(scene: Scene, ws=None) -> Prepared:
     ws = ws or fresh()
     rs, im, cam = scene.render, scene.image, scene.camera
     width, height = im.width * im.samples, im.height * im.samples
-    view_from_world = tf.view_from_world(cam)
-    clip_from_view = tf.clip_from_view(cam, im.width / im.height)
-    world_from_view = np.linalg.inv(view_from_world)
-    lights_world = pack_lights_world(scene.lights)
+    view_from_world, clip_from_view, world_from_view = _camera_matrices(cam, im.width / im.height)
+    lights_world = _lights_world(scene.lights)
     exponent_scale = 4.0 if (rs.lighting == "blinn-phong" and rs.blinn_exponent == "matched") else 1.0
     textures = _Textures(im.transfer)
     phong = rs.shading == "phong"
