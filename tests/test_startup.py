@@ -266,7 +266,6 @@ hmod = importlib.util.module_from_spec(spec)
 sys.modules[spec.name] = hmod
 spec.loader.exec_module(hmod)
 import numpy as np
-from numba.core.dispatcher import Dispatcher
 kinds = lambda: [type(hmod.square).__name__, type(hmod.plus_square).__name__]
 at_import = kinds()
 out = hmod.kernel(np.arange(4.0))

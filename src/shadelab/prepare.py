@@ -150,6 +150,7 @@ def _material_row(m: Material, exponent_scale: float, textures: _Textures, phong
 
 
 def _read_only(*arrays: np.ndarray) -> tuple:
+    """The arrays, each marked read-only."""
     for a in arrays:
         a.flags.writeable = False
     return arrays
@@ -157,7 +158,7 @@ def _read_only(*arrays: np.ndarray) -> tuple:
 
 # The camera's matrices and the packed world-space lights are pure functions of frozen (hashable)
 # scene parts; frames of one camera and one set of lights (a benchmark, a sweep of materials or
-# shading modes) reuse them: ~60 us less per frame (2 % at 10k triangles 512x512).  Read-only, as
+# shading modes) reuse them: ~80 us less per frame (2-3 % at 10k triangles 512x512).  Read-only, as
 # they are shared; they only ever meet NumPy here (a read-only array would be a new Numba type).
 @functools.lru_cache(maxsize=64)
 def _camera_matrices(cam, aspect: float) -> tuple:
