@@ -42,6 +42,37 @@ def test_tile_lists_are_in_increasing_triangle_order():
         assert np.all(np.diff(lst) > 0)
 
 
+def test_tile_lists_hold_exactly_the_triangles_whose_box_meets_the_tile():
+    # binning counts runs of consecutive single-tile triangles in a register (kernels.bin_box,
+    # bin_fill): against every (tile, triangle) pair worked out from the boxes in NumPy, for runs of
+    # small triangles in one tile, runs broken by large ones across tiles, and clipped faces
+    from shadelab.raster.kernels import TILE, setup_and_bin
+    from shadelab.workspace import fresh
+    rng = np.random.default_rng(11)
+    W, H = 5 * TILE - 7, 3 * TILE + 5
+    small = rng.uniform(-0.95, 0.95, (600, 1, 2)) + rng.uniform(-0.01, 0.01, (600, 3, 2))
+    small = small[np.argsort(small[:, 0, 0] // 0.2 * 10 + small[:, 0, 1] // 0.3, kind="stable")]  # runs per area
+    big = rng.uniform(-1.3, 1.3, (60, 3, 2))
+    tris = np.concatenate([small[:250], big[:30], small[250:], big[30:]])
+    w = rng.uniform(0.5, 2.0, (len(tris), 3, 1))
+    w[::37] = rng.uniform(-0.5, 2.0, (len(w[::37]), 3, 1))        # some faces cross the near plane: clipped
+    z = rng.uniform(-0.8, 0.8, (len(tris), 3, 1))
+    clip = np.concatenate([tris * w, z * np.abs(w), w], 2).reshape(-1, 4)
+    faces = np.arange(len(clip)).reshape(-1, 3)
+    xy, z_, invw, face, ci, cb, bounds, starts, items, tiles_x, order = setup_and_bin(clip, faces, W, H, fresh())
+    assert (ci >= 0).any()
+    tiles_y = (H + TILE - 1) // TILE
+    live = (face >= 0) & (bounds[:, 0] <= bounds[:, 1]) & (bounds[:, 2] <= bounds[:, 3])
+    single = live & (bounds[:, 0] // TILE == bounds[:, 1] // TILE) & (bounds[:, 2] // TILE == bounds[:, 3] // TILE)
+    assert single.sum() > 400 and (live & ~single).sum() > 30
+    for k in range(tiles_x * tiles_y):
+        tx, ty = k % tiles_x, k // tiles_x
+        meets = live & (bounds[:, 0] // TILE <= tx) & (bounds[:, 1] // TILE >= tx) & \
+            (bounds[:, 2] // TILE <= ty) & (bounds[:, 3] // TILE >= ty)
+        assert np.array_equal(items[starts[k]:starts[k + 1]], np.flatnonzero(meets)), f"tile {k}"
+    assert starts[-1] == len(items)
+
+
 @pytest.mark.parametrize("seed", range(3))
 def test_heavy_overdraw_matches_reference(seed):
     # hundreds of large triangles over one small frame: every pixel is won and lost many times

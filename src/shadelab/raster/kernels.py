@@ -15,9 +15,10 @@ from numba import njit, prange
 from ..conventions import SUBPIXEL
 from .fragments import Fragments
 
-#: 64: a triangle is set up once per tile it meets, and larger tiles meet fewer (32: frames 5-14 %
-#: slower, the same bits); 128: 2-5 % faster still on the benchmark's centred meshes, but up to 20 %
-#: slower on a small object in a corner at 512x512 (16 tiles: one thread gets most of the work)
+#: 64: a triangle is set up once per tile it meets, and larger tiles meet fewer (32: frames 1-17 %
+#: slower, 7-10 % on average, the same bits); 128: 2-5 % faster still on the benchmark's centred
+#: meshes, but up to 20 % slower on a small object in a corner at 512x512 (16 tiles: one thread gets
+#: most of the work)
 TILE = 64
 HALF = SUBPIXEL // 2
 
@@ -49,24 +50,46 @@ def pixel_bounds(xy, t, width, height):
 
 
 @njit(cache=True, inline="always")
-def bin_box(x0, x1, y0, y1, t, tiles_x, bounds, counts, c):
+def bin_box(x0, x1, y0, y1, t, tiles_x, bounds, counts, c, last, run):
     """bounds[t] = the pixel range (x0, x1, y0, y1) of raster triangle t, and one more triangle of
-    chunk c in counts[c, k] for every tile k it meets."""
+    chunk c in counts[c, k] for every tile k it meets.
+
+    A triangle inside one tile is counted in a run instead: (last, run) is the tile and the count
+    of the run so far (last = -1: none), and the new pair is returned; a run is added to counts
+    when another tile's begins, and the caller adds the last one (add_run).  Consecutive triangles
+    mostly share a tile, and a chain of increments of one counts entry in memory cost ~2.5 of the
+    24 ms of the 1M sphere's set-up and binning at 1024x1024 (with bin_fill's same chain of
+    fill[k] increments).  The counts are the same."""
     bounds[t, 0], bounds[t, 1], bounds[t, 2], bounds[t, 3] = x0, x1, y0, y1
     if x0 > x1 or y0 > y1:
-        return
-    for ty in range(y0 // TILE, y1 // TILE + 1):
-        for tx in range(x0 // TILE, x1 // TILE + 1):
+        return last, run
+    tx0, ty0 = x0 // TILE, y0 // TILE
+    if x1 // TILE == tx0 and y1 // TILE == ty0:
+        k = ty0 * tiles_x + tx0
+        if k == last:
+            return last, run + 1
+        add_run(counts, c, last, run)
+        return k, 1
+    for ty in range(ty0, y1 // TILE + 1):
+        for tx in range(tx0, x1 // TILE + 1):
             counts[c, ty * tiles_x + tx] += 1
+    return last, run
 
 
 @njit(cache=True, inline="always")
-def bin_triangle(xy, face, t, width, height, tiles_x, bounds, counts, c):
+def add_run(counts, c, last, run):
+    """bin_box's run of run triangles of chunk c in tile last (none when last < 0) into counts."""
+    if last >= 0:
+        counts[c, last] += run
+
+
+@njit(cache=True, inline="always")
+def bin_triangle(xy, face, t, width, height, tiles_x, bounds, counts, c, last, run):
     """bin_box for raster triangle t (an unused slot, face < 0, meets nothing)."""
     x0, x1, y0, y1 = pixel_bounds(xy, t, width, height)
     if face[t] < 0:
         x0, x1 = 1, 0
-    bin_box(x0, x1, y0, y1, t, tiles_x, bounds, counts, c)
+    return bin_box(x0, x1, y0, y1, t, tiles_x, bounds, counts, c, last, run)
 
 
 @njit(parallel=True, cache=True)
@@ -83,15 +106,32 @@ def bin_fill(bounds, tiles_x, chunk_t, counts, offsets, starts, items):
     starts[counts.shape[1]] = total
     for c in prange(chunk_t.shape[0] - 1):
         fill = offsets[c]
-        for t in range(chunk_t[c], chunk_t[c + 1]):
+        last, at = -1, 0        # the last single-tile triangle's tile, and its next slot (as in bin_box:
+        for t in range(chunk_t[c], chunk_t[c + 1]):     # kept in a register, not in fill[last])
             x0, x1, y0, y1 = bounds[t, 0], bounds[t, 1], bounds[t, 2], bounds[t, 3]
             if x0 > x1 or y0 > y1:
                 continue
-            for ty in range(y0 // TILE, y1 // TILE + 1):
-                for tx in range(x0 // TILE, x1 // TILE + 1):
+            tx0, ty0 = x0 // TILE, y0 // TILE
+            if x1 // TILE == tx0 and y1 // TILE == ty0:
+                k = ty0 * tiles_x + tx0
+                if k != last:
+                    if last >= 0:
+                        fill[last] = at
+                    last, at = k, fill[k]
+                items[at] = t
+                at += 1
+                continue
+            for ty in range(ty0, y1 // TILE + 1):
+                for tx in range(tx0, x1 // TILE + 1):
                     k = ty * tiles_x + tx
-                    items[fill[k]] = t
-                    fill[k] += 1
+                    if k == last:
+                        items[at] = t
+                        at += 1
+                    else:
+                        items[fill[k]] = t
+                        fill[k] += 1
+        if last >= 0:
+            fill[last] = at
 
 
 @njit(cache=True, inline="always")

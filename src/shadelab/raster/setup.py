@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..conventions import SUBPIXEL
-from .kernels import TILE, bin_box, bin_triangle, pixel_range
+from .kernels import TILE, add_run, bin_box, bin_triangle, pixel_range
 
 # guard band: |x|, |y| <= GUARD_PIXELS on screen keep every edge-function product exact in float64
 GUARD_PIXELS = 32768.0
@@ -190,6 +190,7 @@ def emit_triangles(clip, faces, code, screen, width, height, chunk_t, chunk_c, x
     for c in prange(CHUNKS):
         lo, hi = _chunk(faces.shape[0], c)
         t, b = chunk_t[c], chunk_c[c]
+        last, run = -1, 0               # bin_box's run of triangles in one tile
         if tiles_x > 0:
             counts[c, :] = 0
         for f in range(lo, hi):
@@ -209,16 +210,19 @@ def emit_triangles(clip, faces, code, screen, width, height, chunk_t, chunk_c, x
                 if tiles_x > 0:
                     x0, x1, y0, y1 = pixel_range(min(ax, bx, cx), max(ax, bx, cx), min(ay, by, cy), max(ay, by, cy),
                                                  width, height)
-                    bin_box(x0, x1, y0, y1, t, tiles_x, bounds, counts, c)
+                    last, run = bin_box(x0, x1, y0, y1, t, tiles_x, bounds, counts, c, last, run)
                 t += 1
             else:
                 _clip_face(clip, faces, f, c_or, gx, gy, width, height, xy, z, invw, face, clip_index, clip_bary,
                            t, b)
                 if tiles_x > 0:
                     for s in range(t, t + MAX_PIECES):
-                        bin_triangle(xy, face, s, width, height, tiles_x, bounds, counts, c)
+                        last, run = bin_triangle(xy, face, s, width, height, tiles_x, bounds, counts, c, last,
+                                                 run)
                 t += MAX_PIECES
                 b += MAX_PIECES
+        if tiles_x > 0:
+            add_run(counts, c, last, run)
 
 
 def setup_triangles(clip, faces, width, height, ws=None, tiles_x=0):
