@@ -63,17 +63,25 @@ def bin_box(x0, x1, y0, y1, t, tiles_x, bounds, counts, c, last, run):
     bounds[t, 0], bounds[t, 1], bounds[t, 2], bounds[t, 3] = x0, x1, y0, y1
     if x0 > x1 or y0 > y1:
         return last, run
-    tx0, ty0 = x0 // TILE, y0 // TILE
-    if x1 // TILE == tx0 and y1 // TILE == ty0:
-        k = ty0 * tiles_x + tx0
+    k = one_tile(x0, x1, y0, y1, tiles_x)
+    if k >= 0:
         if k == last:
             return last, run + 1
         add_run(counts, c, last, run)
         return k, 1
-    for ty in range(ty0, y1 // TILE + 1):
-        for tx in range(tx0, x1 // TILE + 1):
+    for ty in range(y0 // TILE, y1 // TILE + 1):
+        for tx in range(x0 // TILE, x1 // TILE + 1):
             counts[c, ty * tiles_x + tx] += 1
     return last, run
+
+
+@njit(cache=True, inline="always")
+def one_tile(x0, x1, y0, y1, tiles_x):
+    """The tile of a non-empty pixel range (x0, x1, y0, y1) that lies inside one tile, else -1."""
+    tx0, ty0 = x0 // TILE, y0 // TILE
+    if x1 // TILE == tx0 and y1 // TILE == ty0:
+        return ty0 * tiles_x + tx0
+    return -1
 
 
 @njit(cache=True, inline="always")
@@ -111,9 +119,8 @@ def bin_fill(bounds, tiles_x, chunk_t, counts, offsets, starts, items):
             x0, x1, y0, y1 = bounds[t, 0], bounds[t, 1], bounds[t, 2], bounds[t, 3]
             if x0 > x1 or y0 > y1:
                 continue
-            tx0, ty0 = x0 // TILE, y0 // TILE
-            if x1 // TILE == tx0 and y1 // TILE == ty0:
-                k = ty0 * tiles_x + tx0
+            k = one_tile(x0, x1, y0, y1, tiles_x)
+            if k >= 0:
                 if k != last:
                     if last >= 0:
                         fill[last] = at
@@ -121,8 +128,8 @@ def bin_fill(bounds, tiles_x, chunk_t, counts, offsets, starts, items):
                 items[at] = t
                 at += 1
                 continue
-            for ty in range(ty0, y1 // TILE + 1):
-                for tx in range(tx0, x1 // TILE + 1):
+            for ty in range(y0 // TILE, y1 // TILE + 1):
+                for tx in range(x0 // TILE, x1 // TILE + 1):
                     k = ty * tiles_x + tx
                     if k == last:
                         items[at] = t
