@@ -163,3 +163,55 @@ def test_facing_is_worked_out_only_for_culling_and_two_sided_lighting():
         prep = prepare(_scene("gouraud", cull=cull))
         assert prep.face_front.shape == (faces,)
         assert len(prep.draw) == (prep.face_front if cull == "back" else ~prep.face_front).sum() < faces
+
+
+@pytest.mark.parametrize("two_sided,textured", [(False, False), (True, False), (False, True)])
+def test_plain_gouraud_vertex_colours_come_summed_bit_for_bit(tmp_path, two_sided, textured):
+    # render() asks the light stage for one summed colour per vertex where nothing needs the three
+    # parts apart (one-sided, no diffuse map): the very sums the nine columns give, in the same order
+    from PIL import Image
+    from shadelab.pipeline import light_stage
+    from shadelab.prepare import prepare
+    path = str(tmp_path / "t.png")
+    Image.fromarray(np.arange(48, dtype=np.uint8).reshape(4, 4, 3) * 5).save(path)
+    sc = _scene("gouraud", two_sided=two_sided)
+    if textured:
+        sc = dataclasses.replace(sc, objects=(dataclasses.replace(
+            sc.objects[0], material=dataclasses.replace(sc.objects[0].material, diffuse_map=path)),) + sc.objects[1:])
+    prep = prepare(sc)
+    _, parts, _ = light_stage(prep)
+    _, front, back = light_stage(prep, summed=True)
+    if two_sided or textured:
+        assert front.shape == parts.shape == (len(prep.p), 9)
+        assert np.array_equal(front, parts)
+        assert (back is front) != two_sided
+        return
+    assert front.shape == (len(prep.p), 3) and back is front
+    expected = (parts[:, 0:3] + parts[:, 3:6]) + parts[:, 6:9]
+    assert np.array_equal(front.view(np.uint64), expected.view(np.uint64))
+    assert front.min() >= 0 and front.max() > 0.3
+
+
+@pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
+@pytest.mark.parametrize("samples,two_sided", [(1, False), (2, True)])
+def test_tangent_and_uv_rows_are_neither_written_nor_read_when_nothing_needs_them(shading, samples, two_sided):
+    # no map and no tangent space: prepare leaves the tangent and uv rows as they were (NaN here), and
+    # the image is the same bit for bit as with those rows zero
+    from shadelab.prepare import prepare
+    from shadelab.workspace import default
+    sc = _scene(shading, samples=samples, two_sided=two_sided)
+    ws = default()
+    prep = prepare(sc, ws)
+    assert not prep.reads_tangents and not prep.reads_uv
+    shots = []
+    for fill in (0.0, np.nan):
+        prep.tangents[:] = fill
+        prep.uv[:] = fill
+        shots.append(render(sc))
+        assert ws.get("prep.t", prep.tangents.shape, np.float64) is prep.tangents      # the same rows
+        assert np.isnan(prep.tangents).all() == np.isnan(fill) and np.isnan(prep.uv).all() == np.isnan(fill)
+    assert np.isfinite(shots[1]).all() and shots[1].max() > 0.3
+    assert np.array_equal(shots[0].view(np.uint32), shots[1].view(np.uint32))
+    tangent_space = prepare(dataclasses.replace(sc, render=dataclasses.replace(sc.render, space="tangent")), ws)
+    assert tangent_space.reads_tangents and not tangent_space.reads_uv
+    assert np.isfinite(tangent_space.tangents).all() and (tangent_space.tangents[:, 3] != 0).all()

@@ -60,7 +60,7 @@ def render(scene: Scene | str | os.PathLike, backend: str = "cpu", max_memory: i
     setup = list(setup_and_bin(prep.clip, _drawn_faces(prep), W, H, ws))
     setup[3] = _face_ids(prep, setup[3])
     mark, winners = raster_ahead(prep, setup, ws)
-    face_colors, front, back = light_stage(prep, ws, mark)
+    face_colors, front, back = light_stage(prep, ws, mark, summed=True)
     final = prep.samples == 1
     out = np.empty((scene.image.height, scene.image.width, 3), np.float32)
     color = out if final else ws.get("color", (H, W, 3), np.float32)
@@ -125,13 +125,15 @@ def _drawn_mark(prep, ws) -> np.ndarray:
     return mark
 
 
-def light_stage(prep, ws=None, mark=None):
+def light_stage(prep, ws=None, mark=None, summed=False):
     """The lighting done before shading pixels: (face colours (F, 3) for flat, front and back vertex
     colours (V, 9) for Gouraud); arrays of no rows where the mode does not use them.
 
     ws: a workspace.Workspace to take the colour arrays from (default: fresh arrays).
     mark: raster_ahead's (F,) uint8 for flat, nonzero where a face is to be lit (the other rows of
     the face colours are left undefined), or None / empty: light them all.
+    summed: for tiles.render_tiles, front colours (V, 3) summed where shading.vertex_color_columns
+    allows it (plain Gouraud; back is then front).
     """
     from . import shading as sh
     from .prepare import FLAT, GOURAUD
@@ -146,7 +148,8 @@ def light_stage(prep, ws=None, mark=None):
         sh.light_faces(prep.p, prep.n, prep.tangents, prep.uv, prep.faces, prep.face_obj, prep.face_mat,
                        prep.face_front, *common, prep.two_sided, prep.tangent_space, prep.provoking, mark, face_colors)
     elif prep.shading == GOURAUD:
-        front = ws.get("light.front", (len(prep.p), 9), np.float64)
+        columns = sh.vertex_color_columns(prep.materials, prep.two_sided) if summed else 9
+        front = ws.get("light.front", (len(prep.p), columns), np.float64)
         sh.light_vertices(prep.p, prep.n, prep.tangents, prep.uv, prep.vert_obj, prep.vert_mat, *common,
                           False, prep.tangent_space, front)
         back = front

@@ -35,12 +35,14 @@ class Prepared:
     width, height: the raster size (image size times samples).
     clip (V, 4): clip-space positions.  p, n (V, 3): positions and unit normals in the frame.
     tangents (V, 4): unit tangent xyz in the frame and handedness w.  uv (V, 2).
+    reads_tangents, reads_uv: whether anything reads tangents (tangent-space lighting or a normal
+    map) and uv (a map); where False, that array's rows are left undefined (not written).
     vert_obj, vert_mat (V,): object and material of each vertex.
     faces (F, 3), face_obj, face_mat (F,), face_front (F,) bool: CCW as seen by the camera, or (0,)
     when neither culling nor two-sided lighting asks (then nothing reads it: every use is under
     two_sided).
     (With one object, faces is that object's own face array, not a copy: read it, do not write it.)
-    draw (D,): the faces to rasterize (after culling).
+    draw (D,): the faces to rasterize (after culling); read-only (shared) without culling.
     lights (O, L, LIGHT_FIELDS), view (O, 3): eye position (local) or unit v (infinite),
     dist_scale (O,): frame length -> world length.  materials (M, MAT_FIELDS).
     tex_data (N, 3) float32, tex_info (K, 3) int64 [offset, width, height].
@@ -59,6 +61,8 @@ class Prepared:
     n: np.ndarray
     tangents: np.ndarray
     uv: np.ndarray
+    reads_tangents: bool
+    reads_uv: bool
     vert_obj: np.ndarray
     vert_mat: np.ndarray
     faces: np.ndarray
@@ -173,6 +177,13 @@ def _lights_world(lights: tuple) -> np.ndarray:
     return _read_only(pack_lights_world(lights))[0]
 
 
+@functools.lru_cache(maxsize=8)
+def _every_face(count: int) -> np.ndarray:
+    """arange(count) as int64, read-only: the draw list without culling (8 MB at 1M faces, written
+    each frame before this was cached)."""
+    return _read_only(np.arange(count, dtype=np.int64))[0]
+
+
 def prepare(scene: Scene, ws=None) -> Prepared:
     """The vertex stage for a scene.  ws: a workspace.Workspace to take the big arrays from
     (they then live until its next frame); default: fresh arrays."""
@@ -238,6 +249,9 @@ def prepare(scene: Scene, ws=None) -> Prepared:
     faces_all = parts[0][1] if len(parts) == 1 else ws.get("prep.faces", (F, 3), np.int64)
     face_obj, face_mat = ws.get("prep.fobj", (F,), np.int32), ws.get("prep.fmat", (F,), np.int32)
     face_front = ws.get("prep.front", (F if need_front else 0,), np.bool_)
+    # as shading.uses_maps: nothing else reads tangents or uv (normal maps exist only for phong)
+    reads_tangents = need_tangents or any(row[NORMAL_MAP] >= 0 for row in mat_rows)
+    reads_uv = any(row[NORMAL_MAP] >= 0 or row[DIFFUSE_MAP] >= 0 for row in mat_rows)
     vo = fo = 0
     no_tangents, no_uvs = np.zeros((0, 4)), np.zeros((0, 2))
     no_view, no_faces = np.zeros((0, 3)), np.zeros((0, 3), np.int64)
@@ -247,7 +261,7 @@ def prepare(scene: Scene, ws=None) -> Prepared:
                            uvs if uvs is not None else no_uvs, vmat, oi, clip_from_view @ view_from_object,
                            frame_from_object, tf.normal_matrix(frame_from_object), view_from_object, vo,
                            clip, p_frame, n_frame, t_frame, uv, vert_obj, vert_mat,
-                           no_view if view_p is p_frame else view_p)
+                           no_view if view_p is p_frame else view_p, reads_tangents, reads_uv)
         prepare_faces(faces, fmat, oi, view_p, cam.projection == "perspective", vo, fo,
                       no_faces if faces is faces_all else faces_all, face_obj, face_mat, face_front)
         vo, fo = vo + len(positions), fo + len(faces)
@@ -257,7 +271,7 @@ def prepare(scene: Scene, ws=None) -> Prepared:
     elif rs.cull == "front":
         draw = np.nonzero(~face_front)[0]
     else:
-        draw = np.arange(F, dtype=np.int64)
+        draw = _every_face(F)
     if not mat_rows:
         material_id(None)
     tex_data, tex_info = textures.arrays()
@@ -271,7 +285,8 @@ def prepare(scene: Scene, ws=None) -> Prepared:
         width=width, height=height, samples=im.samples, shading=_SHADING[rs.shading],
         provoking=rs.flat_normal == "provoking", two_sided=rs.two_sided, tangent_space=rs.space == "tangent",
         background=np.asarray(im.background, np.float64),
-        clip=clip, p=p_frame, n=n_frame, tangents=t_frame, uv=uv, vert_obj=vert_obj, vert_mat=vert_mat,
+        clip=clip, p=p_frame, n=n_frame, tangents=t_frame, uv=uv, reads_tangents=reads_tangents, reads_uv=reads_uv,
+        vert_obj=vert_obj, vert_mat=vert_mat,
         faces=faces_all, face_obj=face_obj, face_mat=face_mat, face_front=face_front, draw=draw,
         lights=np.ascontiguousarray(np.array(lights).reshape(len(lights), n_lights, LIGHT_FIELDS)
                                     if lights else np.zeros((0, n_lights, LIGHT_FIELDS))),

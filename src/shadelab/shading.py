@@ -250,9 +250,11 @@ def _batch_buffers(lights):
 
 @njit(cache=True, error_model="numpy")
 def _light_plain_vertices(p, n, view, lights, mat, params, dist_scale, back, out, pos, nrm, lit, tmp):
-    """shade_plain at every vertex of p, n (V, 3) (one object, one material) into out (V, 9),
-    BATCH vertices at a time through shade_batch; pos, nrm, lit, tmp: see _batch_buffers."""
+    """shade_plain at every vertex of p, n (V, 3) (one object, one material) into out (V, 9), or
+    summed into out (V, 3) (vertex_color_out), BATCH vertices at a time through shade_batch; pos,
+    nrm, lit, tmp: see _batch_buffers."""
     V = p.shape[0]
+    summed = out.shape[1] == 3
     for b0 in range(0, V, BATCH):
         m = min(BATCH, V - b0)
         for j in range(m):
@@ -260,9 +262,21 @@ def _light_plain_vertices(p, n, view, lights, mat, params, dist_scale, back, out
             pos[0, j], pos[1, j], pos[2, j] = p[i, 0], p[i, 1], p[i, 2]
             nrm[0, j], nrm[1, j], nrm[2, j] = plain_normal(n[i, 0], n[i, 1], n[i, 2], back)
         shade_batch(m, pos, nrm, view, lights, mat, params, dist_scale, lit, tmp)
-        for j in range(m):
-            for c in range(9):
-                out[b0 + j, c] = lit[c, j]
+        if summed:
+            for j in range(m):
+                for c in range(3):
+                    out[b0 + j, c] = summed_color(lit[c, j], lit[3 + c, j], lit[6 + c, j])
+        else:
+            for j in range(m):
+                for c in range(9):
+                    out[b0 + j, c] = lit[c, j]
+
+
+@njit(cache=True, inline="always")
+def summed_color(emission, ambient_diffuse, specular):
+    """One channel of an untextured colour, emission + (ambient + diffuse) + specular (the texel
+    factor is 1): the one sum plain Gouraud interpolates."""
+    return emission + ambient_diffuse + specular
 
 
 @njit(cache=True, error_model="numpy")
@@ -282,15 +296,29 @@ def _light_vertex_range(start, end, p, n, tan, uv, vert_obj, vert_mat, materials
                 res = shade_surface(p[k, 0], p[k, 1], p[k, 2], n[k, 0], n[k, 1], n[k, 2], tan[k, 0], tan[k, 1],
                                     tan[k, 2], tan[k, 3], uv[k, 0], uv[k, 1], obj, mat, back, tangent_space, lights,
                                     views, dist_scale, params, tex_data, tex_info, scratch)
-                for c in range(9):
-                    out[k, c] = res[c]
+                if out.shape[1] == 3:
+                    for c in range(3):
+                        out[k, c] = summed_color(res[c], res[3 + c], res[6 + c])
+                else:
+                    for c in range(9):
+                        out[k, c] = res[c]
         i = j
+
+
+def vertex_color_columns(materials, two_sided: bool) -> int:
+    """Columns of the Gouraud vertex colours render() asks light_vertices for: 3, their sums
+    (summed_color), when no material has a diffuse map and lighting is one-sided (plain Gouraud:
+    the model is linear, so interpolating the sum is the same model in a third of the work, and it
+    rounds differently by ~1e-16); else 9 (the texel multiplies the middle part, and the back has
+    colours of its own)."""
+    return 3 if not two_sided and not (materials[:, DIFFUSE_MAP] >= 0).any() else 9
 
 
 @njit(parallel=True, cache=True)
 def light_vertices(p, n, tan, uv, vert_obj, vert_mat, materials, lights, views, dist_scale, params,
                    tex_data, tex_info, back, tangent_space, out):
-    """Per vertex (Gouraud): out (V, 9) = emission, ambient+diffuse, specular; back = lit from behind.
+    """Per vertex (Gouraud): out (V, 9) = emission, ambient+diffuse, specular, or out (V, 3) their
+    sum (summed_color: plain Gouraud, see vertex_color_columns); back = lit from behind.
 
     The parallel loop only hands out chunks; the work is in a plain Numba function, which
     keeps Numba's parallel passes off the big inlined lighting code (compile time).

@@ -73,25 +73,21 @@ def render_tiles(xy, z, invw, face, clip_index, clip_bary, bounds, starts, items
                  mode, faces, p, n, tan, uv, face_obj, face_mat, face_front, materials, lights, views,
                  dist_scale, params, tex_data, tex_info, two_sided, tangent_space,
                  face_colors, front_colors, back_colors, background, final, out_color, out_face):
-    """mode: FLAT (face_colors (F, 3)), GOURAUD (front/back_colors (V, 9)) or PHONG; order: the tiles
-    in the order prange hands them out (raster.kernels.tile_order); winners: raster_winners' output
-    (the tiles are then not rasterized again), or of no rows (each tile is rasterized here).
+    """mode: FLAT (face_colors (F, 3)), GOURAUD (front/back_colors (V, 9), or front_colors (V, 3)
+    summed) or PHONG; order: the tiles in the order prange hands them out (raster.kernels.tile_order);
+    winners: raster_winners' output (the tiles are then not rasterized again), or of no rows (each
+    tile is rasterized here).
 
     final: write clamped pixels into out_color (H, W, 3) with the background where empty
     (one sample per pixel; out_face is not written); else write raw sample colours and
     out_face (H, W) for resolve.
-    Plain Gouraud (no texture, one-sided) is interpolated summed: plain_colors (V, 3) =
-    emission + ambient_diffuse + specular per vertex, the same model (it is linear) in a third
-    of the work; the sums round differently by ~1e-16.
+    Plain Gouraud (no texture, one-sided) comes summed: front_colors (V, 3), one colour per vertex
+    (shading.vertex_color_columns), interpolated as it is.
     The parallel loop only hands out tiles (the work is in _render_tile: keeps Numba's
     parallel passes off the big inlined code).
     """
     height, width = out_face.shape
-    plain = mode == GOURAUD and not two_sided and not np.any(materials[:, DIFFUSE_MAP] >= 0)
-    plain_colors = np.empty((front_colors.shape[0] if plain else 0, 3))
-    for i in range(plain_colors.shape[0]):
-        for c in range(3):
-            plain_colors[i, c] = front_colors[i, c] + front_colors[i, 3 + c] + front_colors[i, 6 + c]
+    plain_colors = front_colors if mode == GOURAUD and front_colors.shape[1] == 3 else front_colors[:0]
     color_px = out_color.reshape(-1)       # raveled (y * width + x) * 3 + channel: plain index arithmetic
     face_px = out_face.reshape(-1)
     for kk in prange(order.shape[0]):
@@ -134,7 +130,7 @@ def _render_tile(k, xy, z, invw, face, clip_index, clip_bary, bounds, starts, it
     if mode == FLAT:
         _flat_pixels(tri, face, face_colors, bg, x_lo, y_lo, x_hi, y_hi, final, width, color_px)
         return
-    if plain_colors.shape[0] > 0:               # plain Gouraud (render_tiles fills plain_colors only then)
+    if plain_colors.shape[0] > 0:               # plain Gouraud (summed vertex colours)
         _plain_gouraud_pixels(tri, face, xy, invw, clip_index, clip_bary, faces, plain_colors, bg, x_lo, y_lo,
                               x_hi, y_hi, final, width, color_px)
         return

@@ -18,7 +18,7 @@ from numba import njit, prange
 @njit(parallel=True, cache=True)
 def transform_vertices(positions, normals, tangents, uvs, vmat, obj, clip_from_object, frame_from_object,
                        normals_to_frame, view_from_object, v_offset, out_clip, out_p, out_n, out_t, out_uv,
-                       out_obj, out_mat, out_view):
+                       out_obj, out_mat, out_view, write_t, write_uv):
     """One object's vertices, written at v_offset + i.
 
     In: positions, normals (V, 3) object space; tangents (V, 4) or (0, 4) (none); uvs (V, 2) or
@@ -27,6 +27,8 @@ def transform_vertices(positions, normals, tangents, uvs, vmat, obj, clip_from_o
     Out: out_clip (., 4) clip space; out_p (., 3) frame positions; out_n (., 3) unit normals in the
     frame (through normals_to_frame, the inverse transpose); out_t (., 4) unit tangents (as vectors)
     and w, (0, 0, 0, 1) without tangents; out_uv (., 2); out_obj, out_mat (.,).
+    write_t, write_uv: False leaves out_t (out_uv) unwritten, for frames that never read them (48
+    bytes a vertex: ~2 ms of prepare's ~6 at 1M triangles).
     out_view (., 3): view-space positions for face_facing, or (0, 3) to skip them (when the frame
     is view space, out_p holds them already).
     """
@@ -46,16 +48,14 @@ def transform_vertices(positions, normals, tangents, uvs, vmat, obj, clip_from_o
                 out_view[o, r] = _row(view_from_object, r, x, y, z)
         out_n[o, 0], out_n[o, 1], out_n[o, 2] = _linear_unit(normals_to_frame, normals[i, 0], normals[i, 1],
                                                              normals[i, 2])
-        if has_t:
+        if write_t and has_t:
             out_t[o, 0], out_t[o, 1], out_t[o, 2] = _linear_unit(frame_from_object, tangents[i, 0], tangents[i, 1],
                                                                  tangents[i, 2])
             out_t[o, 3] = tangents[i, 3]
-        else:
+        elif write_t:
             out_t[o, 0], out_t[o, 1], out_t[o, 2], out_t[o, 3] = 0.0, 0.0, 0.0, 1.0
-        if has_uv:
-            out_uv[o, 0], out_uv[o, 1] = uvs[i, 0], uvs[i, 1]
-        else:
-            out_uv[o, 0], out_uv[o, 1] = 0.0, 0.0
+        if write_uv:
+            out_uv[o, 0], out_uv[o, 1] = (uvs[i, 0], uvs[i, 1]) if has_uv else (0.0, 0.0)
         out_obj[o] = obj
         out_mat[o] = vmat[0] if one_mat else vmat[i]
 

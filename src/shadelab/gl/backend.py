@@ -104,26 +104,29 @@ def _vertex_attributes(prep) -> dict[str, tuple[np.ndarray, str]]:
     from ..prepare import FLAT, PHONG
     faces = prep.faces[prep.draw]
     idx = faces.reshape(-1)
+    # rows the CPU kernels would not read are left unwritten by prepare: give the shaders defined ones
+    tangents = prep.tangents if prep.reads_tangents else np.tile(np.array([0.0, 0.0, 0.0, 1.0]), (len(prep.p), 1))
+    uv_all = prep.uv if prep.reads_uv else np.zeros((len(prep.p), 2))
     if prep.shading == FLAT:
         i0, i1, i2 = faces[:, 0], faces[:, 1], faces[:, 2]
         if prep.provoking:
-            p, n, t, uv = prep.p[i2], prep.n[i2], np.array(prep.tangents[i2], np.float64), prep.uv[i2]
+            p, n, t, uv = prep.p[i2], prep.n[i2], np.array(tangents[i2], np.float64), uv_all[i2]
         else:
             p0, p1, p2 = prep.p[i0], prep.p[i1], prep.p[i2]
             p = (p0 + p1 + p2) / 3.0
             n = np.cross(p1 - p0, p2 - p0)
             length = np.linalg.norm(n, axis=1, keepdims=True)    # unit before float32: no underflow
             n = np.divide(n, length, out=np.zeros_like(n), where=length > 0)
-            t = prep.tangents[i0] + prep.tangents[i1] + prep.tangents[i2]
-            uv = (prep.uv[i0] + prep.uv[i1] + prep.uv[i2]) / 3.0
-        t[:, 3] = prep.tangents[i0, 3]
+            t = tangents[i0] + tangents[i1] + tangents[i2]
+            uv = (uv_all[i0] + uv_all[i1] + uv_all[i2]) / 3.0
+        t[:, 3] = tangents[i0, 3]
         p, n, t, uv = (np.repeat(_f4(a), 3, axis=0) for a in (p, n, t, uv))
     else:
         # rounded to float32 per vertex, then gathered per face corner (the same values, less work)
-        p, n, uv = (np.take(_f4(a), idx, axis=0) for a in (prep.p, prep.n, prep.uv))
-        t = np.take(_f4(prep.tangents), idx, axis=0)
+        p, n, uv = (np.take(_f4(a), idx, axis=0) for a in (prep.p, prep.n, uv_all))
+        t = np.take(_f4(tangents), idx, axis=0)
         if prep.shading == PHONG:
-            t[:, 3] = np.repeat(_f4(prep.tangents[faces[:, 0], 3]), 3)      # w from the face's first vertex
+            t[:, 3] = np.repeat(_f4(tangents[faces[:, 0], 3]), 3)      # w from the face's first vertex
     back = ~prep.face_front[prep.draw] if prep.two_sided else np.zeros(len(prep.draw), bool)
 
     def per_face_int(a):
