@@ -167,8 +167,8 @@ def test_facing_is_worked_out_only_for_culling_and_two_sided_lighting():
 
 @pytest.mark.parametrize("two_sided,textured", [(False, False), (True, False), (False, True)])
 def test_plain_gouraud_vertex_colours_come_summed_bit_for_bit(tmp_path, two_sided, textured):
-    # render() asks the light stage for one summed colour per vertex where nothing needs the three
-    # parts apart (one-sided, no diffuse map): the very sums the nine columns give, in the same order
+    # render() asks the light stage for one summed colour per vertex and side where nothing needs the
+    # three parts apart (no diffuse map): the very sums the nine columns give, in the same order
     from PIL import Image
     from shadelab.pipeline import light_stage
     from shadelab.prepare import prepare
@@ -179,17 +179,20 @@ def test_plain_gouraud_vertex_colours_come_summed_bit_for_bit(tmp_path, two_side
         sc = dataclasses.replace(sc, objects=(dataclasses.replace(
             sc.objects[0], material=dataclasses.replace(sc.objects[0].material, diffuse_map=path)),) + sc.objects[1:])
     prep = prepare(sc)
-    _, parts, _ = light_stage(prep)
+    _, front_parts, back_parts = light_stage(prep)
     _, front, back = light_stage(prep, summed=True)
-    if two_sided or textured:
-        assert front.shape == parts.shape == (len(prep.p), 9)
-        assert np.array_equal(front, parts)
-        assert (back is front) != two_sided
+    assert (back is front) != two_sided and (back_parts is front_parts) != two_sided
+    if textured:
+        assert front.shape == front_parts.shape == (len(prep.p), 9)
+        assert np.array_equal(front, front_parts)
         return
-    assert front.shape == (len(prep.p), 3) and back is front
-    expected = (parts[:, 0:3] + parts[:, 3:6]) + parts[:, 6:9]
-    assert np.array_equal(front.view(np.uint64), expected.view(np.uint64))
+    for summed, parts in ((front, front_parts), (back, back_parts)):
+        assert summed.shape == (len(prep.p), 3)
+        expected = (parts[:, 0:3] + parts[:, 3:6]) + parts[:, 6:9]
+        assert np.array_equal(summed.view(np.uint64), expected.view(np.uint64))
     assert front.min() >= 0 and front.max() > 0.3
+    if two_sided:
+        assert not np.array_equal(front, back)
 
 
 @pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])

@@ -132,8 +132,8 @@ def light_stage(prep, ws=None, mark=None, summed=False):
     ws: a workspace.Workspace to take the colour arrays from (default: fresh arrays).
     mark: raster_ahead's (F,) uint8 for flat, nonzero where a face is to be lit (the other rows of
     the face colours are left undefined), or None / empty: light them all.
-    summed: for tiles.render_tiles, front colours (V, 3) summed where shading.vertex_color_columns
-    allows it (plain Gouraud; back is then front).
+    summed: for tiles.render_tiles, front and back colours (V, 3) summed where
+    shading.vertex_color_columns allows it (plain Gouraud).
     """
     from . import shading as sh
     from .prepare import FLAT, GOURAUD
@@ -148,13 +148,13 @@ def light_stage(prep, ws=None, mark=None, summed=False):
         sh.light_faces(prep.p, prep.n, prep.tangents, prep.uv, prep.faces, prep.face_obj, prep.face_mat,
                        prep.face_front, *common, prep.two_sided, prep.tangent_space, prep.provoking, mark, face_colors)
     elif prep.shading == GOURAUD:
-        columns = sh.vertex_color_columns(prep.materials, prep.two_sided) if summed else 9
+        columns = sh.vertex_color_columns(prep.materials) if summed else 9
         front = ws.get("light.front", (len(prep.p), columns), np.float64)
         sh.light_vertices(prep.p, prep.n, prep.tangents, prep.uv, prep.vert_obj, prep.vert_mat, *common,
                           False, prep.tangent_space, front)
         back = front
         if prep.two_sided:
-            back = ws.get("light.back", (len(prep.p), 9), np.float64)
+            back = ws.get("light.back", (len(prep.p), columns), np.float64)
             sh.light_vertices(prep.p, prep.n, prep.tangents, prep.uv, prep.vert_obj, prep.vert_mat, *common,
                               True, prep.tangent_space, back)
     return face_colors, front, back

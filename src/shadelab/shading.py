@@ -305,13 +305,12 @@ def _light_vertex_range(start, end, p, n, tan, uv, vert_obj, vert_mat, materials
         i = j
 
 
-def vertex_color_columns(materials, two_sided: bool) -> int:
+def vertex_color_columns(materials) -> int:
     """Columns of the Gouraud vertex colours render() asks light_vertices for: 3, their sums
-    (summed_color), when no material has a diffuse map and lighting is one-sided (plain Gouraud:
-    the model is linear, so interpolating the sum is the same model in a third of the work, and it
-    rounds differently by ~1e-16); else 9 (the texel multiplies the middle part, and the back has
-    colours of its own)."""
-    return 3 if not two_sided and not (materials[:, DIFFUSE_MAP] >= 0).any() else 9
+    (summed_color), when no material has a diffuse map (plain Gouraud: the model is linear, so
+    interpolating the sum is the same model in a third of the work, and it rounds differently by
+    ~1e-16); else 9 (the texel multiplies the middle part)."""
+    return 3 if not (materials[:, DIFFUSE_MAP] >= 0).any() else 9
 
 
 @njit(parallel=True, cache=True)

@@ -73,15 +73,15 @@ def render_tiles(xy, z, invw, face, clip_index, clip_bary, bounds, starts, items
                  mode, faces, p, n, tan, uv, face_obj, face_mat, face_front, materials, lights, views,
                  dist_scale, params, tex_data, tex_info, two_sided, tangent_space,
                  face_colors, front_colors, back_colors, background, final, out_color, out_face):
-    """mode: FLAT (face_colors (F, 3)), GOURAUD (front/back_colors (V, 9), or front_colors (V, 3)
-    summed) or PHONG; order: the tiles in the order prange hands them out (raster.kernels.tile_order);
+    """mode: FLAT (face_colors (F, 3)), GOURAUD (front/back_colors (V, 9), or (V, 3) summed) or
+    PHONG; order: the tiles in the order prange hands them out (raster.kernels.tile_order);
     winners: raster_winners' output (the tiles are then not rasterized again), or of no rows (each
     tile is rasterized here).
 
     final: write clamped pixels into out_color (H, W, 3) with the background where empty
     (one sample per pixel; out_face is not written); else write raw sample colours and
     out_face (H, W) for resolve.
-    Plain Gouraud (no texture, one-sided) comes summed: front_colors (V, 3), one colour per vertex
+    Plain Gouraud (no texture) comes summed: front/back_colors (V, 3), one colour per vertex and side
     (shading.vertex_color_columns), interpolated as it is.
     The parallel loop only hands out tiles (the work is in _render_tile: keeps Numba's
     parallel passes off the big inlined code).
@@ -131,8 +131,8 @@ def _render_tile(k, xy, z, invw, face, clip_index, clip_bary, bounds, starts, it
         _flat_pixels(tri, face, face_colors, bg, x_lo, y_lo, x_hi, y_hi, final, width, color_px)
         return
     if plain_colors.shape[0] > 0:               # plain Gouraud (summed vertex colours)
-        _plain_gouraud_pixels(tri, face, xy, invw, clip_index, clip_bary, faces, plain_colors, bg, x_lo, y_lo,
-                              x_hi, y_hi, final, width, color_px)
+        _plain_gouraud_pixels(tri, face, xy, invw, clip_index, clip_bary, faces, plain_colors, back_colors,
+                              face_front, two_sided, bg, x_lo, y_lo, x_hi, y_hi, final, width, color_px)
         return
     if mode == PHONG and _plain_phong_pixels(tri, face, xy, invw, clip_index, clip_bary, faces, p, n, face_obj,
                                              face_mat, face_front, two_sided, tangent_space, materials, views, lights,
@@ -218,10 +218,11 @@ def _flat_pixels(tri, face, face_colors, bg, x_lo, y_lo, x_hi, y_hi, final, widt
 
 
 @njit(cache=True, inline="always")
-def _plain_gouraud_pixels(tri, face, xy, invw, clip_index, clip_bary, faces, col, bg, x_lo, y_lo, x_hi, y_hi, final,
-                          width, color_px):
-    """Plain Gouraud colours col (V, 3) interpolated and written pixel by pixel, a triangle's planes set
-    up at its first run of pixels in the tile and kept for its later runs (_plane_cache)."""
+def _plain_gouraud_pixels(tri, face, xy, invw, clip_index, clip_bary, faces, col, back_col, face_front, two_sided,
+                          bg, x_lo, y_lo, x_hi, y_hi, final, width, color_px):
+    """Plain Gouraud colours col (V, 3) (back_col on the back of a face when two_sided) interpolated and
+    written pixel by pixel, a triangle's planes set up at its first run of pixels in the tile and kept
+    for its later runs (_plane_cache)."""
     t_planes, pl, pa = -1, _NO_PLANES, _NO_PLANES3
     tags, kept = _plane_cache(_PL + _P3)
     for blk in range(TILE * TILE // BLOCK):
@@ -242,7 +243,8 @@ def _plain_gouraud_pixels(tri, face, xy, invw, clip_index, clip_bary, faces, col
                     else:
                         f = face[t]
                         pl = bary_planes(xy, invw, clip_index, clip_bary, t)
-                        pa = _planes3(pl, col, faces[f, 0], faces[f, 1], faces[f, 2])
+                        side = back_col if two_sided and not face_front[f] else col
+                        pa = _planes3(pl, side, faces[f, 0], faces[f, 1], faces[f, 2])
                         tags[s] = t
                         _keep(kept, s, 0, pl)
                         _keep(kept, s, _PL, pa)
@@ -402,8 +404,8 @@ def _batch_bary(m, idx, off, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary):
 @njit(cache=True, inline="always")
 def _gouraud_tile(lit, count, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, uv, face_mat, face_front,
                   materials, front_colors, back_colors, two_sided, tex_data, tex_info, final, width, color_px):
-    """gouraud_pixel at the tile entries lit[:, :count], BATCH at a time (textures or two-sided
-    lighting; plain Gouraud is coloured in _render_tile's pixel loop)."""
+    """gouraud_pixel at the tile entries lit[:, :count], BATCH at a time (diffuse maps; plain Gouraud,
+    one-sided or two-sided, is coloured in _render_tile's pixel loop)."""
     buf = np.empty((_TMP + 4, BATCH + PAD))
     for c0 in range(0, count, BATCH):
         m = min(BATCH, count - c0)
