@@ -218,3 +218,29 @@ def test_tangent_and_uv_rows_are_neither_written_nor_read_when_nothing_needs_the
     tangent_space = prepare(dataclasses.replace(sc, render=dataclasses.replace(sc.render, space="tangent")), ws)
     assert tangent_space.reads_tangents and not tangent_space.reads_uv
     assert np.isfinite(tangent_space.tangents).all() and (tangent_space.tangents[:, 3] != 0).all()
+
+
+@pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
+def test_a_map_on_a_mesh_without_uvs_samples_at_zero_whatever_the_rows_held(tmp_path, shading):
+    # a diffuse map makes the uv rows read: a mesh without uvs gets zeros written there, the same
+    # image bit for bit as explicit zero uvs, even after a frame that left the rows NaN
+    from PIL import Image
+    from shadelab import Mesh
+    from shadelab.workspace import default
+    from helpers import matte, ortho_front, quad_mesh
+    path = str(tmp_path / "t.png")
+    Image.fromarray((np.arange(48, dtype=np.uint8).reshape(4, 4, 3) * 5 + 10)).save(path)
+    q = quad_mesh(n=3)
+    light = (Light(type="point", position=(0.5, 0.5, 2)),)
+    shots = []
+    for uvs in (None, np.zeros((len(q.positions), 2))):
+        mesh = Mesh(q.positions, q.faces, q.normals, uvs)
+        sc = Scene(objects=(Object(mesh=mesh, material=matte(kd=0.8, ka=0.2, diffuse_map=path)),), lights=light,
+                   camera=ortho_front(), image=ImageSettings(width=20, height=20),
+                   render=RenderSettings(shading=shading))
+        plain = dataclasses.replace(sc, objects=(Object(mesh=mesh, material=matte(kd=0.8, ka=0.2)),))
+        render(plain)                                 # leaves the uv rows unwritten ...
+        default().get("prep.uv", (len(q.positions), 2), np.float64)[:] = np.nan      # ... and NaN
+        shots.append(render(sc))
+    assert np.isfinite(shots[0]).all() and shots[0].max() > 0.05
+    assert np.array_equal(shots[0].view(np.uint32), shots[1].view(np.uint32))

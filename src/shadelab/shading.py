@@ -251,7 +251,7 @@ def _batch_buffers(lights):
 @njit(cache=True, error_model="numpy")
 def _light_plain_vertices(p, n, view, lights, mat, params, dist_scale, back, out, pos, nrm, lit, tmp):
     """shade_plain at every vertex of p, n (V, 3) (one object, one material) into out (V, 9), or
-    summed into out (V, 3) (vertex_color_out), BATCH vertices at a time through shade_batch; pos,
+    summed into out (V, 3) (vertex_color_columns), BATCH vertices at a time through shade_batch; pos,
     nrm, lit, tmp: see _batch_buffers."""
     V = p.shape[0]
     summed = out.shape[1] == 3

@@ -28,7 +28,7 @@ def transform_vertices(positions, normals, tangents, uvs, vmat, obj, clip_from_o
     frame (through normals_to_frame, the inverse transpose); out_t (., 4) unit tangents (as vectors)
     and w, (0, 0, 0, 1) without tangents; out_uv (., 2); out_obj, out_mat (.,).
     write_t, write_uv: False leaves out_t (out_uv) unwritten, for frames that never read them (48
-    bytes a vertex: ~2 ms of prepare's ~6 at 1M triangles).
+    bytes a vertex, 24 MB on the 1M-triangle sphere).
     out_view (., 3): view-space positions for face_facing, or (0, 3) to skip them (when the frame
     is view space, out_p holds them already).
     """
