@@ -187,6 +187,7 @@ def _every_face(count: int) -> np.ndarray:
 def prepare(scene: Scene, ws=None) -> Prepared:
     """The vertex stage for a scene.  ws: a workspace.Workspace to take the big arrays from
     (they then live until its next frame); default: fresh arrays."""
+    from .shading import uses_maps
     from .workspace import fresh
     ws = ws or fresh()
     rs, im, cam = scene.render, scene.image, scene.camera
@@ -249,9 +250,11 @@ def prepare(scene: Scene, ws=None) -> Prepared:
     faces_all = parts[0][1] if len(parts) == 1 else ws.get("prep.faces", (F, 3), np.int64)
     face_obj, face_mat = ws.get("prep.fobj", (F,), np.int32), ws.get("prep.fmat", (F,), np.int32)
     face_front = ws.get("prep.front", (F if need_front else 0,), np.bool_)
-    # as shading.uses_maps: nothing else reads tangents or uv (normal maps exist only for phong)
-    reads_tangents = need_tangents or any(row[NORMAL_MAP] >= 0 for row in mat_rows)
-    reads_uv = any(row[NORMAL_MAP] >= 0 or row[DIFFUSE_MAP] >= 0 for row in mat_rows)
+    if not mat_rows:
+        material_id(None)
+    materials = np.ascontiguousarray(np.array(mat_rows))
+    # the kernels' own rule (run as Python: no kernel to load here)
+    reads_tangents, reads_uv = (bool(x) for x in uses_maps.py_func(materials, need_tangents))
     vo = fo = 0
     no_tangents, no_uvs = np.zeros((0, 4)), np.zeros((0, 2))
     no_view, no_faces = np.zeros((0, 3)), np.zeros((0, 3), np.int64)
@@ -272,8 +275,6 @@ def prepare(scene: Scene, ws=None) -> Prepared:
         draw = np.nonzero(~face_front)[0]
     else:
         draw = _every_face(F)
-    if not mat_rows:
-        material_id(None)
     tex_data, tex_info = textures.arrays()
     params = np.zeros(PARAM_FIELDS)
     params[BLINN] = rs.lighting == "blinn-phong"
@@ -291,7 +292,7 @@ def prepare(scene: Scene, ws=None) -> Prepared:
         lights=np.ascontiguousarray(np.array(lights).reshape(len(lights), n_lights, LIGHT_FIELDS)
                                     if lights else np.zeros((0, n_lights, LIGHT_FIELDS))),
         view=np.array(views, np.float64).reshape(-1, 3), dist_scale=np.array(scales, np.float64),
-        materials=np.ascontiguousarray(np.array(mat_rows)), tex_data=tex_data, tex_info=tex_info, params=params)
+        materials=materials, tex_data=tex_data, tex_info=tex_info, params=params)
 
 
 def _object_mesh(obj, scene: Scene, oi: int) -> Mesh:
