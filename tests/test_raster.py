@@ -29,7 +29,7 @@ def test_fast_matches_reference_on_random_triangles(seed, size):
 
 
 def test_tile_lists_are_in_increasing_triangle_order():
-    # the depth test keeps a winner as max(tri, t) (kernels._raster_tile): exact only because
+    # the first depth-test pass keeps a winner as max(tri, t) (kernels._raster_pass): exact only because
     # every tile's list is strictly increasing in t, clipped faces' extra triangles included
     from shadelab.raster.kernels import setup_and_bin
     from shadelab.workspace import fresh
@@ -143,6 +143,73 @@ def test_depth_ties_keep_the_earlier_triangle():
     clip = np.array([[-1, -1, 0, 1], [1, -1, 0, 1], [0, 1, 0, 1.0]] * 2)
     fr = rasterize(clip, np.array([[0, 1, 2], [3, 4, 5]]), 16, 16)
     assert set(np.unique(fr.face)) <= {-1, 0}
+
+
+@pytest.mark.parametrize("first_facing", ["front", "back"])
+def test_depth_ties_keep_the_earlier_triangle_whichever_way_it_faces(first_facing):
+    # the raster tests a tile's camera-facing triangles first, then the others (kernels._raster_tile):
+    # an equal-depth tie must still go to the earlier triangle, whichever pass it comes in
+    tri = [[-1, -1, 0.3, 1], [1, -1, 0.3, 1], [0, 1, 0.3, 1.0]]      # counter-clockwise in NDC: front
+    front, back = [[0, 1, 2]], [[0, 2, 1]]
+    faces = np.array(front + back if first_facing == "front" else back + front)
+    fr = rasterize(np.array(tri), faces, 16, 16)
+    assert set(np.unique(fr.face)) == {-1, 0}
+    assert np.array_equal(fr.face, rasterize_reference(np.array(tri), faces, 16, 16).face)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_mixed_facing_with_many_exact_ties_matches_reference(seed):
+    # flat triangles on a few depth levels, wound either way at random, large ones and small ones
+    # (the pixel-by-pixel path): winners decided by (depth, order) whatever pass each comes in
+    rng = np.random.default_rng(200 + seed)
+    n = 300
+    centre = rng.uniform(-1.1, 1.1, (n, 1, 2))
+    size = np.where(rng.random((n, 1, 1)) < 0.5, 0.02, 0.6)
+    xy = centre + size * rng.uniform(-1, 1, (n, 3, 2))
+    level = rng.integers(0, 4, (n, 1, 1)) * 0.2 - 0.3
+    clip = np.concatenate([xy, np.broadcast_to(level, (n, 3, 1)), np.ones((n, 3, 1))], 2).reshape(-1, 4)
+    faces = np.arange(3 * n).reshape(-1, 3)
+    a = rasterize(clip, faces, 96, 80)
+    b = rasterize_reference(clip, faces, 96, 80)
+    assert np.array_equal(a.face, b.face)
+    x = xy[:, :, 0], xy[:, :, 1]
+    area = (x[0][:, 1] - x[0][:, 0]) * (x[1][:, 2] - x[1][:, 0]) - (x[1][:, 1] - x[1][:, 0]) * (x[0][:, 2] - x[0][:, 0])
+    won = np.unique(a.face[a.face >= 0])
+    assert (area[won] > 0).any() and (area[won] < 0).any()      # both passes win pixels
+
+
+def test_a_tile_with_more_triangles_than_pixels_matches_reference():
+    # over ONE_PASS_ITEMS triangles in a tile are depth-tested in one pass, not two (kernels._raster_tile)
+    from shadelab.raster.kernels import ONE_PASS_ITEMS
+    rng = np.random.default_rng(9)
+    n = ONE_PASS_ITEMS + 500
+    centre = rng.uniform(-1.0, 1.0, (n, 1, 2))
+    xy = centre + 0.05 * rng.uniform(-1, 1, (n, 3, 2))
+    zs = rng.integers(0, 3, (n, 1, 1)) * 0.25 + rng.uniform(-0.1, 0.1, (n, 3, 1)) * (rng.random((n, 1, 1)) < 0.5)
+    clip = np.concatenate([xy, zs, np.ones((n, 3, 1))], 2).reshape(-1, 4)
+    faces = np.arange(3 * n).reshape(-1, 3)
+    a = rasterize(clip, faces, 60, 50)
+    b = rasterize_reference(clip, faces, 60, 50)
+    assert np.array_equal(a.face, b.face)
+    assert np.array_equal(a.depth, b.depth)
+
+
+@pytest.mark.parametrize("behind", [True, False])
+def test_small_triangles_of_the_late_pass_behind_or_before_a_wall(behind):
+    # small clockwise (late-pass) triangles, skipped by whole blocks when a front-facing wall is
+    # already nearer, drawn when they are nearer; the same winners as the reference either way
+    rng = np.random.default_rng(5)
+    wall = [[-1.2, -1.2, 0.0, 1], [1.2, -1.2, 0.0, 1], [1.2, 1.2, 0.0, 1], [-1.2, 1.2, 0.0, 1]]
+    c = rng.uniform(-0.9, 0.9, (400, 1, 2))
+    small = c + np.array([[0, 0], [0, 0.03], [0.03, 0]])                # clockwise in NDC
+    z = np.full((400, 3, 1), 0.5 if behind else -0.5)
+    pts = np.concatenate([np.array(wall), np.concatenate([small, z, np.ones((400, 3, 1))], 2).reshape(-1, 4)])
+    faces = np.concatenate([[[0, 1, 2], [0, 2, 3]], 4 + np.arange(1200).reshape(-1, 3)])
+    a = rasterize(pts, faces, 128, 96)
+    b = rasterize_reference(pts, faces, 128, 96)
+    assert np.array_equal(a.face, b.face)
+    assert np.array_equal(a.depth, b.depth)
+    assert ((a.face >= 2).sum() == 0) == behind
 
 
 @pytest.mark.parametrize("gap", [1e-15, 1e-9, 1e-3])

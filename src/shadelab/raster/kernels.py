@@ -2,8 +2,8 @@
 
 Triangles are binned to TILE x TILE pixel tiles in submission order; each tile is
 rasterized by one thread (depth test with exact integer edge functions and the
-top-left rule), then the winner of every pixel gets its perspective-correct
-barycentrics.  Tiles are independent, so the image is the same on any number of threads.
+top-left rule; the nearest triangle wins, the earliest on equal depth), then the
+winner of every pixel gets its perspective-correct barycentrics.  Tiles are independent, so the image is the same on any number of threads.
 """
 from __future__ import annotations
 
@@ -192,29 +192,80 @@ def _block_max(depth, blk):
     return m
 
 
+#: a tile with more triangles than this is depth-tested in one pass (_raster_tile): sub-pixel triangles
+#: cost per triangle, not per pixel, and two passes gained nothing there (the 1M sphere: 0-7 % slower
+#: at 512x512, -2 to +4 % at 1024x1024; 10k-100k triangles and the bunny: rasters 10-37 % faster)
+ONE_PASS_ITEMS = TILE * TILE
+
+
 @njit(cache=True, inline="always")
 def _raster_tile(xy, z, bounds, items, start, end, x_lo, y_lo, x_hi, y_hi, depth, tri):
     """Depth-test items[start:end] (raster triangles, in increasing order) into one tile's buffers.
 
-    Edge functions are exact (coordinates are whole subpixels, products < 2**53), so the
-    block path and the pixel-by-pixel path give the same bits; strict < keeps the first
-    triangle on equal depth.  A block whose depths are all nearer than the triangle's nearest
-    vertex is skipped (zmax: the block's largest depth, kept after each block pass): none of its
-    lanes could pass the depth test, so the result is the same.
+    Each pixel gets the nearest triangle, and at equal depth the earlier one (the smallest t): the
+    lexicographic least (depth, t), which the order the triangles are tested in does not change.
+    They are tested in two passes (_raster_pass): first those that face the camera (negative or
+    zero signed area on the screen, y down: counter-clockwise in NDC, the front of a closed mesh
+    wound the usual way), then the others.  The back of a closed mesh, half or more of its
+    triangles, then lies behind pixels already drawn and is skipped a box or a block at a time.
+    A tile with more than ONE_PASS_ITEMS triangles takes them in one pass, in increasing t.
     """
     off = np.empty((3, BLOCK))        # per triangle: each edge function's step to every block lane
     zmax = np.full(TILE * TILE // BLOCK, np.inf)    # per block: its largest depth (or more)
+    n = end - start
+    if n > ONE_PASS_ITEMS:              # in one pass, in increasing t: what two would give
+        _raster_pass(xy, z, bounds, items, start, end, 1, x_lo, y_lo, x_hi, y_hi, depth, tri, off, zmax, False)
+        return
+    # the tile's triangles split without a branch: the camera-facing ones from the front of `split`
+    # on (in increasing t), the others from its end back (so in decreasing t from the front)
+    split = np.empty(max(n, 1), np.int32)
+    front, back = 0, n - 1
     for it in range(start, end):
         t = items[it]
+        ax, ay, bx, by, cx, cy = vertices(xy, t)
+        late = edge(ax, ay, bx, by, cx, cy) > 0.0
+        split[front] = t
+        split[back] = t
+        front += 0 if late else 1
+        back -= 1 if late else 0
+    _raster_pass(xy, z, bounds, split, 0, front, 1, x_lo, y_lo, x_hi, y_hi, depth, tri, off, zmax, False)
+    for bn in range(zmax.shape[0]):   # the small boxes' pixels too (the first pass kept zmax for blocks only)
+        zmax[bn] = _block_max(depth, np.uint64(bn * BLOCK))
+    _raster_pass(xy, z, bounds, split, n - 1, back, -1, x_lo, y_lo, x_hi, y_hi, depth, tri, off, zmax, True)
+
+
+@njit(cache=True, inline="always")
+def _raster_pass(xy, z, bounds, order, first, stop, step, x_lo, y_lo, x_hi, y_hi, depth, tri, off, zmax, late):
+    """One pass of _raster_tile over order[first:stop:step], raster triangles in increasing t: late
+    False for those of negative or zero signed area, True for those of positive area (zero area
+    covers nothing).
+
+    Edge functions are exact (coordinates are whole subpixels, products < 2**53), so the
+    block path and the pixel-by-pixel path give the same bits.  In the first pass the buffers
+    hold only earlier triangles, so strict < keeps the first on equal depth, and a winner is
+    kept as max(tri, t).  The late pass meets winners of either order and compares (depth, t):
+    at equal depth the smaller t wins.
+    A block whose depths are all nearer than the triangle's nearest vertex (zlo) is skipped
+    (zmax: the block's largest depth, kept after each block pass): none of its lanes could win,
+    so the result is the same.  The late pass first skips a triangle so when every block its box
+    meets is nearer, before any set-up.
+    """
+    for it in range(first, stop, step):
+        t = order[it]
         x0, x1 = max(bounds[t, 0], x_lo), min(bounds[t, 1], x_hi)
         y0, y1 = max(bounds[t, 2], y_lo), min(bounds[t, 3], y_hi)
         if (x0 > x1) | (y0 > y1):
             continue
+        za, zb, zc = z[t, 0], z[t, 1], z[t, 2]
+        # every depth the triangle gives a covered lane is >= zlo (a convex combination of za, zb, zc,
+        # rounded by a few ulps of the largest, far less than the slack)
+        zlo = min(za, zb, zc) - Z_SLACK * (abs(za) + abs(zb) + abs(zc))
+        if late and zlo > _box_zmax(zmax, x0 - x_lo, x1 - x_lo, y0 - y_lo, y1 - y_lo):
+            continue                         # all of its box is nearer already (ties lose too)
         ax, ay, bx, by, cx, cy = vertices(xy, t)
         area = edge(ax, ay, bx, by, cx, cy)
         if area == 0.0:
             continue
-        za, zb, zc = z[t, 0], z[t, 1], z[t, 2]
         if area < 0.0:                       # orient positively for the coverage test
             bx, by, cx, cy = cx, cy, bx, by
             zb, zc = zc, zb
@@ -237,7 +288,7 @@ def _raster_tile(xy, z, bounds, items, start, end, x_lo, y_lo, x_hi, y_hi, depth
                     if (w0 > m0) & (w1 > m1) & (w2 > m2):
                         zz = (w0 * za + w1 * zb + w2 * zc) * inv_area
                         k = tile_index(x - x_lo, y - y_lo)
-                        if zz < depth[k]:
+                        if (zz < depth[k]) | (late & (zz == depth[k]) & (tt < tri[k])):
                             depth[k] = zz
                             tri[k] = tt
             continue
@@ -249,9 +300,6 @@ def _raster_tile(xy, z, bounds, items, start, end, x_lo, y_lo, x_hi, y_hi, depth
         mx0 = max(0.0, (BW - 1) * d0) + max(0.0, (BH - 1) * e0)
         mx1 = max(0.0, (BW - 1) * d1) + max(0.0, (BH - 1) * e1)
         mx2 = max(0.0, (BW - 1) * d2) + max(0.0, (BH - 1) * e2)
-        # every depth the triangle gives a covered lane is >= zlo (a convex combination of za, zb, zc,
-        # rounded by a few ulps of the largest, far less than the slack)
-        zlo = min(za, zb, zc) - Z_SLACK * (abs(za) + abs(zb) + abs(zc))
         for bj in range((y0 - y_lo) // BH, (y1 - y_lo) // BH + 1):
             for bi in range((x0 - x_lo) // BW, (x1 - x_lo) // BW + 1):
                 px = (x_lo + bi * BW) * SUBPIXEL + HALF
@@ -262,23 +310,47 @@ def _raster_tile(xy, z, bounds, items, start, end, x_lo, y_lo, x_hi, y_hi, depth
                 if (w0b + mx0 <= m0) | (w1b + mx1 <= m1) | (w2b + mx2 <= m2):
                     continue
                 bn = bj * BLOCKS_X + bi
-                if zlo >= zmax[bn]:             # all of the block is nearer already
-                    continue
                 blk = np.uint64(bn * BLOCK)     # unsigned: no wraparound test, vectorizes
-                for q in range(BLOCK):
-                    w0 = w0b + off[0, q]
-                    w1 = w1b + off[1, q]
-                    w2 = w2b + off[2, q]
-                    zz = (w0 * za + w1 * zb + w2 * zc) * inv_area
-                    k = blk + np.uint64(q)
-                    dk = depth[k]
-                    hit = (w0 > m0) & (w1 > m1) & (w2 > m2) & (zz < dk)
-                    # = (tt if hit else tri[k], zz if hit else dk), written without a select of the
-                    # loaded value, which LLVM turns into masked stores (slow on AMD: ~35 % of the
-                    # raster); max is exact because a tile's triangles come in increasing t
-                    tri[k] = max(tri[k], tt if hit else np.int32(-1))
-                    depth[k] = min(zz if hit else np.inf, dk)
+                if late:
+                    if zlo > zmax[bn]:          # all of the block is nearer already (ties lose too)
+                        continue
+                    for q in range(BLOCK):
+                        w0 = w0b + off[0, q]
+                        w1 = w1b + off[1, q]
+                        w2 = w2b + off[2, q]
+                        zz = (w0 * za + w1 * zb + w2 * zc) * inv_area
+                        k = blk + np.uint64(q)
+                        dk, tk = depth[k], tri[k]
+                        hit = (w0 > m0) & (w1 > m1) & (w2 > m2) & ((zz < dk) | ((zz == dk) & (tt < tk)))
+                        tri[k] = tt if hit else tk
+                        depth[k] = min(zz if hit else np.inf, dk)
+                else:
+                    if zlo >= zmax[bn]:         # all of the block is nearer already
+                        continue
+                    for q in range(BLOCK):
+                        w0 = w0b + off[0, q]
+                        w1 = w1b + off[1, q]
+                        w2 = w2b + off[2, q]
+                        zz = (w0 * za + w1 * zb + w2 * zc) * inv_area
+                        k = blk + np.uint64(q)
+                        dk = depth[k]
+                        hit = (w0 > m0) & (w1 > m1) & (w2 > m2) & (zz < dk)
+                        # = (tt if hit else tri[k], zz if hit else dk), written without a select of the
+                        # loaded value, which LLVM turns into masked stores (slow on AMD: ~35 % of the
+                        # raster); max is exact because the buffers hold only earlier triangles
+                        tri[k] = max(tri[k], tt if hit else np.int32(-1))
+                        depth[k] = min(zz if hit else np.inf, dk)
                 zmax[bn] = _block_max(depth, blk)
+
+
+@njit(cache=True, inline="always")
+def _box_zmax(zmax, x0, x1, y0, y1):
+    """The largest zmax of the blocks that tile-local pixels x0..x1, y0..y1 meet."""
+    m = 0.0
+    for bj in range(y0 // BH, y1 // BH + 1):
+        for bi in range(x0 // BW, x1 // BW + 1):
+            m = max(m, zmax[bj * BLOCKS_X + bi])
+    return m
 
 
 @njit(cache=True, inline="always")
