@@ -146,15 +146,21 @@ def test_depth_ties_keep_the_earlier_triangle():
 
 
 @pytest.mark.parametrize("first_facing", ["front", "back"])
-def test_depth_ties_keep_the_earlier_triangle_whichever_way_it_faces(first_facing):
-    # the raster tests a tile's camera-facing triangles first, then the others (kernels._raster_tile):
-    # an equal-depth tie must still go to the earlier triangle, whichever pass it comes in
+@pytest.mark.parametrize("back_nearer", [False, True])
+def test_depth_ties_keep_the_earlier_triangle_whichever_way_it_faces(first_facing, back_nearer):
+    # the raster tests a tile's triangles of one area sign, then the other (kernels._raster_tile),
+    # the group nearer on average first: an equal-depth tie must still go to the earlier triangle,
+    # whichever pass it comes in
     tri = [[-1, -1, 0.3, 1], [1, -1, 0.3, 1], [0, 1, 0.3, 1.0]]      # counter-clockwise in NDC: front
+    corner = [[-1, -1, -0.9, 1], [-1, -0.4, -0.9, 1], [-0.4, -1, -0.9, 1]]    # clockwise, nearer, no tie
     front, back = [[0, 1, 2]], [[0, 2, 1]]
     faces = np.array(front + back if first_facing == "front" else back + front)
-    fr = rasterize(np.array(tri), faces, 16, 16)
-    assert set(np.unique(fr.face)) == {-1, 0}
-    assert np.array_equal(fr.face, rasterize_reference(np.array(tri), faces, 16, 16).face)
+    if back_nearer:                 # makes the clockwise group the nearer one on average
+        faces = np.concatenate([faces, [[3, 4, 5]]])
+    clip = np.array(tri + corner)
+    fr = rasterize(clip, faces, 16, 16)
+    assert set(np.unique(fr.face)) == ({-1, 0, 2} if back_nearer else {-1, 0})
+    assert np.array_equal(fr.face, rasterize_reference(clip, faces, 16, 16).face)
 
 
 @pytest.mark.parametrize("seed", range(4))

@@ -204,11 +204,12 @@ def _raster_tile(xy, z, bounds, items, start, end, x_lo, y_lo, x_hi, y_hi, depth
 
     Each pixel gets the nearest triangle, and at equal depth the earlier one (the smallest t): the
     lexicographic least (depth, t), which the order the triangles are tested in does not change.
-    They are tested in two passes (_raster_pass): first those that face the camera (negative or
-    zero signed area on the screen, y down: counter-clockwise in NDC, the front of a closed mesh
-    wound the usual way), then the others.  The back of a closed mesh, half or more of its
-    triangles, then lies behind pixels already drawn and is skipped a box or a block at a time.
-    A tile with more than ONE_PASS_ITEMS triangles takes them in one pass, in increasing t.
+    They are tested in two passes (_raster_pass), one for each sign of their area on the screen
+    (the two sides of a closed mesh: one faces the camera, the other faces away), the group whose
+    mean depth is nearer first.  The far side of a closed mesh, half or more of its triangles,
+    then lies behind pixels already drawn and is skipped a box or a block at a time, whichever way
+    the mesh is wound.  A tile with more than ONE_PASS_ITEMS triangles takes them in one pass, in
+    increasing t.
     """
     off = np.empty((3, BLOCK))        # per triangle: each edge function's step to every block lane
     zmax = np.full(TILE * TILE // BLOCK, np.inf)    # per block: its largest depth (or more)
@@ -216,29 +217,37 @@ def _raster_tile(xy, z, bounds, items, start, end, x_lo, y_lo, x_hi, y_hi, depth
     if n > ONE_PASS_ITEMS:              # in one pass, in increasing t: what two would give
         _raster_pass(xy, z, bounds, items, start, end, 1, x_lo, y_lo, x_hi, y_hi, depth, tri, off, zmax, False)
         return
-    # the tile's triangles split without a branch: the camera-facing ones from the front of `split`
-    # on (in increasing t), the others from its end back (so in decreasing t from the front)
+    # the tile's triangles split by the sign of their area, without a branch: negative (or zero) ones
+    # from the front of `split` on (in increasing t), positive ones from its end back (so in decreasing t
+    # from the front); and the sums of their first vertices' depths
     split = np.empty(max(n, 1), np.int32)
-    front, back = 0, n - 1
+    n_neg, last = 0, n - 1
+    z_neg = z_pos = 0.0
     for it in range(start, end):
         t = items[it]
         ax, ay, bx, by, cx, cy = vertices(xy, t)
-        late = edge(ax, ay, bx, by, cx, cy) > 0.0
-        split[front] = t
-        split[back] = t
-        front += 0 if late else 1
-        back -= 1 if late else 0
-    _raster_pass(xy, z, bounds, split, 0, front, 1, x_lo, y_lo, x_hi, y_hi, depth, tri, off, zmax, False)
+        positive = edge(ax, ay, bx, by, cx, cy) > 0.0
+        split[n_neg] = t
+        split[last] = t
+        za = z[t, 0]
+        z_neg += 0.0 if positive else za
+        z_pos += za if positive else 0.0
+        n_neg += 0 if positive else 1
+        last -= 1 if positive else 0
+    # the group nearer on average first (split[first:stop:step] in increasing t)
+    first0, stop0, step0, first1, stop1, step1 = 0, n_neg, 1, n - 1, last, -1
+    if z_pos * max(n_neg, 1) < z_neg * max(n - n_neg, 1):
+        first0, stop0, step0, first1, stop1, step1 = first1, stop1, step1, first0, stop0, step0
+    _raster_pass(xy, z, bounds, split, first0, stop0, step0, x_lo, y_lo, x_hi, y_hi, depth, tri, off, zmax, False)
     for bn in range(zmax.shape[0]):   # the small boxes' pixels too (the first pass kept zmax for blocks only)
         zmax[bn] = _block_max(depth, np.uint64(bn * BLOCK))
-    _raster_pass(xy, z, bounds, split, n - 1, back, -1, x_lo, y_lo, x_hi, y_hi, depth, tri, off, zmax, True)
+    _raster_pass(xy, z, bounds, split, first1, stop1, step1, x_lo, y_lo, x_hi, y_hi, depth, tri, off, zmax, True)
 
 
 @njit(cache=True, inline="always")
 def _raster_pass(xy, z, bounds, order, first, stop, step, x_lo, y_lo, x_hi, y_hi, depth, tri, off, zmax, late):
-    """One pass of _raster_tile over order[first:stop:step], raster triangles in increasing t: late
-    False for those of negative or zero signed area, True for those of positive area (zero area
-    covers nothing).
+    """One pass of _raster_tile over order[first:stop:step], raster triangles in increasing t (zero
+    area covers nothing): late False for the first pass, True for the second.
 
     Edge functions are exact (coordinates are whole subpixels, products < 2**53), so the
     block path and the pixel-by-pixel path give the same bits.  In the first pass the buffers
@@ -322,7 +331,8 @@ def _raster_pass(xy, z, bounds, order, first, stop, step, x_lo, y_lo, x_hi, y_hi
                         k = blk + np.uint64(q)
                         dk, tk = depth[k], tri[k]
                         hit = (w0 > m0) & (w1 > m1) & (w2 > m2) & ((zz < dk) | ((zz == dk) & (tt < tk)))
-                        tri[k] = tt if hit else tk
+                        # = tt if hit else tk, without a select of the loaded value (see below)
+                        tri[k] = max(min(tk, tt if hit else np.int32(2147483647)), tt if hit else np.int32(-1))
                         depth[k] = min(zz if hit else np.inf, dk)
                 else:
                     if zlo >= zmax[bn]:         # all of the block is nearer already
