@@ -262,7 +262,7 @@ def _plain_phong_pixels(tri, face, xy, invw, clip_index, clip_bary, faces, p, n,
     the first pixel of another object or material (the caller's general path then colours every
     pixel again, with the same bits)."""
     buf = np.empty((_ROWS, BATCH + PAD))
-    ent = np.empty((1, BATCH), np.int64)        # the buffer's tile entries
+    px = np.empty((1, BATCH), np.int64)         # the buffer's pixel numbers
     count = 0
     obj = mi = -1
     t_planes, pl, pa, pb, back = -1, _NO_PLANES, _NO_PLANES3, _NO_PLANES3, False
@@ -302,15 +302,15 @@ def _plain_phong_pixels(tri, face, xy, invw, clip_index, clip_bary, faces, p, n,
                         _keep(kept, s, _PL + _P3, pb)
                         kept[s, _PL + 2 * _P3] = 1.0 if back else 0.0
                 _plane_entry(buf, count, pl, pa, pb, bx + i, by + r, back)
-                ent[0, count] = j0 + i
+                px[0, count] = o0 + i
                 count += 1
                 if count == BATCH:
-                    _light_plain(count, buf, ent, x_lo, y_lo, views[obj], lights[obj], materials[mi], params,
-                                 dist_scale[obj], final, width, color_px)
+                    _light_plain(count, buf, px, views[obj], lights[obj], materials[mi], params, dist_scale[obj],
+                                 final, color_px)
                     count = 0
     if count > 0:
-        _light_plain(count, buf, ent, x_lo, y_lo, views[obj], lights[obj], materials[mi], params, dist_scale[obj],
-                     final, width, color_px)
+        _light_plain(count, buf, px, views[obj], lights[obj], materials[mi], params, dist_scale[obj], final,
+                     color_px)
     return True
 
 
@@ -459,14 +459,18 @@ def _kept_planes3(kept, s, at):
 
 
 @njit(cache=True, inline="always")
-def _light_plain(m, buf, ent, x_lo, y_lo, view, lights, mat, params, dist_scale, final, width, color_px):
-    """Light and write the m entries that _plane_entry wrote into buf (tile entries in ent[0, :m]):
-    _gather's path without a diffuse map, from the divisions on."""
+def _light_plain(m, buf, px, view, lights, mat, params, dist_scale, final, color_px):
+    """Light and write the m entries that _plane_entry wrote into buf (their pixel numbers, y * width
+    + x, in px[0, :m]): _gather's path without a diffuse map, from the divisions on.  No texel:
+    emission + (ambient + diffuse) + specular, the bits of _light_batch's sum with a texel of 1."""
     _divide_planes(m, buf)
     _unit_normals(m, buf)
+    shade_batch(m, buf[_POS:_NRM], buf[_NRM:_TEX], view, lights, mat, params, dist_scale, buf[_OUT:_TMP],
+                buf[_TMP:])
     for q in range(m):
-        buf[_TEX, q] = buf[_TEX + 1, q] = buf[_TEX + 2, q] = 1.0
-    _light_batch(m, buf, ent, 0, x_lo, y_lo, view, lights, mat, params, dist_scale, final, width, color_px)
+        _put(color_px, px[0, q], buf[_OUT, q] + buf[_OUT + 3, q] + buf[_OUT + 6, q],
+             buf[_OUT + 1, q] + buf[_OUT + 4, q] + buf[_OUT + 7, q],
+             buf[_OUT + 2, q] + buf[_OUT + 5, q] + buf[_OUT + 8, q], final)
 
 
 @njit(cache=True, inline="always")

@@ -192,10 +192,11 @@ def _block_max(depth, blk):
     return m
 
 
-#: a tile with more triangles than this is depth-tested in one pass (_raster_tile): sub-pixel triangles
-#: cost per triangle, not per pixel, and two passes gained nothing there (the 1M sphere: 0-7 % slower
-#: at 512x512, -2 to +4 % at 1024x1024; 10k-100k triangles and the bunny: rasters 10-37 % faster)
-ONE_PASS_ITEMS = TILE * TILE
+#: a tile with more triangles than this (two a pixel) is depth-tested in one pass (_raster_tile): with
+#: so many sub-pixel triangles the cost is per triangle, not per pixel, and two passes were slower
+#: (the 1M sphere at 512x512, 13k triangles a tile: 3-15 %); at 1024x1024 (5k a tile) they were 3-8 %
+#: faster, and at 10k-100k triangles and on the bunny 10-33 %
+ONE_PASS_ITEMS = 2 * TILE * TILE
 
 
 @njit(cache=True, inline="always")
