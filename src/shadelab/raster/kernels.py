@@ -292,11 +292,9 @@ def _raster_pass(xy, z, bounds, order, first, stop, step, x_lo, y_lo, x_hi, y_hi
             for y in range(y0, y1 + 1):
                 for x in range(x0, x1 + 1):
                     px, py = x * SUBPIXEL + HALF, y * SUBPIXEL + HALF
-                    w0 = edge(bx, by, cx, cy, px, py)
-                    w1 = edge(cx, cy, ax, ay, px, py)
-                    w2 = edge(ax, ay, bx, by, px, py)
-                    if (w0 > m0) & (w1 > m1) & (w2 > m2):
-                        zz = (w0 * za + w1 * zb + w2 * zc) * inv_area
+                    inside, zz = _lane(edge(bx, by, cx, cy, px, py), edge(cx, cy, ax, ay, px, py),
+                                       edge(ax, ay, bx, by, px, py), m0, m1, m2, za, zb, zc, inv_area)
+                    if inside:
                         k = tile_index(x - x_lo, y - y_lo)
                         if (zz < depth[k]) | (late & (zz == depth[k]) & (tt < tri[k])):
                             depth[k] = zz
@@ -325,13 +323,11 @@ def _raster_pass(xy, z, bounds, order, first, stop, step, x_lo, y_lo, x_hi, y_hi
                     if zlo > zmax[bn]:          # all of the block is nearer already (ties lose too)
                         continue
                     for q in range(BLOCK):
-                        w0 = w0b + off[0, q]
-                        w1 = w1b + off[1, q]
-                        w2 = w2b + off[2, q]
-                        zz = (w0 * za + w1 * zb + w2 * zc) * inv_area
+                        inside, zz = _lane(w0b + off[0, q], w1b + off[1, q], w2b + off[2, q], m0, m1, m2,
+                                           za, zb, zc, inv_area)
                         k = blk + np.uint64(q)
                         dk, tk = depth[k], tri[k]
-                        hit = (w0 > m0) & (w1 > m1) & (w2 > m2) & ((zz < dk) | ((zz == dk) & (tt < tk)))
+                        hit = inside & ((zz < dk) | ((zz == dk) & (tt < tk)))
                         # = tt if hit else tk, without a select of the loaded value (see below)
                         tri[k] = max(min(tk, tt if hit else np.int32(2147483647)), tt if hit else np.int32(-1))
                         depth[k] = min(zz if hit else np.inf, dk)
@@ -339,19 +335,25 @@ def _raster_pass(xy, z, bounds, order, first, stop, step, x_lo, y_lo, x_hi, y_hi
                     if zlo >= zmax[bn]:         # all of the block is nearer already
                         continue
                     for q in range(BLOCK):
-                        w0 = w0b + off[0, q]
-                        w1 = w1b + off[1, q]
-                        w2 = w2b + off[2, q]
-                        zz = (w0 * za + w1 * zb + w2 * zc) * inv_area
+                        inside, zz = _lane(w0b + off[0, q], w1b + off[1, q], w2b + off[2, q], m0, m1, m2,
+                                           za, zb, zc, inv_area)
                         k = blk + np.uint64(q)
                         dk = depth[k]
-                        hit = (w0 > m0) & (w1 > m1) & (w2 > m2) & (zz < dk)
+                        hit = inside & (zz < dk)
                         # = (tt if hit else tri[k], zz if hit else dk), written without a select of the
                         # loaded value, which LLVM turns into masked stores (slow on AMD: ~35 % of the
                         # raster); max is exact because the buffers hold only earlier triangles
                         tri[k] = max(tri[k], tt if hit else np.int32(-1))
                         depth[k] = min(zz if hit else np.inf, dk)
                 zmax[bn] = _block_max(depth, blk)
+
+
+@njit(cache=True, inline="always")
+def _lane(w0, w1, w2, m0, m1, m2, za, zb, zc, inv_area):
+    """A pixel point with edge functions w0, w1, w2 (opposite vertices a, b, c of a positively oriented
+    triangle, whose depths are za, zb, zc): (inside all three edges, its depth).  Scalars only, so
+    that it inlines into the vectorized block loops without reference counting."""
+    return (w0 > m0) & (w1 > m1) & (w2 > m2), (w0 * za + w1 * zb + w2 * zc) * inv_area
 
 
 @njit(cache=True, inline="always")
