@@ -3,7 +3,8 @@
 Triangles are binned to TILE x TILE pixel tiles in submission order; each tile is
 rasterized by one thread (depth test with exact integer edge functions and the
 top-left rule; the nearest triangle wins, the earliest on equal depth), then the
-winner of every pixel gets its perspective-correct barycentrics.  Tiles are independent, so the image is the same on any number of threads.
+winner of every pixel gets its perspective-correct barycentrics.  Tiles are
+independent, so the image is the same on any number of threads.
 """
 from __future__ import annotations
 
