@@ -181,10 +181,10 @@ def test_mixed_facing_with_many_exact_ties_matches_reference(seed):
     x = xy[:, :, 0], xy[:, :, 1]
     area = (x[0][:, 1] - x[0][:, 0]) * (x[1][:, 2] - x[1][:, 0]) - (x[1][:, 1] - x[1][:, 0]) * (x[0][:, 2] - x[0][:, 0])
     won = np.unique(a.face[a.face >= 0])
-    assert (area[won] > 0).any() and (area[won] < 0).any()      # both passes win pixels
+    assert (area[won] > 0).any() and (area[won] < 0).any()      # both groups win pixels
 
 
-def test_a_tile_with_more_triangles_than_pixels_matches_reference():
+def test_a_tile_over_one_pass_items_matches_reference():
     # over ONE_PASS_ITEMS triangles in a tile are depth-tested in one pass, not two (kernels._raster_tile)
     from shadelab.raster.kernels import ONE_PASS_ITEMS
     rng = np.random.default_rng(9)
@@ -201,9 +201,10 @@ def test_a_tile_with_more_triangles_than_pixels_matches_reference():
 
 
 @pytest.mark.parametrize("behind", [True, False])
-def test_small_triangles_of_the_late_pass_behind_or_before_a_wall(behind):
-    # small clockwise (late-pass) triangles, skipped by whole blocks when a front-facing wall is
-    # already nearer, drawn when they are nearer; the same winners as the reference either way
+def test_small_clockwise_triangles_behind_or_before_a_wall(behind):
+    # small clockwise triangles: behind a counter-clockwise wall they are the farther group, tested
+    # second and skipped by whole boxes; in front of it they are the nearer group, tested first and
+    # drawn; the same winners as the reference either way
     rng = np.random.default_rng(5)
     wall = [[-1.2, -1.2, 0.0, 1], [1.2, -1.2, 0.0, 1], [1.2, 1.2, 0.0, 1], [-1.2, 1.2, 0.0, 1]]
     c = rng.uniform(-0.9, 0.9, (400, 1, 2))
