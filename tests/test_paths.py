@@ -52,7 +52,7 @@ def test_tiles_without_triangles_get_the_background(shading, samples):
                image=ImageSettings(width=150, height=100, samples=samples, background=(0.2, 1.5, -0.5)),
                render=RenderSettings(shading=shading))
     prep = prepare(sc)
-    starts = setup_and_bin(prep.clip, prep.faces, prep.width, prep.height, fresh())[7]
+    starts = setup_and_bin(prep.clip, prep.faces, prep.width, prep.height, fresh())[6]
     assert (starts[1:] == starts[:-1]).mean() > 0.5          # most tiles are empty
     if shading == "flat" and samples == 1:
         assert len(prep.faces) >= prep.width * prep.height / 20  # rasterized ahead (VISIBLE_ONLY_PER_SAMPLE)
@@ -132,14 +132,14 @@ def test_raster_ahead_marks_exactly_the_faces_that_win_a_sample(samples, cull):
     from shadelab.workspace import fresh
     prep = prepare(_scene("flat", samples, cull, near=1.5))
     setup = list(setup_and_bin(prep.clip, _drawn_faces(prep), prep.width, prep.height, fresh()))
-    setup[3] = _face_ids(prep, setup[3])
+    setup[2] = _face_ids(prep, setup[2])
     mark, winners = raster_ahead(prep, setup, fresh(), per_sample=0.0)
     frags = rasterize(prep)
     seen = np.unique(frags.face[frags.face >= 0])
     assert len(seen) > 50 and mark.shape == (len(prep.faces),)
     assert np.array_equal(np.flatnonzero(mark), seen)
     # winners holds raster triangles per tile entry; their faces cover what the frame shows
-    assert np.array_equal(np.unique(setup[3][winners[winners >= 0]]), seen)
+    assert np.array_equal(np.unique(setup[2][winners[winners >= 0]]), seen)
     # the decision: not for Gouraud or Phong, nor when the faces are few for the samples; then flat
     # with culling lights the faces that are drawn (a culled face's colour is never read), else all
     never = raster_ahead(prep, setup, fresh(), per_sample=1e9)[0]

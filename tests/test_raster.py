@@ -28,6 +28,31 @@ def test_fast_matches_reference_on_random_triangles(seed, size):
     assert (a.face >= 0).sum() > 0
 
 
+def test_triangles_index_shared_screen_vertices_and_clipped_polygons_their_own_rows():
+    # raster.setup: an unclipped triangle's vertex rows are its face's vertices; a clipped face's
+    # polygon vertices get rows after the input vertices, and each such row is the snapped point its
+    # clip barycentrics give (an independent check of the row bookkeeping, across chunks)
+    from shadelab.conventions import SUBPIXEL
+    from shadelab.raster.setup import CLIP_VERTICES, MAX_PIECES, setup_triangles
+    rng = np.random.default_rng(3)
+    clip, faces = _random_clip(rng, 400, near_cross=True)
+    W, H = 90, 70
+    sv, tv, face, ci, cb = setup_triangles(clip, faces, W, H)
+    used = face >= 0
+    plain, clipped = used & (ci < 0), used & (ci >= 0)
+    assert plain.sum() > 100 and clipped.sum() > 30
+    assert np.array_equal(tv[plain], faces[face[plain]])
+    V = len(clip)
+    assert (tv[clipped] >= V).all() and len(sv) == V + ci[clipped].max() // MAX_PIECES * CLIP_VERTICES + \
+        CLIP_VERTICES
+    p = np.einsum("tqk,tkc->tqc", cb[ci[clipped]], clip[faces[face[clipped]]])     # (n, 3, 4) clip space
+    x = np.floor((p[..., 0] / p[..., 3] + 1) * 0.5 * W * SUBPIXEL + 0.5)
+    y = np.floor((1 - p[..., 1] / p[..., 3]) * 0.5 * H * SUBPIXEL + 0.5)
+    got = sv[tv[clipped]]
+    assert np.array_equal(got[..., 0], x) and np.array_equal(got[..., 1], y)
+    assert np.allclose(got[..., 3], 1 / p[..., 3], rtol=1e-9)      # (the polygon is clipped by lerps)
+
+
 def test_tile_lists_are_in_increasing_triangle_order():
     # the first depth-test pass keeps a winner as max(tri, t) (kernels._raster_pass): exact only because
     # every tile's list is strictly increasing in t, clipped faces' extra triangles included
@@ -35,7 +60,7 @@ def test_tile_lists_are_in_increasing_triangle_order():
     from shadelab.workspace import fresh
     rng = np.random.default_rng(7)
     clip, faces = _random_clip(rng, 300, near_cross=True)
-    xy, z, invw, face, ci, cb, bounds, starts, items, tiles_x, order = setup_and_bin(clip, faces, 100, 70, fresh())
+    sv, tv, face, ci, cb, bounds, starts, items, tiles_x, order = setup_and_bin(clip, faces, 100, 70, fresh())
     assert (ci >= 0).any()
     for k in range(len(starts) - 1):
         lst = items[starts[k]:starts[k + 1]]
@@ -59,7 +84,7 @@ def test_tile_lists_hold_exactly_the_triangles_whose_box_meets_the_tile():
     z = rng.uniform(-0.8, 0.8, (len(tris), 3, 1))
     clip = np.concatenate([tris * w, z * np.abs(w), w], 2).reshape(-1, 4)
     faces = np.arange(len(clip)).reshape(-1, 3)
-    xy, z_, invw, face, ci, cb, bounds, starts, items, tiles_x, order = setup_and_bin(clip, faces, W, H, fresh())
+    sv, tv, face, ci, cb, bounds, starts, items, tiles_x, order = setup_and_bin(clip, faces, W, H, fresh())
     assert (ci >= 0).any()
     tiles_y = (H + TILE - 1) // TILE
     live = (face >= 0) & (bounds[:, 0] <= bounds[:, 1]) & (bounds[:, 2] <= bounds[:, 3])

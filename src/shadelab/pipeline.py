@@ -58,7 +58,7 @@ def render(scene: Scene | str | os.PathLike, backend: str = "cpu", max_memory: i
     prep = prepare(scene, ws)
     H, W = prep.height, prep.width
     setup = list(setup_and_bin(prep.clip, _drawn_faces(prep), W, H, ws))
-    setup[3] = _face_ids(prep, setup[3])
+    setup[2] = _face_ids(prep, setup[2])
     mark, winners = raster_ahead(prep, setup, ws)
     face_colors, front, back = light_stage(prep, ws, mark, summed=True)
     final = prep.samples == 1
@@ -103,11 +103,11 @@ def raster_ahead(prep, setup, ws, per_sample=None):
     per_sample = VISIBLE_ONLY_PER_SAMPLE if per_sample is None else per_sample
     if prep.shading != FLAT or len(prep.faces) < per_sample * prep.width * prep.height:
         return _drawn_mark(prep, ws), np.zeros((0, TILE * TILE), np.int32)
-    xy, z, _, face, _, _, bounds, starts, items, tiles_x, order = setup
+    sv, tv, face, _, _, bounds, starts, items, tiles_x, order = setup
     mark = ws.get("light.mark", (len(prep.faces),), np.uint8)
     mark[:] = 0
     winners = ws.get("tiles.winners", (len(starts) - 1, TILE * TILE), np.int32)
-    raster_winners(xy, z, face, bounds, starts, items, tiles_x, order, prep.width, prep.height, winners, mark)
+    raster_winners(sv, tv, face, bounds, starts, items, tiles_x, order, prep.width, prep.height, winners, mark)
     return mark, winners
 
 

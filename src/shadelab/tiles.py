@@ -48,7 +48,7 @@ _ROWS = _TMP + BATCH_ROWS
 
 
 @njit(parallel=True, cache=True)
-def raster_winners(xy, z, face, bounds, starts, items, tiles_x, order, width, height, winners, mark):
+def raster_winners(sv, tv, face, bounds, starts, items, tiles_x, order, width, height, winners, mark):
     """Rasterize every tile ahead of shading: winners (tiles, TILE * TILE) int32 gets each tile's
     winning raster triangles (rasterize_tile's buffer, -1 = none), and mark (F,) uint8 is set to 1
     for the faces that win a pixel (it is not cleared here).  Then flat lights only those
@@ -58,7 +58,7 @@ def raster_winners(xy, z, face, bounds, starts, items, tiles_x, order, width, he
         if starts[k] == starts[k + 1]:          # no triangle meets the tile
             winners[k, :] = -1
             continue
-        _, _, _, _, tri, _ = rasterize_tile(k, tiles_x, width, height, xy, z, bounds, items, starts)
+        _, _, _, _, tri, _ = rasterize_tile(k, tiles_x, width, height, sv, tv, bounds, items, starts)
         last = -1
         for j in range(TILE * TILE):
             t = tri[j]
@@ -69,7 +69,7 @@ def raster_winners(xy, z, face, bounds, starts, items, tiles_x, order, width, he
 
 
 @njit(parallel=True, cache=True)
-def render_tiles(xy, z, invw, face, clip_index, clip_bary, bounds, starts, items, tiles_x, order, winners,
+def render_tiles(sv, tv, face, clip_index, clip_bary, bounds, starts, items, tiles_x, order, winners,
                  mode, faces, p, n, tan, uv, face_obj, face_mat, face_front, materials, lights, views,
                  dist_scale, params, tex_data, tex_info, two_sided, tangent_space,
                  face_colors, front_colors, back_colors, background, final, out_color, out_face):
@@ -91,7 +91,7 @@ def render_tiles(xy, z, invw, face, clip_index, clip_bary, bounds, starts, items
     color_px = out_color.reshape(-1)       # raveled (y * width + x) * 3 + channel: plain index arithmetic
     face_px = out_face.reshape(-1)
     for kk in prange(order.shape[0]):
-        _render_tile(order[kk], xy, z, invw, face, clip_index, clip_bary, bounds, starts, items, tiles_x, winners,
+        _render_tile(order[kk], sv, tv, face, clip_index, clip_bary, bounds, starts, items, tiles_x, winners,
                      mode, faces, p, n, tan, uv, face_obj, face_mat, face_front, materials, lights, views,
                      dist_scale, params, tex_data, tex_info, two_sided, tangent_space,
                      face_colors, front_colors, back_colors, plain_colors, background, final, width, height,
@@ -109,7 +109,7 @@ def _put(color_px, pixel, r, g, b, final):
 
 
 @njit(cache=True, error_model="numpy")
-def _render_tile(k, xy, z, invw, face, clip_index, clip_bary, bounds, starts, items, tiles_x, winners,
+def _render_tile(k, sv, tv, face, clip_index, clip_bary, bounds, starts, items, tiles_x, winners,
                  mode, faces, p, n, tan, uv, face_obj, face_mat, face_front, materials, lights, views,
                  dist_scale, params, tex_data, tex_info, two_sided, tangent_space,
                  face_colors, front_colors, back_colors, plain_colors, background, final, width, height,
@@ -124,17 +124,17 @@ def _render_tile(k, xy, z, invw, face, clip_index, clip_bary, bounds, starts, it
         x_lo, y_lo, x_hi, y_hi = tile_rect(k, tiles_x, width, height)
         tri = winners[k]
     else:
-        x_lo, y_lo, x_hi, y_hi, tri, _ = rasterize_tile(k, tiles_x, width, height, xy, z, bounds, items, starts)
+        x_lo, y_lo, x_hi, y_hi, tri, _ = rasterize_tile(k, tiles_x, width, height, sv, tv, bounds, items, starts)
     if not final:                               # the face ids are for resolve only
         _face_ids(tri, face, x_lo, y_lo, x_hi, y_hi, width, face_px)
     if mode == FLAT:
         _flat_pixels(tri, face, face_colors, bg, x_lo, y_lo, x_hi, y_hi, final, width, color_px)
         return
     if plain_colors.shape[0] > 0:               # plain Gouraud (summed vertex colours)
-        _plain_gouraud_pixels(tri, face, xy, invw, clip_index, clip_bary, faces, plain_colors, back_colors,
+        _plain_gouraud_pixels(tri, face, sv, tv, clip_index, clip_bary, faces, plain_colors, back_colors,
                               face_front, two_sided, bg, x_lo, y_lo, x_hi, y_hi, final, width, color_px)
         return
-    if mode == PHONG and _plain_phong_pixels(tri, face, xy, invw, clip_index, clip_bary, faces, p, n, face_obj,
+    if mode == PHONG and _plain_phong_pixels(tri, face, sv, tv, clip_index, clip_bary, faces, p, n, face_obj,
                                              face_mat, face_front, two_sided, tangent_space, materials, views, lights,
                                              params, dist_scale, bg, x_lo, y_lo, x_hi, y_hi, final, width, color_px):
         return
@@ -152,10 +152,10 @@ def _render_tile(k, xy, z, invw, face, clip_index, clip_bary, bounds, starts, it
                 lit[0, count], lit[1, count], lit[2, count] = j0 + i, t, face[max(t, 0)]     # kept only if covered
                 count += 1 if covered else 0
     if count > 0 and mode == GOURAUD:
-        _gouraud_tile(lit, count, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, uv, face_mat, face_front,
+        _gouraud_tile(lit, count, x_lo, y_lo, sv, tv, clip_index, clip_bary, faces, uv, face_mat, face_front,
                       materials, front_colors, back_colors, two_sided, tex_data, tex_info, final, width, color_px)
     elif count > 0:
-        _phong_tile(lit, count, x_lo, y_lo, xy, invw, face, clip_index, clip_bary, faces, p, n, tan, uv,
+        _phong_tile(lit, count, x_lo, y_lo, sv, tv, face, clip_index, clip_bary, faces, p, n, tan, uv,
                     face_obj, face_mat, face_front, materials, lights, views, dist_scale, params, tex_data,
                     tex_info, two_sided, tangent_space, final, width, color_px)
 
@@ -218,7 +218,7 @@ def _flat_pixels(tri, face, face_colors, bg, x_lo, y_lo, x_hi, y_hi, final, widt
 
 
 @njit(cache=True, inline="always")
-def _plain_gouraud_pixels(tri, face, xy, invw, clip_index, clip_bary, faces, col, back_col, face_front, two_sided,
+def _plain_gouraud_pixels(tri, face, sv, tv, clip_index, clip_bary, faces, col, back_col, face_front, two_sided,
                           bg, x_lo, y_lo, x_hi, y_hi, final, width, color_px):
     """Plain Gouraud colours col (V, 3) (back_col on the back of a face when two_sided) interpolated and
     written pixel by pixel, a triangle's planes set up at its first run of pixels in the tile and kept
@@ -242,7 +242,7 @@ def _plain_gouraud_pixels(tri, face, xy, invw, clip_index, clip_bary, faces, col
                         pl, pa = _kept_planes(kept, s), _kept_planes3(kept, s, _PL)
                     else:
                         f = face[t]
-                        pl = bary_planes(xy, invw, clip_index, clip_bary, t)
+                        pl = bary_planes(sv, tv, clip_index, clip_bary, t)
                         side = back_col if two_sided and not face_front[f] else col
                         pa = _planes3(pl, side, faces[f, 0], faces[f, 1], faces[f, 2])
                         tags[s] = t
@@ -253,7 +253,7 @@ def _plain_gouraud_pixels(tri, face, xy, invw, clip_index, clip_bary, faces, col
 
 
 @njit(cache=True, inline="always")
-def _plain_phong_pixels(tri, face, xy, invw, clip_index, clip_bary, faces, p, n, face_obj, face_mat, face_front,
+def _plain_phong_pixels(tri, face, sv, tv, clip_index, clip_bary, faces, p, n, face_obj, face_mat, face_front,
                         two_sided, tangent_space, materials, views, lights, params, dist_scale, bg, x_lo, y_lo, x_hi,
                         y_hi, final, width, color_px):
     """Phong where the tile's covered pixels all show one object and one material that shade_plain
@@ -292,7 +292,7 @@ def _plain_phong_pixels(tri, face, xy, invw, clip_index, clip_bary, faces, p, n,
                                 return False
                         elif face_obj[f] != obj or face_mat[f] != mi:
                             return False
-                        pl = bary_planes(xy, invw, clip_index, clip_bary, t)
+                        pl = bary_planes(sv, tv, clip_index, clip_bary, t)
                         pa = _planes3(pl, p, faces[f, 0], faces[f, 1], faces[f, 2])
                         pb = _planes3(pl, n, faces[f, 0], faces[f, 1], faces[f, 2])
                         back = two_sided and not face_front[f]
@@ -315,7 +315,7 @@ def _plain_phong_pixels(tri, face, xy, invw, clip_index, clip_bary, faces, p, n,
 
 
 @njit(cache=True, inline="always")
-def _phong_tile(lit, count, x_lo, y_lo, xy, invw, face, clip_index, clip_bary, faces, p, n, tan, uv,
+def _phong_tile(lit, count, x_lo, y_lo, sv, tv, face, clip_index, clip_bary, faces, p, n, tan, uv,
                 face_obj, face_mat, face_front, materials, lights, views, dist_scale, params, tex_data,
                 tex_info, two_sided, tangent_space, final, width, color_px):
     """Light the tile entries lit[:, :count], one (object, material) at a time, BATCH at a time."""
@@ -334,7 +334,7 @@ def _phong_tile(lit, count, x_lo, y_lo, xy, invw, face, clip_index, clip_bary, f
         for c0 in range(start, end, BATCH):
             m = min(BATCH, end - c0)
             if not uses_plain(mat, tangent_space):
-                _batch_bary(m, ent, c0, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary)
+                _batch_bary(m, ent, c0, buf, x_lo, y_lo, sv, tv, clip_index, clip_bary)
                 for q in range(m):
                     tx, ty = tile_pixel(ent[0, c0 + q])
                     r, g, b = phong_pixel(ent[2, c0 + q], buf[_TMP, q], buf[_TMP + 1, q], buf[_TMP + 2, q], faces, p,
@@ -343,7 +343,7 @@ def _phong_tile(lit, count, x_lo, y_lo, xy, invw, face, clip_index, clip_bary, f
                                           use_tangents, use_uv, scratch)
                     _put(color_px, (y_lo + ty) * width + x_lo + tx, r, g, b, final)
                 continue
-            _gather(m, ent, c0, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, p, n, uv, face_front,
+            _gather(m, ent, c0, buf, x_lo, y_lo, sv, tv, clip_index, clip_bary, faces, p, n, uv, face_front,
                     two_sided, int(mat[DIFFUSE_MAP]), tex_data, tex_info)
             _light_batch(m, buf, ent, c0, x_lo, y_lo, views[obj], lights[obj], mat, params, dist_scale[obj],
                          final, width, color_px)
@@ -383,16 +383,16 @@ def _grouped(lit, count, face_obj, face_mat):
 
 
 @njit(cache=True, inline="always")
-def _batch_bary(m, idx, off, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary):
+def _batch_bary(m, idx, off, buf, x_lo, y_lo, sv, tv, clip_index, clip_bary):
     """winner_bary (plane_bary) of the entries idx[:, off:off + m] (tile entry, raster triangle) into
     buf[_TMP:_TMP + 3, :m] (row _TMP + 3: scratch).  A raster triangle's planes are set up once
     per run of its pixels; the division is a straight second loop, which LLVM vectorizes."""
     t = idx[1, off]
-    pl = bary_planes(xy, invw, clip_index, clip_bary, t)
+    pl = bary_planes(sv, tv, clip_index, clip_bary, t)
     for q in range(m):
         if idx[1, off + q] != t:
             t = idx[1, off + q]
-            pl = bary_planes(xy, invw, clip_index, clip_bary, t)
+            pl = bary_planes(sv, tv, clip_index, clip_bary, t)
         tx, ty = tile_pixel(idx[0, off + q])
         buf[_TMP + 3, q], buf[_TMP, q], buf[_TMP + 1, q], buf[_TMP + 2, q] = plane_terms(
             pl, (x_lo + tx) * SUBPIXEL + HALF, (y_lo + ty) * SUBPIXEL + HALF)
@@ -402,14 +402,14 @@ def _batch_bary(m, idx, off, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary):
 
 
 @njit(cache=True, inline="always")
-def _gouraud_tile(lit, count, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, uv, face_mat, face_front,
+def _gouraud_tile(lit, count, x_lo, y_lo, sv, tv, clip_index, clip_bary, faces, uv, face_mat, face_front,
                   materials, front_colors, back_colors, two_sided, tex_data, tex_info, final, width, color_px):
     """gouraud_pixel at the tile entries lit[:, :count], BATCH at a time (diffuse maps; plain Gouraud,
     one-sided or two-sided, is coloured in _render_tile's pixel loop)."""
     buf = np.empty((_TMP + 4, BATCH + PAD))
     for c0 in range(0, count, BATCH):
         m = min(BATCH, count - c0)
-        _batch_bary(m, lit, c0, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary)
+        _batch_bary(m, lit, c0, buf, x_lo, y_lo, sv, tv, clip_index, clip_bary)
         for q in range(m):
             buf[_OUT, q], buf[_OUT + 1, q], buf[_OUT + 2, q] = gouraud_pixel(
                 lit[2, c0 + q], buf[_TMP, q], buf[_TMP + 1, q], buf[_TMP + 2, q], faces, uv, face_mat, face_front,
@@ -484,19 +484,19 @@ def _plane_color(pl, pa, x, y):
 
 
 @njit(cache=True, inline="always")
-def _gather(m, idx, off, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, p, n, uv, face_front, two_sided,
+def _gather(m, idx, off, buf, x_lo, y_lo, sv, tv, clip_index, clip_bary, faces, p, n, uv, face_front, two_sided,
             dmap, tex_data, tex_info):
     """Entries idx[:, off:off + m] -> positions, unit normals (flipped on the back) and texels in buf,
     as phong_pixel and shade_surface compute them: through per-triangle planes (_interp_planes)
     without a diffuse map, else from the barycentrics."""
     if dmap < 0:
-        _interp_planes(m, idx, off, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, p, n, face_front,
+        _interp_planes(m, idx, off, buf, x_lo, y_lo, sv, tv, clip_index, clip_bary, faces, p, n, face_front,
                        two_sided)
         _unit_normals(m, buf)
         for q in range(m):
             buf[_TEX, q] = buf[_TEX + 1, q] = buf[_TEX + 2, q] = 1.0
         return
-    _batch_bary(m, idx, off, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary)
+    _batch_bary(m, idx, off, buf, x_lo, y_lo, sv, tv, clip_index, clip_bary)
     for q in range(m):
         f = idx[2, off + q]
         i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
@@ -534,7 +534,7 @@ def _planes3(pl, a, i0, i1, i2):
 
 
 @njit(cache=True, inline="always")
-def _interp_planes(m, idx, off, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary, faces, a, b, face_front,
+def _interp_planes(m, idx, off, buf, x_lo, y_lo, sv, tv, clip_index, clip_bary, faces, a, b, face_front,
                    two_sided):
     """Perspective-correct interpolation of the 3-channel vertex attributes a (into buf[_POS:_POS + 3])
     and b (into buf[_NRM:_NRM + 3]) at the entries idx[:, off:off + m], through planes
@@ -543,7 +543,7 @@ def _interp_planes(m, idx, off, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary
     the divisions are a straight second loop, which LLVM vectorizes."""
     t = idx[1, off]
     f = idx[2, off]
-    pl = bary_planes(xy, invw, clip_index, clip_bary, t)
+    pl = bary_planes(sv, tv, clip_index, clip_bary, t)
     pa = _planes3(pl, a, faces[f, 0], faces[f, 1], faces[f, 2])
     pb = _planes3(pl, b, faces[f, 0], faces[f, 1], faces[f, 2])
     back = two_sided and not face_front[f]
@@ -551,7 +551,7 @@ def _interp_planes(m, idx, off, buf, x_lo, y_lo, xy, invw, clip_index, clip_bary
         if idx[1, off + q] != t:
             t = idx[1, off + q]
             f = idx[2, off + q]
-            pl = bary_planes(xy, invw, clip_index, clip_bary, t)
+            pl = bary_planes(sv, tv, clip_index, clip_bary, t)
             pa = _planes3(pl, a, faces[f, 0], faces[f, 1], faces[f, 2])
             pb = _planes3(pl, b, faces[f, 0], faces[f, 1], faces[f, 2])
             back = two_sided and not face_front[f]

@@ -36,17 +36,30 @@ def pixel_range(minx, maxx, miny, maxy, width, height):
 
 
 @njit(cache=True, inline="always")
-def vertices(xy, t):
-    """Raster triangle t's vertices (ax, ay, bx, by, cx, cy) in sub-pixels, as float64 (xy holds
-    them as int32: whole numbers; their edge-function products need float64)."""
-    return (np.float64(xy[t, 0, 0]), np.float64(xy[t, 0, 1]), np.float64(xy[t, 1, 0]), np.float64(xy[t, 1, 1]),
-            np.float64(xy[t, 2, 0]), np.float64(xy[t, 2, 1]))
+def corners(tv, t):
+    """The rows of sv (raster.setup) of raster triangle t's vertices, unsigned (no negative-index tests)."""
+    return np.uint64(tv[t, 0]), np.uint64(tv[t, 1]), np.uint64(tv[t, 2])
 
 
 @njit(cache=True, inline="always")
-def pixel_bounds(xy, t, width, height):
+def vertices(sv, tv, t):
+    """Raster triangle t's vertices (ax, ay, bx, by, cx, cy) in sub-pixels (whole numbers, float64:
+    their edge-function products need it)."""
+    i0, i1, i2 = corners(tv, t)
+    return sv[i0, 0], sv[i0, 1], sv[i1, 0], sv[i1, 1], sv[i2, 0], sv[i2, 1]
+
+
+@njit(cache=True, inline="always")
+def depths(sv, tv, t):
+    """Raster triangle t's window depths (za, zb, zc)."""
+    i0, i1, i2 = corners(tv, t)
+    return sv[i0, 2], sv[i1, 2], sv[i2, 2]
+
+
+@njit(cache=True, inline="always")
+def pixel_bounds(sv, tv, t, width, height):
     """Inclusive pixel range whose centres may lie in triangle t (empty when x0 > x1)."""
-    ax, ay, bx, by, cx, cy = vertices(xy, t)
+    ax, ay, bx, by, cx, cy = vertices(sv, tv, t)
     return pixel_range(min(ax, bx, cx), max(ax, bx, cx), min(ay, by, cy), max(ay, by, cy), width, height)
 
 
@@ -93,11 +106,11 @@ def add_run(counts, c, last, run):
 
 
 @njit(cache=True, inline="always")
-def bin_triangle(xy, face, t, width, height, tiles_x, bounds, counts, c, last, run):
+def bin_triangle(sv, tv, face, t, width, height, tiles_x, bounds, counts, c, last, run):
     """bin_box for raster triangle t (an unused slot, face < 0, meets nothing)."""
-    x0, x1, y0, y1 = pixel_bounds(xy, t, width, height)
-    if face[t] < 0:
-        x0, x1 = 1, 0
+    x0, x1, y0, y1 = 1, 0, 1, 0
+    if face[t] >= 0:
+        x0, x1, y0, y1 = pixel_bounds(sv, tv, t, width, height)
     return bin_box(x0, x1, y0, y1, t, tiles_x, bounds, counts, c, last, run)
 
 
@@ -201,7 +214,7 @@ ONE_PASS_ITEMS = 2 * TILE * TILE
 
 
 @njit(cache=True, inline="always")
-def _raster_tile(xy, z, bounds, items, start, end, x_lo, y_lo, x_hi, y_hi, depth, tri):
+def _raster_tile(sv, tv, bounds, items, start, end, x_lo, y_lo, x_hi, y_hi, depth, tri):
     """Depth-test items[start:end] (raster triangles, in increasing order) into one tile's buffers.
 
     Each pixel gets the nearest triangle, and at equal depth the earlier one (the smallest t): the
@@ -217,7 +230,7 @@ def _raster_tile(xy, z, bounds, items, start, end, x_lo, y_lo, x_hi, y_hi, depth
     zmax = np.full(TILE * TILE // BLOCK, np.inf)    # per block: its largest depth (or more)
     n = end - start
     if n > ONE_PASS_ITEMS:              # in one pass, in increasing t: what two would give
-        _raster_pass(xy, z, bounds, items, start, end, 1, x_lo, y_lo, x_hi, y_hi, depth, tri, off, zmax, False)
+        _raster_pass(sv, tv, bounds, items, start, end, 1, x_lo, y_lo, x_hi, y_hi, depth, tri, off, zmax, False)
         return
     # the tile's triangles split by the sign of their area, without a branch: negative (or zero) ones
     # from the front of `split` on (in increasing t), positive ones from its end back (so in decreasing t
@@ -227,11 +240,12 @@ def _raster_tile(xy, z, bounds, items, start, end, x_lo, y_lo, x_hi, y_hi, depth
     z_neg = z_pos = 0.0
     for it in range(start, end):
         t = items[it]
-        ax, ay, bx, by, cx, cy = vertices(xy, t)
+        i0, i1, i2 = corners(tv, t)
+        ax, ay, bx, by, cx, cy = sv[i0, 0], sv[i0, 1], sv[i1, 0], sv[i1, 1], sv[i2, 0], sv[i2, 1]
         positive = edge(ax, ay, bx, by, cx, cy) > 0.0
         split[n_neg] = t
         split[last] = t
-        za = z[t, 0]
+        za = sv[i0, 2]
         z_neg += 0.0 if positive else za
         z_pos += za if positive else 0.0
         n_neg += 0 if positive else 1
@@ -240,14 +254,14 @@ def _raster_tile(xy, z, bounds, items, start, end, x_lo, y_lo, x_hi, y_hi, depth
     first0, stop0, step0, first1, stop1, step1 = 0, n_neg, 1, n - 1, last, -1
     if z_pos * max(n_neg, 1) < z_neg * max(n - n_neg, 1):
         first0, stop0, step0, first1, stop1, step1 = first1, stop1, step1, first0, stop0, step0
-    _raster_pass(xy, z, bounds, split, first0, stop0, step0, x_lo, y_lo, x_hi, y_hi, depth, tri, off, zmax, False)
+    _raster_pass(sv, tv, bounds, split, first0, stop0, step0, x_lo, y_lo, x_hi, y_hi, depth, tri, off, zmax, False)
     for bn in range(zmax.shape[0]):   # the small boxes' pixels too (the first pass kept zmax for blocks only)
         zmax[bn] = _block_max(depth, np.uint64(bn * BLOCK))
-    _raster_pass(xy, z, bounds, split, first1, stop1, step1, x_lo, y_lo, x_hi, y_hi, depth, tri, off, zmax, True)
+    _raster_pass(sv, tv, bounds, split, first1, stop1, step1, x_lo, y_lo, x_hi, y_hi, depth, tri, off, zmax, True)
 
 
 @njit(cache=True, inline="always")
-def _raster_pass(xy, z, bounds, order, first, stop, step, x_lo, y_lo, x_hi, y_hi, depth, tri, off, zmax, late):
+def _raster_pass(sv, tv, bounds, order, first, stop, step, x_lo, y_lo, x_hi, y_hi, depth, tri, off, zmax, late):
     """One pass of _raster_tile over order[first:stop:step], raster triangles in increasing t (zero
     area covers nothing): late False for the first pass, True for the second.
 
@@ -267,13 +281,13 @@ def _raster_pass(xy, z, bounds, order, first, stop, step, x_lo, y_lo, x_hi, y_hi
         y0, y1 = max(bounds[t, 2], y_lo), min(bounds[t, 3], y_hi)
         if (x0 > x1) | (y0 > y1):
             continue
-        za, zb, zc = z[t, 0], z[t, 1], z[t, 2]
+        za, zb, zc = depths(sv, tv, t)
         # every depth the triangle gives a covered lane is >= zlo (a convex combination of za, zb, zc,
         # rounded by a few ulps of the largest, far less than the slack)
         zlo = min(za, zb, zc) - Z_SLACK * (abs(za) + abs(zb) + abs(zc))
         if late and zlo > _box_zmax(zmax, x0 - x_lo, x1 - x_lo, y0 - y_lo, y1 - y_lo):
             continue                         # all of its box is nearer already (ties lose too)
-        ax, ay, bx, by, cx, cy = vertices(xy, t)
+        ax, ay, bx, by, cx, cy = vertices(sv, tv, t)
         area = edge(ax, ay, bx, by, cx, cy)
         if area == 0.0:
             continue
@@ -368,7 +382,7 @@ def _box_zmax(zmax, x0, x1, y0, y1):
 
 
 @njit(cache=True, inline="always")
-def bary_planes(xy, invw, clip_index, clip_bary, t):
+def bary_planes(sv, tv, clip_index, clip_bary, t):
     """Perspective-correct barycentrics of raster triangle t, w.r.t. the vertices of the *face* it
     came from, as planes in a pixel point's offset (u, v) = (px - ax, py - ay) from its first vertex:
 
@@ -379,8 +393,9 @@ def bary_planes(xy, invw, clip_index, clip_bary, t):
     screen area cancels in the normalization.  A clipped triangle combines them by its clip_bary
     (its rows, face barycentrics of the clip vertices, sum to 1, so the denominator stays).
     """
-    ax, ay, bx, by, cx, cy = vertices(xy, t)
-    w0, w1, w2 = invw[t, 0], invw[t, 1], invw[t, 2]
+    i0, i1, i2 = corners(tv, t)
+    ax, ay, bx, by, cx, cy = sv[i0, 0], sv[i0, 1], sv[i1, 0], sv[i1, 1], sv[i2, 0], sv[i2, 1]
+    w0, w1, w2 = sv[i0, 3], sv[i1, 3], sv[i2, 3]
     c0 = edge(bx, by, cx, cy, ax, ay) * w0
     x0, y0 = (by - cy) * w0, (cx - bx) * w0
     x1, y1 = (cy - ay) * w1, (ax - cx) * w1
@@ -413,10 +428,10 @@ def plane_bary(pl, px, py):
 
 
 @njit(cache=True, inline="always")
-def winner_bary(xy, invw, clip_index, clip_bary, t, px, py):
+def winner_bary(sv, tv, clip_index, clip_bary, t, px, py):
     """Perspective-correct barycentrics of pixel point (px, py) w.r.t. the vertices of the *face*
     raster triangle t came from (through its clip barycentrics when it was clipped)."""
-    return plane_bary(bary_planes(xy, invw, clip_index, clip_bary, t), px, py)
+    return plane_bary(bary_planes(sv, tv, clip_index, clip_bary, t), px, py)
 
 
 @njit(cache=True, inline="always")
@@ -428,13 +443,13 @@ def tile_rect(k, tiles_x, width, height):
 
 
 @njit(cache=True, inline="always")
-def rasterize_tile(k, tiles_x, width, height, xy, z, bounds, items, starts):
+def rasterize_tile(k, tiles_x, width, height, sv, tv, bounds, items, starts):
     """Depth-test tile k's triangles.  Returns its pixel rectangle (x_lo, y_lo, x_hi, y_hi, inclusive)
     and per tile buffer entry (TILE * TILE, see tile_index) the winning raster triangle (-1 = none) and depth."""
     x_lo, y_lo, x_hi, y_hi = tile_rect(k, tiles_x, width, height)
     depth = np.full(TILE * TILE, np.inf)
     tri = np.full(TILE * TILE, -1, np.int32)
-    _raster_tile(xy, z, bounds, items, starts[k], starts[k + 1], x_lo, y_lo, x_hi, y_hi, depth, tri)
+    _raster_tile(sv, tv, bounds, items, starts[k], starts[k + 1], x_lo, y_lo, x_hi, y_hi, depth, tri)
     return x_lo, y_lo, x_hi, y_hi, tri, depth
 
 
@@ -449,14 +464,14 @@ def tile_order(tiles_x: int, tiles_y: int, threads: int) -> np.ndarray:
 
 
 @njit(parallel=True, cache=True, error_model="numpy")
-def raster_tiles(xy, z, invw, face, clip_index, clip_bary, bounds, starts, items, tiles_x, order,
+def raster_tiles(sv, tv, face, clip_index, clip_bary, bounds, starts, items, tiles_x, order,
                  out_face, out_bary, out_depth):
     """Rasterize every tile (in parallel, in tile_order `order`) and resolve its winners; writes every
     pixel of the outputs."""
     height, width = out_face.shape
     for kk in prange(order.shape[0]):
         k = order[kk]
-        x_lo, y_lo, x_hi, y_hi, tri, depth = rasterize_tile(k, tiles_x, width, height, xy, z, bounds, items, starts)
+        x_lo, y_lo, x_hi, y_hi, tri, depth = rasterize_tile(k, tiles_x, width, height, sv, tv, bounds, items, starts)
         for y in range(y_lo, y_hi + 1):
             for x in range(x_lo, x_hi + 1):
                 j = tile_index(x - x_lo, y - y_lo)
@@ -466,7 +481,7 @@ def raster_tiles(xy, z, invw, face, clip_index, clip_bary, bounds, starts, items
                     out_bary[y, x, 0] = out_bary[y, x, 1] = out_bary[y, x, 2] = 0.0
                     out_depth[y, x] = 1.0
                     continue
-                b0, b1, b2 = winner_bary(xy, invw, clip_index, clip_bary, t, x * SUBPIXEL + HALF,
+                b0, b1, b2 = winner_bary(sv, tv, clip_index, clip_bary, t, x * SUBPIXEL + HALF,
                                          y * SUBPIXEL + HALF)
                 out_face[y, x] = face[t]
                 out_bary[y, x, 0] = b0
@@ -476,20 +491,20 @@ def raster_tiles(xy, z, invw, face, clip_index, clip_bary, bounds, starts, items
 
 
 def setup_and_bin(clip: np.ndarray, faces: np.ndarray, width: int, height: int, ws):
-    """Triangle setup and tile lists: (xy, z, invw, face, clip_index, clip_bary, bounds, starts, items,
+    """Triangle setup and tile lists: (sv, tv, face, clip_index, clip_bary, bounds, starts, items,
     tiles_x, order), the inputs of raster_tiles and tiles.render_tiles (order: tile_order for Numba's
     current thread count)."""
     from numba import get_num_threads
     from .setup import setup_triangles
     tiles_x, tiles_y = (width + TILE - 1) // TILE, (height + TILE - 1) // TILE
-    xy, z, invw, face, ci, cb, bounds, counts, chunk_t = setup_triangles(
+    sv, tv, face, ci, cb, bounds, counts, chunk_t = setup_triangles(
         np.ascontiguousarray(clip, np.float64), np.ascontiguousarray(faces, np.int64), width, height, ws, tiles_x)
     offsets = ws.get("bin.offsets", counts.shape, np.int64)
     starts = ws.get("bin.starts", (tiles_x * tiles_y + 1,), np.int64)
     items = ws.get("bin.items", (int(counts.sum()),), np.int32)
     bin_fill(bounds, tiles_x, chunk_t, counts, offsets, starts, items)
     order = tile_order(tiles_x, tiles_y, get_num_threads())
-    return xy, z, invw, face, ci, cb, bounds, starts, items, tiles_x, order
+    return sv, tv, face, ci, cb, bounds, starts, items, tiles_x, order
 
 
 def rasterize(clip: np.ndarray, faces: np.ndarray, width: int, height: int, ws=None) -> Fragments:

@@ -23,9 +23,11 @@ def _top_left(ax, ay, bx, by):
 
 
 def rasterize_reference(clip: np.ndarray, faces: np.ndarray, width: int, height: int) -> Fragments:
-    xy, z, invw, face, clip_index, clip_bary = setup_triangles(
+    sv, tv, face, clip_index, clip_bary = setup_triangles(
         np.ascontiguousarray(clip, np.float64), np.ascontiguousarray(faces, np.int64), width, height)
-    xy = xy.astype(np.float64)        # whole sub-pixels (int32); their products need float64
+    corner = sv[tv]                   # (T, 3, 4): each triangle's screen vertices
+    xy = corner[:, :, :2]             # whole sub-pixels, as float64 (their products need it)
+    z, invw = corner[:, :, 2], corner[:, :, 3]
     depth = np.full((height, width), np.inf)
     tri = np.full((height, width), -1, np.int64)
     for t in range(len(xy)):

@@ -1,13 +1,18 @@
 """Triangle setup: clip against near/far (and a guard band), divide by w, snap to sub-pixels.
 
 Input: clip-space vertices (V, 4) (OpenGL: visible when -w <= x, y, z <= w) and faces.
-Output, per raster triangle t (after clipping a face may give several):
-  xy (T, 3, 2) int32 screen coordinates in whole units of 1/SUBPIXEL pixel (snapped; within the
-    guard band they stay below 2**24 in size)
-  z (T, 3) window depth, invw (T, 3) 1 / w_clip
+Output: the screen vertices, and per raster triangle t (after clipping a face may give several)
+its three of them:
+  sv (S, 4) float64 screen vertices: x, y in whole units of 1/SUBPIXEL pixel (snapped; within the
+    guard band they stay below 2**24 in size), window depth, 1 / w_clip.  Rows 0..V-1 are the
+    input vertices (defined where their outcode is 0: only those are read), then CLIP_VERTICES
+    rows for each face that is clipped, its clipped polygon's vertices.
+  tv (T, 3) int32 the rows of sv of triangle t's vertices (a face's own vertices when unclipped)
   face (T,) int64 the face it came from (-1: an unused slot, to be skipped)
   clip_bary (T, 3, 3) rows = barycentrics of its vertices w.r.t. the face's vertices
     (only where clip_index[t] >= 0; unclipped triangles map to the face's own vertices).
+Triangles index shared vertices instead of holding copies: on the 1M-triangle sphere the copies
+were 72 of the 104 bytes a triangle that set-up wrote (10 of its 22-29 ms).
 """
 from __future__ import annotations
 
@@ -67,9 +72,9 @@ def _snap(x, y, z, w, width, height):
 
 
 @njit(cache=True)
-def _clip_face(clip, faces, f, code_or, gx, gy, width, height, xy, z, invw, face, clip_index, clip_bary,
-               t0, b0):
-    """Clip face f against the planes in code_or; write its fan at slots t0.. (at most MAX_PIECES)."""
+def _clip_face(clip, faces, f, code_or, gx, gy, width, height, sv, tv, face, clip_index, clip_bary, t0, b0, v0):
+    """Clip face f against the planes in code_or; write its polygon's vertices at rows v0.. of sv (at
+    most CLIP_VERTICES) and its fan at slots t0.. (at most MAX_PIECES)."""
     # polygon buffers: up to 3 + 6 vertices, each clip xyzw and barycentrics w.r.t. the face
     P = np.empty((12, 7))
     Q = np.empty((12, 7))
@@ -104,20 +109,25 @@ def _clip_face(clip, faces, f, code_or, gx, gy, width, height, xy, z, invw, face
         if n < 3:
             break
     pieces = max(n - 2, 0)
+    for i in range(n if pieces > 0 else 0):
+        sv[v0 + i, 0], sv[v0 + i, 1], sv[v0 + i, 2], sv[v0 + i, 3] = _snap(P[i, 0], P[i, 1], P[i, 2], P[i, 3],
+                                                                         width, height)
     for k in range(pieces):                 # fan of the clipped polygon
         t = t0 + k
         for q in range(3):
             i = 0 if q == 0 else k + q
-            xy[t, q, 0], xy[t, q, 1], z[t, q], invw[t, q] = _snap(P[i, 0], P[i, 1], P[i, 2], P[i, 3], width, height)
+            tv[t, q] = v0 + i
             for c in range(3):
                 clip_bary[b0 + k, q, c] = P[i, 4 + c]
         face[t] = f
         clip_index[t] = b0 + k
-    for k in range(pieces, MAX_PIECES):     # unused slots
+    for k in range(pieces, MAX_PIECES):     # unused slots (their vertices: any valid row)
         face[t0 + k] = -1
+        tv[t0 + k, 0] = tv[t0 + k, 1] = tv[t0 + k, 2] = 0
 
 
 MAX_PIECES = 7   # a triangle clipped by 6 planes has at most 9 vertices: 7 fan triangles
+CLIP_VERTICES = MAX_PIECES + 2
 
 
 CHUNKS = 16   # faces are set up in this many chunks in parallel; raster triangles keep face order
@@ -177,47 +187,49 @@ def count_slots(faces, code, chunk_t, chunk_c):
 
 
 @njit(parallel=True, cache=True)
-def emit_triangles(clip, faces, code, screen, width, height, chunk_t, chunk_c, xy, z, invw, face, clip_index,
-                   clip_bary, tiles_x, bounds, counts):
-    """Write every face's raster triangle(s) in face order (see setup_triangles).
+def emit_triangles(clip, faces, code, width, height, chunk_t, chunk_c, sv, tv, face, clip_index, clip_bary,
+                   tiles_x, bounds, counts):
+    """Write every face's raster triangle(s) in face order (see setup_triangles); a clipped face's
+    polygon vertices go to rows V + CLIP_VERTICES * j of sv (its j-th clipped face, counting by chunk).
 
     Binning (tiles_x > 0): also bounds (T, 4) every triangle's inclusive pixel range
     (x0, x1, y0, y1; empty when x0 > x1) and counts (CHUNKS, tiles) how many triangles of each
     chunk meet each tile (see raster.kernels.bin_fill).
+    The loop runs over a chunk's own slice and indexes with unsigned numbers: no negative-index
+    tests (with them the 1M sphere's emission took 1.3-1.5x as long).
     """
     gx = GUARD_PIXELS / (0.5 * width)
     gy = GUARD_PIXELS / (0.5 * height)
+    V = clip.shape[0]
     for c in prange(CHUNKS):
         lo, hi = _chunk(faces.shape[0], c)
         t, b = chunk_t[c], chunk_c[c]
         last, run = -1, 0               # bin_box's run of triangles in one tile
         if tiles_x > 0:
             counts[c, :] = 0
-        for f in range(lo, hi):
-            c_and, c_or = _face_codes(faces, code, f)
-            if c_and != 0:
+        chunk = faces[lo:hi]
+        for f in range(chunk.shape[0]):
+            i0, i1, i2 = np.uint64(chunk[f, 0]), np.uint64(chunk[f, 1]), np.uint64(chunk[f, 2])
+            k0, k1, k2 = code[i0], code[i1], code[i2]
+            if k0 & k1 & k2 != 0:
                 continue
-            if c_or == 0:
-                i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
-                ax, ay, az, aw = screen[i0, 0], screen[i0, 1], screen[i0, 2], screen[i0, 3]
-                bx, by, bz, bw = screen[i1, 0], screen[i1, 1], screen[i1, 2], screen[i1, 3]
-                cx, cy, cz, cw = screen[i2, 0], screen[i2, 1], screen[i2, 2], screen[i2, 3]
-                xy[t, 0, 0], xy[t, 0, 1], xy[t, 1, 0], xy[t, 1, 1], xy[t, 2, 0], xy[t, 2, 1] = ax, ay, bx, by, cx, cy
-                z[t, 0], z[t, 1], z[t, 2] = az, bz, cz
-                invw[t, 0], invw[t, 1], invw[t, 2] = aw, bw, cw
-                face[t] = f
-                clip_index[t] = -1
+            u = np.uint64(t)
+            if k0 | k1 | k2 == 0:
+                tv[u, 0], tv[u, 1], tv[u, 2] = i0, i1, i2
+                face[u] = lo + f
+                clip_index[u] = -1
                 if tiles_x > 0:
+                    ax, ay, bx, by, cx, cy = sv[i0, 0], sv[i0, 1], sv[i1, 0], sv[i1, 1], sv[i2, 0], sv[i2, 1]
                     x0, x1, y0, y1 = pixel_range(min(ax, bx, cx), max(ax, bx, cx), min(ay, by, cy), max(ay, by, cy),
                                                  width, height)
-                    last, run = bin_box(x0, x1, y0, y1, t, tiles_x, bounds, counts, c, last, run)
+                    last, run = bin_box(x0, x1, y0, y1, u, tiles_x, bounds, counts, c, last, run)
                 t += 1
             else:
-                _clip_face(clip, faces, f, c_or, gx, gy, width, height, xy, z, invw, face, clip_index, clip_bary,
-                           t, b)
+                _clip_face(clip, faces, lo + f, k0 | k1 | k2, gx, gy, width, height, sv, tv, face, clip_index,
+                           clip_bary, t, b, V + b // MAX_PIECES * CLIP_VERTICES)
                 if tiles_x > 0:
                     for s in range(t, t + MAX_PIECES):
-                        last, run = bin_triangle(xy, face, s, width, height, tiles_x, bounds, counts, c, last,
+                        last, run = bin_triangle(sv, tv, face, s, width, height, tiles_x, bounds, counts, c, last,
                                                  run)
                 t += MAX_PIECES
                 b += MAX_PIECES
@@ -226,7 +238,7 @@ def emit_triangles(clip, faces, code, screen, width, height, chunk_t, chunk_c, x
 
 
 def setup_triangles(clip, faces, width, height, ws=None, tiles_x=0):
-    """See module docstring.  Returns (xy, z, invw, face, clip_index, clip_bary).
+    """See module docstring.  Returns (sv, tv, face, clip_index, clip_bary).
 
     Raster triangles stay in face order (a clipped face takes MAX_PIECES slots; unused
     slots have face = -1), so depth ties resolve the same on any thread count.
@@ -238,22 +250,24 @@ def setup_triangles(clip, faces, width, height, ws=None, tiles_x=0):
     ws = ws or fresh()
     V, F = len(clip), len(faces)
     code = ws.get("setup.code", (V,), np.int32)
-    screen = ws.get("setup.screen", (V, 4), np.float64)
-    snap_vertices(clip, width, height, code, screen)
+    sv = ws.get("setup.screen", (V, 4), np.float64)
+    snap_vertices(clip, width, height, code, sv)
     chunk_t = ws.get("setup.chunk_t", (CHUNKS + 1,), np.int64)
     chunk_c = ws.get("setup.chunk_c", (CHUNKS + 1,), np.int64)
     T, n_bary = count_slots(faces, code, chunk_t, chunk_c)
-    xy = ws.get("setup.xy", (T, 3, 2), np.int32)
-    z = ws.get("setup.z", (T, 3), np.float64)
-    invw = ws.get("setup.invw", (T, 3), np.float64)
+    if n_bary:                      # room for the clipped polygons' vertices
+        snapped = sv
+        sv = ws.get("setup.screen_clipped", (V + n_bary // MAX_PIECES * CLIP_VERTICES, 4), np.float64)
+        sv[:V] = snapped
+    tv = ws.get("setup.tv", (T, 3), np.int32)
     face = ws.get("setup.face", (T,), np.int64)
     clip_index = ws.get("setup.clip_index", (T,), np.int64)
     clip_bary = ws.get("setup.clip_bary", (n_bary, 3, 3), np.float64)
     bounds = ws.get("bin.bounds", (T if tiles_x else 0, 4), np.int32)
     n_tiles = tiles_x * ((height + TILE - 1) // TILE)
     counts = ws.get("bin.counts", (CHUNKS, n_tiles), np.int64)
-    emit_triangles(clip, faces, code, screen, width, height, chunk_t, chunk_c, xy, z, invw, face, clip_index,
-                   clip_bary, tiles_x, bounds, counts)
+    emit_triangles(clip, faces, code, width, height, chunk_t, chunk_c, sv, tv, face, clip_index, clip_bary,
+                   tiles_x, bounds, counts)
     if tiles_x:
-        return xy, z, invw, face, clip_index, clip_bary, bounds, counts, chunk_t
-    return xy, z, invw, face, clip_index, clip_bary
+        return sv, tv, face, clip_index, clip_bary, bounds, counts, chunk_t
+    return sv, tv, face, clip_index, clip_bary
