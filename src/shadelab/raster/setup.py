@@ -11,8 +11,9 @@ its three of them:
   face (T,) int64 the face it came from (-1: an unused slot, to be skipped)
   clip_bary (T, 3, 3) rows = barycentrics of its vertices w.r.t. the face's vertices
     (only where clip_index[t] >= 0; unclipped triangles map to the face's own vertices).
-Triangles index shared vertices instead of holding copies: on the 1M-triangle sphere the copies
-were 72 of the 104 bytes a triangle that set-up wrote (10 of its 22-29 ms).
+Triangles index shared vertices instead of holding copies: the copies were 72 of the 104 bytes a
+triangle that set-up wrote (set-up and binning of the 1M-triangle sphere from a cold cache, minima:
+30-33 ms with them, 17-21 ms without).
 """
 from __future__ import annotations
 
