@@ -82,7 +82,7 @@ def _face_ids(prep, raster_face: np.ndarray) -> np.ndarray:
     """Raster triangles' face numbers in the drawn list -> prep.faces numbers (-1 stays)."""
     if len(prep.draw) == len(prep.faces):
         return raster_face
-    return np.where(raster_face >= 0, prep.draw[np.maximum(raster_face, 0)], -1)
+    return np.where(raster_face >= 0, prep.draw[np.maximum(raster_face, 0)], -1).astype(np.int32)
 
 
 #: flat lights only the faces that win a pixel when there are at least this many faces per sample

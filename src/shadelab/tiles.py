@@ -29,7 +29,7 @@ from numba import njit, prange
 
 from .lighting import BATCH_ROWS, DIFFUSE_MAP, shade_batch
 from .lights import LIGHT_FIELDS
-from .raster.kernels import (BLOCK, BLOCKS_X, BW, BH, HALF, SUBPIXEL, TILE, bary_planes,
+from .raster.kernels import (BLOCK, BLOCKS_X, BW, BH, HALF, SUBPIXEL, TILE, attribute_rows, bary_planes,
                              plane_terms, rasterize_tile, tile_pixel, tile_rect)
 from .shading import gouraud_pixel, phong_pixel, plain_normal, sample_texture, uses_maps, uses_plain
 
@@ -241,10 +241,10 @@ def _plain_gouraud_pixels(tri, face, sv, tv, clip_index, clip_bary, faces, col, 
                     if tags[s] == t:
                         pl, pa = _kept_planes(kept, s), _kept_planes3(kept, s, _PL)
                     else:
-                        f = face[t]
                         pl = bary_planes(sv, tv, clip_index, clip_bary, t)
-                        side = back_col if two_sided and not face_front[f] else col
-                        pa = _planes3(pl, side, faces[f, 0], faces[f, 1], faces[f, 2])
+                        side = back_col if two_sided and not face_front[face[t]] else col
+                        i0, i1, i2 = attribute_rows(tv, clip_index, faces, face, t)
+                        pa = _planes3(pl, side, i0, i1, i2)
                         tags[s] = t
                         _keep(kept, s, 0, pl)
                         _keep(kept, s, _PL, pa)
@@ -293,8 +293,9 @@ def _plain_phong_pixels(tri, face, sv, tv, clip_index, clip_bary, faces, p, n, f
                         elif face_obj[f] != obj or face_mat[f] != mi:
                             return False
                         pl = bary_planes(sv, tv, clip_index, clip_bary, t)
-                        pa = _planes3(pl, p, faces[f, 0], faces[f, 1], faces[f, 2])
-                        pb = _planes3(pl, n, faces[f, 0], faces[f, 1], faces[f, 2])
+                        i0, i1, i2 = attribute_rows(tv, clip_index, faces, face, t)
+                        pa = _planes3(pl, p, i0, i1, i2)
+                        pb = _planes3(pl, n, i0, i1, i2)
                         back = two_sided and not face_front[f]
                         tags[s] = t
                         _keep(kept, s, 0, pl)

@@ -412,6 +412,17 @@ def bary_planes(sv, tv, clip_index, clip_bary, t):
 
 
 @njit(cache=True, inline="always")
+def attribute_rows(tv, clip_index, faces, face, t):
+    """The vertices whose attributes raster triangle t interpolates (bary_planes' barycentrics are
+    w.r.t. them), as unsigned row numbers: its own rows of sv when it is unclipped (they are its
+    face's vertices: no read of face[t] and faces), else its face's vertices."""
+    if clip_index[t] < 0:
+        return corners(tv, t)
+    f = face[t]
+    return np.uint64(faces[f, 0]), np.uint64(faces[f, 1]), np.uint64(faces[f, 2])
+
+
+@njit(cache=True, inline="always")
 def plane_terms(pl, px, py):
     """bary_planes pl at pixel point (px, py): (denominator, numerator 0, numerator 1, numerator 2)."""
     u, v = px - pl[0], py - pl[1]

@@ -8,7 +8,7 @@ its three of them:
     input vertices (defined where their outcode is 0: only those are read), then CLIP_VERTICES
     rows for each face that is clipped, its clipped polygon's vertices.
   tv (T, 3) int32 the rows of sv of triangle t's vertices (a face's own vertices when unclipped)
-  face (T,) int64 the face it came from (-1: an unused slot, to be skipped)
+  face (T,) int32 the face it came from (-1: an unused slot, to be skipped)
   clip_bary (T, 3, 3) rows = barycentrics of its vertices w.r.t. the face's vertices
     (only where clip_index[t] >= 0; unclipped triangles map to the face's own vertices).
 Triangles index shared vertices instead of holding copies: the copies were 72 of the 104 bytes a
@@ -261,8 +261,8 @@ def setup_triangles(clip, faces, width, height, ws=None, tiles_x=0):
         sv = ws.get("setup.screen_clipped", (V + n_bary // MAX_PIECES * CLIP_VERTICES, 4), np.float64)
         sv[:V] = snapped
     tv = ws.get("setup.tv", (T, 3), np.int32)
-    face = ws.get("setup.face", (T,), np.int64)
-    clip_index = ws.get("setup.clip_index", (T,), np.int64)
+    face = ws.get("setup.face", (T,), np.int32)
+    clip_index = ws.get("setup.clip_index", (T,), np.int32)
     clip_bary = ws.get("setup.clip_bary", (n_bary, 3, 3), np.float64)
     bounds = ws.get("bin.bounds", (T if tiles_x else 0, 4), np.int32)
     n_tiles = tiles_x * ((height + TILE - 1) // TILE)
