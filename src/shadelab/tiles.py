@@ -10,8 +10,9 @@ Phong pixels are lit in batches (lighting.shade_batch: one pass per step over up
 BATCH pixels of one object and material, which LLVM vectorizes); materials with a
 normal map and tangent-space lighting take phong_pixel one pixel at a time.  Positions
 and normals (Phong) and plain Gouraud colours are interpolated through per-triangle planes
-(raster.kernels.bary_planes), set up once per run of a triangle's pixels (the fused paths keep
-them per tile in a small cache, _plane_cache, for the triangle's later runs).  For Phong the
+(raster.kernels.bary_planes), set up once per triangle and tile (the fused paths keep them in a
+small cache, _plane_cache: plain Gouraud reads it at every pixel, Phong at each new run of a
+triangle's pixels; the batched paths set them up per run).  For Phong the
 divisions and square roots run in straight loops of their own, ahead of the batched
 lighting.  Two common cases skip the tile's list of covered entries: plain Gouraud colours
 are interpolated and written in the tile's pixel loop itself, and when all of a tile's
@@ -35,7 +36,7 @@ from .shading import gouraud_pixel, phong_pixel, plain_normal, sample_texture, u
 
 FLAT, GOURAUD, PHONG = 0, 1, 2   # as prepare.FLAT, GOURAUD, PHONG
 # _NOT_INLINED: the helpers that a pixel loop calls with an array (_put, _plane_entry, _keep,
-# _kept_planes, _kept_planes3) are plain Numba functions, not inline="always".  Numba inlines at the
+# _kept_planes, _kept_planes3, _kept_color) are plain Numba functions, not inline="always".  Numba inlines at the
 # level of its IR and copies the array into a variable of the helper, with a reference-count
 # increment and decrement (two calls of NRT_incref / NRT_decref per pixel, which its pruning
 # misses in these loops); a plain function gets the array as a borrowed argument, and LLVM still
@@ -221,10 +222,14 @@ def _flat_pixels(tri, face, face_colors, bg, x_lo, y_lo, x_hi, y_hi, final, widt
 def _plain_gouraud_pixels(tri, face, sv, tv, clip_index, clip_bary, faces, col, back_col, face_front, two_sided,
                           bg, x_lo, y_lo, x_hi, y_hi, final, width, color_px):
     """Plain Gouraud colours col (V, 3) (back_col on the back of a face when two_sided) interpolated and
-    written pixel by pixel, a triangle's planes set up at its first run of pixels in the tile and kept
-    for its later runs (_plane_cache)."""
-    t_planes, pl, pa = -1, _NO_PLANES, _NO_PLANES3
-    tags, kept = _plane_cache(_PL + _P3)
+    written pixel by pixel, a triangle's planes set up at its first pixel in the tile and looked up in
+    the plane cache (_plane_cache) at each of its pixels.
+
+    Every pixel reads its triangle's planes from the cache: a test for a new run of a triangle's
+    pixels would be mispredicted at every other pixel or so (runs are 1.3-3.7 pixels long on
+    benchmarks/bm_llvmpipe.py's meshes; shading alone 3-11 % faster than with that test, the same
+    bits)."""
+    tags, kept = _plane_cache(_GOURAUD_KEPT)
     for blk in range(TILE * TILE // BLOCK):
         bx, by, nx, ny = _block_span(blk, x_lo, y_lo, x_hi, y_hi)
         for r in range(ny):
@@ -235,20 +240,15 @@ def _plain_gouraud_pixels(tri, face, sv, tv, clip_index, clip_bary, faces, col, 
                     if final:
                         _put(color_px, o0 + i, bg[0], bg[1], bg[2], final)
                     continue
-                if t != t_planes:           # a new run of a triangle's pixels
-                    t_planes = t
-                    s = t & (_SLOTS - 1)
-                    if tags[s] == t:
-                        pl, pa = _kept_planes(kept, s), _kept_planes3(kept, s, _PL)
-                    else:
-                        pl = bary_planes(sv, tv, clip_index, clip_bary, t)
-                        side = back_col if two_sided and not face_front[face[t]] else col
-                        i0, i1, i2 = attribute_rows(tv, clip_index, faces, face, t)
-                        pa = _planes3(pl, side, i0, i1, i2)
-                        tags[s] = t
-                        _keep(kept, s, 0, pl)
-                        _keep(kept, s, _PL, pa)
-                cr, cg, cb = _plane_color(pl, pa, bx + i, by + r)
+                s = t & (_SLOTS - 1)
+                if tags[s] != t:
+                    pl = bary_planes(sv, tv, clip_index, clip_bary, t)
+                    side = back_col if two_sided and not face_front[face[t]] else col
+                    i0, i1, i2 = attribute_rows(tv, clip_index, faces, face, t)
+                    tags[s] = t
+                    _keep(kept, s, 0, (pl[0], pl[1], pl[2], pl[3], pl[4]))
+                    _keep(kept, s, 5, _planes3(pl, side, i0, i1, i2))
+                cr, cg, cb = _kept_color(kept, s, bx + i, by + r)
                 _put(color_px, o0 + i, cr, cg, cb, final)
 
 
@@ -423,11 +423,14 @@ def _gouraud_tile(lit, count, x_lo, y_lo, sv, tv, clip_index, clip_bary, faces, 
 _NO_PLANES = (0.0,) * 14         # typed stand-ins before a tile's first run of a triangle's pixels
 _NO_PLANES3 = (0.0,) * 9
 _PL, _P3 = 14, 9                 # their lengths (bary_planes, _planes3)
+_GOURAUD_KEPT = 5 + _P3          # what _plane_color reads: bary_planes' first 5 (the denominator), _planes3
 # A tile's pixel loops meet a triangle in several runs, one per block row it crosses (with 32x32
 # tiles: 1.8 runs per triangle and tile on the 1M sphere at 1024x1024, 4-6 on the bunny and 100k, 13
 # on 10k).  Its planes are kept in a direct-mapped cache, slot t % _SLOTS, instead of being set up
 # again at each run: tiles 2-6 % faster for plain Phong, 0-3 % for plain Gouraud (one thread, 10k,
-# 100k, bunny, 32x32 tiles; with 64x64 tiles 256 slots are no faster than 64).
+# 100k, bunny, 32x32 tiles; with 64x64 tiles 256 slots are no faster than 64).  With 64x64 tiles and
+# 8x4 blocks the runs are shorter than the triangles suggest, 1.3-3.7 pixels (1M sphere - 10k at
+# 512x512), and plain Gouraud looks every pixel up (_plain_gouraud_pixels).
 _SLOTS = 64
 
 
@@ -472,6 +475,13 @@ def _light_plain(m, buf, px, view, lights, mat, params, dist_scale, final, color
         _put(color_px, px[0, q], buf[_OUT, q] + buf[_OUT + 3, q] + buf[_OUT + 6, q],
              buf[_OUT + 1, q] + buf[_OUT + 4, q] + buf[_OUT + 7, q],
              buf[_OUT + 2, q] + buf[_OUT + 5, q] + buf[_OUT + 8, q], final)
+
+
+@njit(cache=True)    # not inline: see _NOT_INLINED
+def _kept_color(kept, s, x, y):
+    """_plane_color at pixel (x, y) of the Gouraud planes kept in slot s (_GOURAUD_KEPT values)."""
+    return _plane_color((kept[s, 0], kept[s, 1], kept[s, 2], kept[s, 3], kept[s, 4]), _kept_planes3(kept, s, 5),
+                        x, y)
 
 
 @njit(cache=True, inline="always")

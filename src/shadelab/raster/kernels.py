@@ -8,6 +8,8 @@ independent, so the image is the same on any number of threads.
 """
 from __future__ import annotations
 
+import functools
+
 from .. import _kernel_cache  # noqa: F401  (drops stale Numba caches first)
 
 import numpy as np
@@ -464,14 +466,18 @@ def rasterize_tile(k, tiles_x, width, height, sv, tv, bounds, items, starts):
     return x_lo, y_lo, x_hi, y_hi, tri, depth
 
 
+@functools.lru_cache(maxsize=16)
 def tile_order(tiles_x: int, tiles_y: int, threads: int) -> np.ndarray:
     """The order prange walks the tiles in (int64, a permutation of tile numbers): prange hands each
     of `threads` threads one contiguous run of it, so tile rows are interleaved (thread i gets rows
     i, i + threads, ...: every thread works all over the frame, for load balance) and each row runs
-    left to right (neighbouring tiles share triangles and frame lines, which keeps them in cache)."""
+    left to right (neighbouring tiles share triangles and frame lines, which keeps them in cache).
+    Read-only and cached: a frame of 10k triangles at 512x512 spent 11 of its ~2500 us on it."""
     threads = max(int(threads), 1)
     rows = np.concatenate([np.arange(first, tiles_y, threads) for first in range(min(threads, tiles_y))])
-    return (rows[:, None] * tiles_x + np.arange(tiles_x)).ravel().astype(np.int64)
+    order = (rows[:, None] * tiles_x + np.arange(tiles_x)).ravel().astype(np.int64)
+    order.flags.writeable = False
+    return order
 
 
 @njit(parallel=True, cache=True, error_model="numpy")
