@@ -227,7 +227,7 @@ def _plain_gouraud_pixels(tri, face, sv, tv, clip_index, clip_bary, faces, col, 
 
     Every pixel reads its triangle's planes from the cache: a test for a new run of a triangle's
     pixels would be mispredicted at every other pixel or so (runs are 1.3-3.7 pixels long on
-    benchmarks/bm_llvmpipe.py's meshes; shading alone 3-11 % faster than with that test, the same
+    benchmarks/bm_llvmpipe.py's meshes; shading alone 0-13 % faster than with that test, the same
     bits)."""
     tags, kept = _plane_cache(_GOURAUD_KEPT)
     for blk in range(TILE * TILE // BLOCK):
