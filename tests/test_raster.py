@@ -272,11 +272,14 @@ def test_covered_blocks_behind_are_skipped_with_the_same_winners(gap):
 def test_tile_order_interleaves_rows_and_covers_every_tile_once(tiles_x, tiles_y, threads):
     from shadelab.raster.kernels import tile_order
     order = tile_order(tiles_x, tiles_y, threads)
-    assert sorted(order.tolist()) == list(range(tiles_x * tiles_y))
-    rows = order // tiles_x
-    # rows in the order first, first + threads, ...; within a row left to right
-    expect = [r for first in range(min(threads, tiles_y)) for r in range(first, tiles_y, threads)]
-    assert rows[::tiles_x].tolist() == expect
-    assert np.array_equal(order.reshape(-1, tiles_x) % tiles_x, np.tile(np.arange(tiles_x), (tiles_y, 1)))
+    assert order.shape[0] == threads and not order.flags.writeable
+    tiles = order[order >= 0]                   # the runs, in order, without their padding
+    assert sorted(tiles.tolist()) == list(range(tiles_x * tiles_y))
+    for first, run in enumerate(order):
+        pad = run < 0
+        assert not pad.any() or pad[np.argmax(pad):].all()          # padding only at the end
+        # worker `first`'s run: rows first, first + threads, ..., each left to right
+        rows = list(range(first, tiles_y, threads))
+        assert run[~pad].tolist() == [r * tiles_x + x for r in rows for x in range(tiles_x)]
     if threads == 1:
-        assert np.array_equal(order, np.arange(tiles_x * tiles_y))
+        assert np.array_equal(order[0], np.arange(tiles_x * tiles_y))

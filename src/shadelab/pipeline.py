@@ -135,10 +135,12 @@ def light_stage(prep, ws=None, mark=None, summed=False):
     summed: for tiles.render_tiles, front and back colours (V, 3) summed where
     shading.vertex_color_columns allows it (plain Gouraud).
     """
+    from numba import get_num_threads
     from . import shading as sh
     from .prepare import FLAT, GOURAUD
     from .workspace import fresh
     ws = ws or fresh()
+    workers = get_num_threads()
     mark = np.zeros(0, np.uint8) if mark is None else mark
     common = (prep.materials, prep.lights, prep.view, prep.dist_scale, prep.params, prep.tex_data, prep.tex_info)
     face_colors = np.zeros((0, 3))
@@ -146,17 +148,18 @@ def light_stage(prep, ws=None, mark=None, summed=False):
     if prep.shading == FLAT:
         face_colors = ws.get("light.face", (len(prep.faces), 3), np.float64)
         sh.light_faces(prep.p, prep.n, prep.tangents, prep.uv, prep.faces, prep.face_obj, prep.face_mat,
-                       prep.face_front, *common, prep.two_sided, prep.tangent_space, prep.provoking, mark, face_colors)
+                       prep.face_front, *common, prep.two_sided, prep.tangent_space, prep.provoking, mark, face_colors,
+                       workers)
     elif prep.shading == GOURAUD:
         columns = sh.vertex_color_columns(prep.materials) if summed else 9
         front = ws.get("light.front", (len(prep.p), columns), np.float64)
         sh.light_vertices(prep.p, prep.n, prep.tangents, prep.uv, prep.vert_obj, prep.vert_mat, *common,
-                          False, prep.tangent_space, front)
+                          False, prep.tangent_space, front, workers)
         back = front
         if prep.two_sided:
             back = ws.get("light.back", (len(prep.p), columns), np.float64)
             sh.light_vertices(prep.p, prep.n, prep.tangents, prep.uv, prep.vert_obj, prep.vert_mat, *common,
-                              True, prep.tangent_space, back)
+                              True, prep.tangent_space, back, workers)
     return face_colors, front, back
 
 

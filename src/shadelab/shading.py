@@ -20,6 +20,7 @@ from numba import njit, prange
 
 from .lighting import BATCH_ROWS, DIFFUSE_MAP, NORMAL_MAP, normalize3, shade_batch, shade_point
 from .lights import DIR, LIGHT_FIELDS, POS
+from .schedule import claim
 
 CHUNK = 1024   # vertices or faces per task of the parallel per-vertex and per-face loops
 BATCH = 128    # points per lighting.shade_batch call (structure of arrays, vectorized)
@@ -315,18 +316,24 @@ def vertex_color_columns(materials) -> int:
 
 @njit(parallel=True, cache=True)
 def light_vertices(p, n, tan, uv, vert_obj, vert_mat, materials, lights, views, dist_scale, params,
-                   tex_data, tex_info, back, tangent_space, out):
+                   tex_data, tex_info, back, tangent_space, out, workers):
     """Per vertex (Gouraud): out (V, 9) = emission, ambient+diffuse, specular, or out (V, 3) their
     sum (summed_color: plain Gouraud, see vertex_color_columns); back = lit from behind.
 
-    The parallel loop only hands out chunks; the work is in a plain Numba function, which
-    keeps Numba's parallel passes off the big inlined lighting code (compile time).
+    The parallel loop only hands out chunks (shared by `workers`: shadelab.schedule); the work is in
+    a plain Numba function, which keeps Numba's parallel passes off the big inlined lighting code
+    (compile time).
     """
     V = p.shape[0]
     chunks = (V + CHUNK - 1) // CHUNK
-    for c in prange(chunks):
-        _light_vertex_range(c * CHUNK, min(V, (c + 1) * CHUNK), p, n, tan, uv, vert_obj, vert_mat, materials,
-                            lights, views, dist_scale, params, tex_data, tex_info, back, tangent_space, out)
+    taken = np.zeros(3 * workers, np.int64)
+    for w in prange(workers):
+        while True:
+            c = claim(taken, w, workers, chunks)
+            if c < 0:
+                break
+            _light_vertex_range(c * CHUNK, min(V, (c + 1) * CHUNK), p, n, tan, uv, vert_obj, vert_mat, materials,
+                                lights, views, dist_scale, params, tex_data, tex_info, back, tangent_space, out)
 
 
 @njit(parallel=True, cache=True)
@@ -445,18 +452,25 @@ def _light_face_range(start, end, mark, p, n, tan, uv, faces, face_obj, face_mat
 
 @njit(parallel=True, cache=True)
 def light_faces(p, n, tan, uv, faces, face_obj, face_mat, face_front, materials, lights, views, dist_scale,
-                params, tex_data, tex_info, two_sided, tangent_space, provoking, mark, out):
+                params, tex_data, tex_info, two_sided, tangent_space, provoking, mark, out, workers):
     """Flat: one colour per face (F, 3), texture included.  mark (F,) uint8: light only the faces where
     it is nonzero (the others' rows are left as they are), or empty: all faces.
 
     face: the geometric normal (p1 - p0) x (p2 - p0) at the centroid, texel at the centroid's uv.
     provoking: the last vertex, its normal and its uv (OpenGL's GL_FLAT).
+    workers: shadelab.schedule (chunks of CHUNK faces are shared).
     """
     F = faces.shape[0]
-    for c in prange((F + CHUNK - 1) // CHUNK):
-        _light_face_range(c * CHUNK, min(F, (c + 1) * CHUNK), mark, p, n, tan, uv, faces, face_obj, face_mat, face_front,
-                          materials, lights, views, dist_scale, params, tex_data, tex_info, two_sided,
-                          tangent_space, provoking, out)
+    chunks = (F + CHUNK - 1) // CHUNK
+    taken = np.zeros(3 * workers, np.int64)
+    for w in prange(workers):
+        while True:
+            c = claim(taken, w, workers, chunks)
+            if c < 0:
+                break
+            _light_face_range(c * CHUNK, min(F, (c + 1) * CHUNK), mark, p, n, tan, uv, faces, face_obj, face_mat,
+                              face_front, materials, lights, views, dist_scale, params, tex_data, tex_info,
+                              two_sided, tangent_space, provoking, out)
 
 
 @njit(parallel=True, cache=True)

@@ -32,6 +32,7 @@ from .lighting import BATCH_ROWS, DIFFUSE_MAP, shade_batch
 from .lights import LIGHT_FIELDS
 from .raster.kernels import (BLOCK, BLOCKS_X, BW, BH, HALF, SUBPIXEL, TILE, attribute_rows, bary_planes,
                              plane_terms, rasterize_tile, tile_pixel, tile_rect)
+from .schedule import claim
 from .shading import gouraud_pixel, phong_pixel, plain_normal, sample_texture, uses_maps, uses_plain
 
 FLAT, GOURAUD, PHONG = 0, 1, 2   # as prepare.FLAT, GOURAUD, PHONG
@@ -54,19 +55,32 @@ def raster_winners(sv, tv, face, bounds, starts, items, tiles_x, order, width, h
     winning raster triangles (rasterize_tile's buffer, -1 = none), and mark (F,) uint8 is set to 1
     for the faces that win a pixel (it is not cleared here).  Then flat lights only those
     (shading.light_faces) before render_tiles shades from winners."""
-    for kk in prange(order.shape[0]):
-        k = order[kk]
-        if starts[k] == starts[k + 1]:          # no triangle meets the tile
-            winners[k, :] = -1
-            continue
-        _, _, _, _, tri, _ = rasterize_tile(k, tiles_x, width, height, sv, tv, bounds, items, starts)
-        last = -1
-        for j in range(TILE * TILE):
-            t = tri[j]
-            winners[k, j] = t
-            if t >= 0 and t != last:            # once per run of a triangle's entries
-                last = t
-                mark[face[t]] = 1
+    tiles = order.reshape(-1)
+    workers = order.shape[0]
+    taken = np.zeros(3 * workers, np.int64)
+    for w in prange(workers):               # work sharing: see shadelab.schedule
+        while True:
+            i = claim(taken, w, workers, tiles.shape[0])
+            if i < 0:
+                break
+            if tiles[i] >= 0:
+                _winners_tile(tiles[i], sv, tv, face, bounds, starts, items, tiles_x, width, height, winners, mark)
+
+
+@njit(cache=True)
+def _winners_tile(k, sv, tv, face, bounds, starts, items, tiles_x, width, height, winners, mark):
+    """raster_winners' work for tile k."""
+    if starts[k] == starts[k + 1]:          # no triangle meets the tile
+        winners[k, :] = -1
+        return
+    _, _, _, _, tri, _ = rasterize_tile(k, tiles_x, width, height, sv, tv, bounds, items, starts)
+    last = -1
+    for j in range(TILE * TILE):
+        t = tri[j]
+        winners[k, j] = t
+        if t >= 0 and t != last:            # once per run of a triangle's entries
+            last = t
+            mark[face[t]] = 1
 
 
 @njit(parallel=True, cache=True)
@@ -75,7 +89,7 @@ def render_tiles(sv, tv, face, clip_index, clip_bary, bounds, starts, items, til
                  dist_scale, params, tex_data, tex_info, two_sided, tangent_space,
                  face_colors, front_colors, back_colors, background, final, out_color, out_face):
     """mode: FLAT (face_colors (F, 3)), GOURAUD (front/back_colors (V, 9), or (V, 3) summed) or
-    PHONG; order: the tiles in the order prange hands them out (raster.kernels.tile_order);
+    PHONG; order: the workers' runs of tiles (raster.kernels.tile_order; shadelab.schedule);
     winners: raster_winners' output (the tiles are then not rasterized again), or of no rows (each
     tile is rasterized here).
 
@@ -85,18 +99,28 @@ def render_tiles(sv, tv, face, clip_index, clip_bary, bounds, starts, items, til
     Plain Gouraud (no texture) comes summed: front/back_colors (V, 3), one colour per vertex and side
     (shading.vertex_color_columns), interpolated as it is.
     The parallel loop only hands out tiles (the work is in _render_tile: keeps Numba's
-    parallel passes off the big inlined code).
+    parallel passes off the big inlined code).  Frames on a busy 2-core host, the tree against a copy with
+    prange's fixed halves in one process, alternating, 31 frames a cell: median frames 0.5-26 % faster
+    (10 % over 18 cells), the same bits.
     """
     height, width = out_face.shape
     plain_colors = front_colors if mode == GOURAUD and front_colors.shape[1] == 3 else front_colors[:0]
     color_px = out_color.reshape(-1)       # raveled (y * width + x) * 3 + channel: plain index arithmetic
     face_px = out_face.reshape(-1)
-    for kk in prange(order.shape[0]):
-        _render_tile(order[kk], sv, tv, face, clip_index, clip_bary, bounds, starts, items, tiles_x, winners,
-                     mode, faces, p, n, tan, uv, face_obj, face_mat, face_front, materials, lights, views,
-                     dist_scale, params, tex_data, tex_info, two_sided, tangent_space,
-                     face_colors, front_colors, back_colors, plain_colors, background, final, width, height,
-                     color_px, face_px)
+    tiles = order.reshape(-1)
+    workers = order.shape[0]
+    taken = np.zeros(3 * workers, np.int64)
+    for w in prange(workers):               # work sharing: see shadelab.schedule
+        while True:
+            i = claim(taken, w, workers, tiles.shape[0])
+            if i < 0:
+                break
+            if tiles[i] >= 0:
+                _render_tile(tiles[i], sv, tv, face, clip_index, clip_bary, bounds, starts, items, tiles_x, winners,
+                             mode, faces, p, n, tan, uv, face_obj, face_mat, face_front, materials, lights, views,
+                             dist_scale, params, tex_data, tex_info, two_sided, tangent_space,
+                             face_colors, front_colors, back_colors, plain_colors, background, final, width,
+                             height, color_px, face_px)
 
 
 @njit(cache=True)    # not inline: see _NOT_INLINED

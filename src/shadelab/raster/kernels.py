@@ -16,6 +16,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..conventions import SUBPIXEL
+from ..schedule import claim
 from .fragments import Fragments
 
 #: 64: a triangle is set up once per tile it meets, and larger tiles meet fewer (32: frames 1-17 %
@@ -117,10 +118,11 @@ def bin_triangle(sv, tv, face, t, width, height, tiles_x, bounds, counts, c, las
 
 
 @njit(parallel=True, cache=True)
-def bin_fill(bounds, tiles_x, chunk_t, counts, offsets, starts, items):
+def bin_fill(bounds, tiles_x, chunk_t, counts, offsets, starts, items, workers):
     """Tile lists: items (sum of counts,) tile-major, then chunk order, so each tile's list is in
     triangle order; starts (tiles + 1,) where each tile's list starts.  Chunk c's triangles
-    (chunk_t[c] to chunk_t[c + 1], counts[c, k] of them in tile k) go from offsets[c, k] on."""
+    (chunk_t[c] to chunk_t[c + 1], counts[c, k] of them in tile k) go from offsets[c, k] on.
+    workers: shadelab.schedule."""
     total = 0
     for k in range(counts.shape[1]):           # prefix sums (serial: tiles x chunks entries)
         starts[k] = total
@@ -128,33 +130,44 @@ def bin_fill(bounds, tiles_x, chunk_t, counts, offsets, starts, items):
             offsets[c, k] = total
             total += counts[c, k]
     starts[counts.shape[1]] = total
-    for c in prange(chunk_t.shape[0] - 1):
-        fill = offsets[c]
-        last, at = -1, 0        # the last single-tile triangle's tile, and its next slot (as in bin_box:
-        for t in range(chunk_t[c], chunk_t[c + 1]):     # kept in a register, not in fill[last])
-            x0, x1, y0, y1 = bounds[t, 0], bounds[t, 1], bounds[t, 2], bounds[t, 3]
-            if x0 > x1 or y0 > y1:
-                continue
-            k = one_tile(x0, x1, y0, y1, tiles_x)
-            if k >= 0:
-                if k != last:
-                    if last >= 0:
-                        fill[last] = at
-                    last, at = k, fill[k]
-                items[at] = t
-                at += 1
-                continue
-            for ty in range(y0 // TILE, y1 // TILE + 1):
-                for tx in range(x0 // TILE, x1 // TILE + 1):
-                    k = ty * tiles_x + tx
-                    if k == last:
-                        items[at] = t
-                        at += 1
-                    else:
-                        items[fill[k]] = t
-                        fill[k] += 1
-        if last >= 0:
-            fill[last] = at
+    taken = np.zeros(3 * workers, np.int64)
+    for w in prange(workers):
+        while True:
+            c = claim(taken, w, workers, chunk_t.shape[0] - 1)
+            if c < 0:
+                break
+            _fill_chunk(bounds, tiles_x, chunk_t[c], chunk_t[c + 1], offsets[c], items)
+
+
+@njit(cache=True)
+def _fill_chunk(bounds, tiles_x, t_lo, t_hi, fill, items):
+    """bin_fill's work for one chunk: its triangles t_lo..t_hi - 1 into the tile lists, from fill[k] on
+    in tile k (fill: its row of offsets, advanced)."""
+    last, at = -1, 0        # the last single-tile triangle's tile, and its next slot (as in bin_box:
+    for t in range(t_lo, t_hi):         # kept in a register, not in fill[last])
+        x0, x1, y0, y1 = bounds[t, 0], bounds[t, 1], bounds[t, 2], bounds[t, 3]
+        if x0 > x1 or y0 > y1:
+            continue
+        k = one_tile(x0, x1, y0, y1, tiles_x)
+        if k >= 0:
+            if k != last:
+                if last >= 0:
+                    fill[last] = at
+                last, at = k, fill[k]
+            items[at] = t
+            at += 1
+            continue
+        for ty in range(y0 // TILE, y1 // TILE + 1):
+            for tx in range(x0 // TILE, x1 // TILE + 1):
+                k = ty * tiles_x + tx
+                if k == last:
+                    items[at] = t
+                    at += 1
+                else:
+                    items[fill[k]] = t
+                    fill[k] += 1
+    if last >= 0:
+        fill[last] = at
 
 
 @njit(cache=True, inline="always")
@@ -468,14 +481,18 @@ def rasterize_tile(k, tiles_x, width, height, sv, tv, bounds, items, starts):
 
 @functools.lru_cache(maxsize=16)
 def tile_order(tiles_x: int, tiles_y: int, threads: int) -> np.ndarray:
-    """The order prange walks the tiles in (int64, a permutation of tile numbers): prange hands each
-    of `threads` threads one contiguous run of it, so tile rows are interleaved (thread i gets rows
-    i, i + threads, ...: every thread works all over the frame, for load balance) and each row runs
-    left to right (neighbouring tiles share triangles and frame lines, which keeps them in cache).
+    """The tiles of each of `threads` workers (shadelab.schedule), (threads, n) int64 tile numbers,
+    each run padded with -1 at its end.  Worker i's run is tile rows i, i + threads, ... (each worker
+    starts all over the frame: the work of its run is about even), each row left to right
+    (neighbouring tiles share triangles and frame lines, which keeps them in cache).  The parallel
+    tile loops (tile_loop) hand out the entries raveled, each worker's own run first.
     Read-only and cached: a frame of 10k triangles at 512x512 spent 11 of its ~2500 us on it."""
     threads = max(int(threads), 1)
-    rows = np.concatenate([np.arange(first, tiles_y, threads) for first in range(min(threads, tiles_y))])
-    order = (rows[:, None] * tiles_x + np.arange(tiles_x)).ravel().astype(np.int64)
+    runs = [(np.arange(first, tiles_y, threads)[:, None] * tiles_x + np.arange(tiles_x)).ravel()
+            for first in range(threads)]
+    order = np.full((threads, max(len(r) for r in runs)), -1, np.int64)
+    for i, run in enumerate(runs):
+        order[i, :len(run)] = run
     order.flags.writeable = False
     return order
 
@@ -483,28 +500,44 @@ def tile_order(tiles_x: int, tiles_y: int, threads: int) -> np.ndarray:
 @njit(parallel=True, cache=True, error_model="numpy")
 def raster_tiles(sv, tv, face, clip_index, clip_bary, bounds, starts, items, tiles_x, order,
                  out_face, out_bary, out_depth):
-    """Rasterize every tile (in parallel, in tile_order `order`) and resolve its winners; writes every
-    pixel of the outputs."""
+    """Rasterize every tile (in parallel, the workers of tile_order `order` sharing them) and resolve its
+    winners; writes every pixel of the outputs."""
     height, width = out_face.shape
-    for kk in prange(order.shape[0]):
-        k = order[kk]
-        x_lo, y_lo, x_hi, y_hi, tri, depth = rasterize_tile(k, tiles_x, width, height, sv, tv, bounds, items, starts)
-        for y in range(y_lo, y_hi + 1):
-            for x in range(x_lo, x_hi + 1):
-                j = tile_index(x - x_lo, y - y_lo)
-                t = tri[j]
-                if t < 0:
-                    out_face[y, x] = -1
-                    out_bary[y, x, 0] = out_bary[y, x, 1] = out_bary[y, x, 2] = 0.0
-                    out_depth[y, x] = 1.0
-                    continue
-                b0, b1, b2 = winner_bary(sv, tv, clip_index, clip_bary, t, x * SUBPIXEL + HALF,
-                                         y * SUBPIXEL + HALF)
-                out_face[y, x] = face[t]
-                out_bary[y, x, 0] = b0
-                out_bary[y, x, 1] = b1
-                out_bary[y, x, 2] = b2
-                out_depth[y, x] = depth[j]
+    tiles = order.reshape(-1)
+    workers = order.shape[0]
+    taken = np.zeros(3 * workers, np.int64)
+    for w in prange(workers):               # work sharing: see shadelab.schedule
+        while True:
+            i = claim(taken, w, workers, tiles.shape[0])
+            if i < 0:
+                break
+            if tiles[i] >= 0:
+                _raster_tile_out(tiles[i], sv, tv, face, clip_index, clip_bary, bounds, starts, items, tiles_x,
+                                 out_face, out_bary, out_depth)
+
+
+@njit(cache=True, error_model="numpy")
+def _raster_tile_out(k, sv, tv, face, clip_index, clip_bary, bounds, starts, items, tiles_x, out_face, out_bary,
+                     out_depth):
+    """raster_tiles' work for tile k."""
+    height, width = out_face.shape
+    x_lo, y_lo, x_hi, y_hi, tri, depth = rasterize_tile(k, tiles_x, width, height, sv, tv, bounds, items, starts)
+    for y in range(y_lo, y_hi + 1):
+        for x in range(x_lo, x_hi + 1):
+            j = tile_index(x - x_lo, y - y_lo)
+            t = tri[j]
+            if t < 0:
+                out_face[y, x] = -1
+                out_bary[y, x, 0] = out_bary[y, x, 1] = out_bary[y, x, 2] = 0.0
+                out_depth[y, x] = 1.0
+                continue
+            b0, b1, b2 = winner_bary(sv, tv, clip_index, clip_bary, t, x * SUBPIXEL + HALF,
+                                     y * SUBPIXEL + HALF)
+            out_face[y, x] = face[t]
+            out_bary[y, x, 0] = b0
+            out_bary[y, x, 1] = b1
+            out_bary[y, x, 2] = b2
+            out_depth[y, x] = depth[j]
 
 
 def setup_and_bin(clip: np.ndarray, faces: np.ndarray, width: int, height: int, ws):
@@ -519,8 +552,9 @@ def setup_and_bin(clip: np.ndarray, faces: np.ndarray, width: int, height: int, 
     offsets = ws.get("bin.offsets", counts.shape, np.int64)
     starts = ws.get("bin.starts", (tiles_x * tiles_y + 1,), np.int64)
     items = ws.get("bin.items", (int(counts.sum()),), np.int32)
-    bin_fill(bounds, tiles_x, chunk_t, counts, offsets, starts, items)
-    order = tile_order(tiles_x, tiles_y, get_num_threads())
+    workers = get_num_threads()
+    bin_fill(bounds, tiles_x, chunk_t, counts, offsets, starts, items, workers)
+    order = tile_order(tiles_x, tiles_y, workers)
     return sv, tv, face, ci, cb, bounds, starts, items, tiles_x, order
 
 

@@ -23,6 +23,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..conventions import SUBPIXEL
+from ..schedule import claim
 from .kernels import TILE, add_run, bin_box, bin_triangle, pixel_range
 
 # guard band: |x|, |y| <= GUARD_PIXELS on screen keep every edge-function product exact in float64
@@ -131,7 +132,7 @@ MAX_PIECES = 7   # a triangle clipped by 6 planes has at most 9 vertices: 7 fan 
 CLIP_VERTICES = MAX_PIECES + 2
 
 
-CHUNKS = 16   # faces are set up in this many chunks in parallel; raster triangles keep face order
+CHUNKS = 16   # faces are set up in this many chunks, shared by the workers; raster triangles keep face order
 
 
 @njit(parallel=True, cache=True)
@@ -163,23 +164,28 @@ def _chunk(n, c):
 
 
 @njit(parallel=True, cache=True)
-def count_slots(faces, code, chunk_t, chunk_c):
+def count_slots(faces, code, chunk_t, chunk_c, workers):
     """Raster slots per chunk of faces (0 outside, 1, or MAX_PIECES for a face to clip), as prefix sums:
     chunk c writes triangles from chunk_t[c] and clip-barycentric rows from chunk_c[c] (CHUNKS + 1,).
-    Returns (total slots, clip-barycentric rows)."""
-    for c in prange(CHUNKS):
-        lo, hi = _chunk(faces.shape[0], c)
-        chunk = faces[lo:hi]   # a loop from 0 (no negative-index test) runs 3x faster here
-        t = b = 0
-        for f in range(chunk.shape[0]):
-            c_and, c_or = _face_codes(chunk, code, f)
-            if c_and == 0:
-                if c_or == 0:
-                    t += 1
-                else:
-                    t += MAX_PIECES
-                    b += MAX_PIECES
-        chunk_t[c + 1], chunk_c[c + 1] = t, b
+    Returns (total slots, clip-barycentric rows).  workers: shadelab.schedule."""
+    taken = np.zeros(3 * workers, np.int64)
+    for w in prange(workers):
+        while True:
+            c = claim(taken, w, workers, CHUNKS)
+            if c < 0:
+                break
+            lo, hi = _chunk(faces.shape[0], c)
+            chunk = faces[lo:hi]   # a loop from 0 (no negative-index test) runs 3x faster here
+            t = b = 0
+            for f in range(chunk.shape[0]):
+                c_and, c_or = _face_codes(chunk, code, f)
+                if c_and == 0:
+                    if c_or == 0:
+                        t += 1
+                    else:
+                        t += MAX_PIECES
+                        b += MAX_PIECES
+            chunk_t[c + 1], chunk_c[c + 1] = t, b
     chunk_t[0] = chunk_c[0] = 0
     for c in range(CHUNKS):
         chunk_t[c + 1] += chunk_t[c]
@@ -189,53 +195,66 @@ def count_slots(faces, code, chunk_t, chunk_c):
 
 @njit(parallel=True, cache=True)
 def emit_triangles(clip, faces, code, width, height, chunk_t, chunk_c, sv, tv, face, clip_index, clip_bary,
-                   tiles_x, bounds, counts):
+                   tiles_x, bounds, counts, workers):
     """Write every face's raster triangle(s) in face order (see setup_triangles); a clipped face's
     polygon vertices go to rows V + CLIP_VERTICES * j of sv (its j-th clipped face, counting by chunk).
 
     Binning (tiles_x > 0): also bounds (T, 4) every triangle's inclusive pixel range
     (x0, x1, y0, y1; empty when x0 > x1) and counts (CHUNKS, tiles) how many triangles of each
-    chunk meet each tile (see raster.kernels.bin_fill).
-    The loop runs over a chunk's own slice and indexes with unsigned numbers: no negative-index
-    tests (with them the 1M sphere's emission took 1.3-1.5x as long).
+    chunk meet each tile (see raster.kernels.bin_fill).  workers: shadelab.schedule.
     """
+    taken = np.zeros(3 * workers, np.int64)
+    for w in prange(workers):
+        while True:
+            c = claim(taken, w, workers, CHUNKS)
+            if c < 0:
+                break
+            _emit_chunk(c, clip, faces, code, width, height, chunk_t, chunk_c, sv, tv, face, clip_index,
+                        clip_bary, tiles_x, bounds, counts)
+
+
+@njit(cache=True)
+def _emit_chunk(c, clip, faces, code, width, height, chunk_t, chunk_c, sv, tv, face, clip_index, clip_bary,
+                tiles_x, bounds, counts):
+    """emit_triangles' work for chunk c of the faces.
+    The loop runs over the chunk's own slice and indexes with unsigned numbers: no negative-index
+    tests (with them the 1M sphere's emission took 1.3-1.5x as long)."""
     gx = GUARD_PIXELS / (0.5 * width)
     gy = GUARD_PIXELS / (0.5 * height)
     V = clip.shape[0]
-    for c in prange(CHUNKS):
-        lo, hi = _chunk(faces.shape[0], c)
-        t, b = chunk_t[c], chunk_c[c]
-        last, run = -1, 0               # bin_box's run of triangles in one tile
-        if tiles_x > 0:
-            counts[c, :] = 0
-        chunk = faces[lo:hi]
-        for f in range(chunk.shape[0]):
-            i0, i1, i2 = np.uint64(chunk[f, 0]), np.uint64(chunk[f, 1]), np.uint64(chunk[f, 2])
-            k0, k1, k2 = code[i0], code[i1], code[i2]
-            if k0 & k1 & k2 != 0:
-                continue
-            u = np.uint64(t)
-            if k0 | k1 | k2 == 0:
-                tv[u, 0], tv[u, 1], tv[u, 2] = i0, i1, i2
-                face[u] = lo + f
-                clip_index[u] = -1
-                if tiles_x > 0:
-                    ax, ay, bx, by, cx, cy = sv[i0, 0], sv[i0, 1], sv[i1, 0], sv[i1, 1], sv[i2, 0], sv[i2, 1]
-                    x0, x1, y0, y1 = pixel_range(min(ax, bx, cx), max(ax, bx, cx), min(ay, by, cy), max(ay, by, cy),
-                                                 width, height)
-                    last, run = bin_box(x0, x1, y0, y1, u, tiles_x, bounds, counts, c, last, run)
-                t += 1
-            else:
-                _clip_face(clip, faces, lo + f, k0 | k1 | k2, gx, gy, width, height, sv, tv, face, clip_index,
-                           clip_bary, t, b, V + b // MAX_PIECES * CLIP_VERTICES)
-                if tiles_x > 0:
-                    for s in range(t, t + MAX_PIECES):
-                        last, run = bin_triangle(sv, tv, face, s, width, height, tiles_x, bounds, counts, c, last,
-                                                 run)
-                t += MAX_PIECES
-                b += MAX_PIECES
-        if tiles_x > 0:
-            add_run(counts, c, last, run)
+    lo, hi = _chunk(faces.shape[0], c)
+    t, b = chunk_t[c], chunk_c[c]
+    last, run = -1, 0               # bin_box's run of triangles in one tile
+    if tiles_x > 0:
+        counts[c, :] = 0
+    chunk = faces[lo:hi]
+    for f in range(chunk.shape[0]):
+        i0, i1, i2 = np.uint64(chunk[f, 0]), np.uint64(chunk[f, 1]), np.uint64(chunk[f, 2])
+        k0, k1, k2 = code[i0], code[i1], code[i2]
+        if k0 & k1 & k2 != 0:
+            continue
+        u = np.uint64(t)
+        if k0 | k1 | k2 == 0:
+            tv[u, 0], tv[u, 1], tv[u, 2] = i0, i1, i2
+            face[u] = lo + f
+            clip_index[u] = -1
+            if tiles_x > 0:
+                ax, ay, bx, by, cx, cy = sv[i0, 0], sv[i0, 1], sv[i1, 0], sv[i1, 1], sv[i2, 0], sv[i2, 1]
+                x0, x1, y0, y1 = pixel_range(min(ax, bx, cx), max(ax, bx, cx), min(ay, by, cy), max(ay, by, cy),
+                                             width, height)
+                last, run = bin_box(x0, x1, y0, y1, u, tiles_x, bounds, counts, c, last, run)
+            t += 1
+        else:
+            _clip_face(clip, faces, lo + f, k0 | k1 | k2, gx, gy, width, height, sv, tv, face, clip_index,
+                       clip_bary, t, b, V + b // MAX_PIECES * CLIP_VERTICES)
+            if tiles_x > 0:
+                for s in range(t, t + MAX_PIECES):
+                    last, run = bin_triangle(sv, tv, face, s, width, height, tiles_x, bounds, counts, c, last,
+                                             run)
+            t += MAX_PIECES
+            b += MAX_PIECES
+    if tiles_x > 0:
+        add_run(counts, c, last, run)
 
 
 def setup_triangles(clip, faces, width, height, ws=None, tiles_x=0):
@@ -247,15 +266,17 @@ def setup_triangles(clip, faces, width, height, ws=None, tiles_x=0):
     tiles_x > 0 (raster.kernels.setup_and_bin): also bin them to tiles; then returns
     bounds (T, 4) int32, counts (CHUNKS, tiles) and chunk_t (CHUNKS + 1,) (chunk c's triangles) too.
     """
+    from numba import get_num_threads
     from ..workspace import fresh
     ws = ws or fresh()
+    workers = get_num_threads()
     V, F = len(clip), len(faces)
     code = ws.get("setup.code", (V,), np.int32)
     sv = ws.get("setup.screen", (V, 4), np.float64)
     snap_vertices(clip, width, height, code, sv)
     chunk_t = ws.get("setup.chunk_t", (CHUNKS + 1,), np.int64)
     chunk_c = ws.get("setup.chunk_c", (CHUNKS + 1,), np.int64)
-    T, n_bary = count_slots(faces, code, chunk_t, chunk_c)
+    T, n_bary = count_slots(faces, code, chunk_t, chunk_c, workers)
     if n_bary:                      # room for the clipped polygons' vertices
         snapped = sv
         sv = ws.get("setup.screen_clipped", (V + n_bary // MAX_PIECES * CLIP_VERTICES, 4), np.float64)
@@ -268,7 +289,7 @@ def setup_triangles(clip, faces, width, height, ws=None, tiles_x=0):
     n_tiles = tiles_x * ((height + TILE - 1) // TILE)
     counts = ws.get("bin.counts", (CHUNKS, n_tiles), np.int64)
     emit_triangles(clip, faces, code, width, height, chunk_t, chunk_c, sv, tv, face, clip_index, clip_bary,
-                   tiles_x, bounds, counts)
+                   tiles_x, bounds, counts, workers)
     if tiles_x:
         return sv, tv, face, clip_index, clip_bary, bounds, counts, chunk_t
     return sv, tv, face, clip_index, clip_bary
