@@ -15,7 +15,7 @@ import glob
 import hashlib
 import os
 
-KERNEL_SOURCES = ("lights.py", "lighting.py", "schedule.py", "shading.py", "tiles.py", "vertex.py",
+KERNEL_SOURCES = ("lanes.py", "lights.py", "lighting.py", "schedule.py", "shading.py", "tiles.py", "vertex.py",
                   os.path.join("raster", "kernels.py"), os.path.join("raster", "setup.py"))
 _ROOT = os.path.dirname(os.path.abspath(__file__))
 _STAMP = os.path.join(_ROOT, "__pycache__", "kernels.sha1")

@@ -12,6 +12,7 @@ import dataclasses
 import functools
 import math
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -177,6 +178,40 @@ def _lights_world(lights: tuple) -> np.ndarray:
     return _read_only(pack_lights_world(lights))[0]
 
 
+@functools.lru_cache(maxsize=256)
+def _object_frames(translate, rotate, scale, matrix, cam, aspect: float, space: str, viewer: str, lights: tuple):
+    """An object's matrices and what is carried into its lighting frame, from the frozen scene parts
+    they depend on (the object's transform fields, the camera, render.space and render.viewer, the
+    lights): (view_from_object, frame_from_object, normals_to_frame (the inverse transpose),
+    clip_from_object, each (4, 4) but normals_to_frame (3, 3); the lights' rows in the frame
+    (L, LIGHT_FIELDS); the viewer (its position, or the unit direction towards an infinite one);
+    dist_scale), read-only; None when space is "object" and the model transform is singular.
+    Cached: a frame of one object spent ~25 of its ~60 us of prepare's Python on them."""
+    view_from_world, clip_from_view, world_from_view = _camera_matrices(cam, aspect)
+    world_from_object = tf.world_from_object(SimpleNamespace(translate=translate, rotate=rotate, scale=scale,
+                                                             matrix=matrix))
+    view_from_object = view_from_world @ world_from_object
+    if space == "object":
+        frame_from_object, frame_from_world = np.eye(4), _inverse(world_from_object)
+        if frame_from_world is None:
+            return None
+    elif space == "world":
+        frame_from_object, frame_from_world = world_from_object, np.eye(4)
+    else:
+        frame_from_object, frame_from_world = view_from_object, view_from_world
+    if viewer == "local":
+        view = tf.apply_point(frame_from_world, np.array([cam.eye]))[0]
+    else:
+        v = frame_from_world[:3, :3] @ world_from_view[:3, 2]
+        view = v / np.linalg.norm(v)
+    det = abs(np.linalg.det(frame_from_world[:3, :3]))
+    scale_ = 1.0 / det ** (1.0 / 3.0) if det > 0 else 1.0
+    arrays = _read_only(view_from_object, np.array(frame_from_object), tf.normal_matrix(frame_from_object),
+                        clip_from_view @ view_from_object, lights_to_frame(_lights_world(lights), frame_from_world),
+                        view)
+    return arrays[:5] + (arrays[5], scale_)
+
+
 @functools.lru_cache(maxsize=8)
 def _every_face(count: int) -> np.ndarray:
     """arange(count) as int64, read-only: the draw list without culling (8 MB at 1M faces, written
@@ -192,8 +227,6 @@ def prepare(scene: Scene, ws=None) -> Prepared:
     ws = ws or fresh()
     rs, im, cam = scene.render, scene.image, scene.camera
     width, height = im.width * im.samples, im.height * im.samples
-    view_from_world, clip_from_view, world_from_view = _camera_matrices(cam, im.width / im.height)
-    lights_world = _lights_world(scene.lights)
     exponent_scale = 4.0 if (rs.lighting == "blinn-phong" and rs.blinn_exponent == "matched") else 1.0
     textures = _Textures(im.transfer)
     phong = rs.shading == "phong"
@@ -217,23 +250,17 @@ def prepare(scene: Scene, ws=None) -> Prepared:
         uses_normal_map = phong and any(mat_rows[i][NORMAL_MAP] >= 0 for i in used)
         tangents = mesh.vertex_tangents() if (need_tangents or uses_normal_map) else None
         positions, faces, normals, uvs, tangents, vmat = _split_by_material(mesh, fmat, used, tangents)
-        world_from_object = tf.world_from_object(obj)
-        view_from_object = view_from_world @ world_from_object
-        if rs.space == "object":
-            frame_from_object, frame_from_world = np.eye(4), _inverse(world_from_object, scene, oi)
-        elif rs.space == "world":
-            frame_from_object, frame_from_world = world_from_object, np.eye(4)
-        else:
-            frame_from_object, frame_from_world = view_from_object, view_from_world
-        parts.append((positions, faces, normals, uvs, tangents, fmat, vmat, view_from_object, frame_from_object))
-        lights.append(lights_to_frame(lights_world, frame_from_world))
-        if rs.viewer == "local":
-            views.append(tf.apply_point(frame_from_world, np.array([cam.eye]))[0])
-        else:
-            v = frame_from_world[:3, :3] @ world_from_view[:3, 2]
-            views.append(v / np.linalg.norm(v))
-        det = abs(np.linalg.det(frame_from_world[:3, :3]))
-        scales.append(1.0 / det ** (1.0 / 3.0) if det > 0 else 1.0)
+        frames = _object_frames(obj.translate, obj.rotate, obj.scale, obj.matrix, cam, im.width / im.height,
+                                rs.space, rs.viewer, scene.lights)
+        if frames is None:
+            raise ShadelabError("the model transform is singular, so object-space lighting is undefined",
+                                file=scene.source, field=f"objects[{oi}].scale")
+        view_from_object, frame_from_object, normals_to_frame, clip_from_object, lights_frame, view, scale = frames
+        parts.append((positions, faces, normals, uvs, tangents, fmat, vmat, view_from_object, frame_from_object,
+                      normals_to_frame, clip_from_object))
+        lights.append(lights_frame)
+        views.append(view)
+        scales.append(scale)
 
     V = sum(len(p[0]) for p in parts)
     F = sum(len(p[1]) for p in parts)
@@ -258,11 +285,12 @@ def prepare(scene: Scene, ws=None) -> Prepared:
     vo = fo = 0
     no_tangents, no_uvs = np.zeros((0, 4)), np.zeros((0, 2))
     no_view, no_faces = np.zeros((0, 3)), np.zeros((0, 3), np.int64)
-    for oi, (positions, faces, normals, uvs, tangents, fmat, vmat, view_from_object, frame_from_object) \
-            in enumerate(parts):
+    for oi, (positions, faces, normals, uvs, tangents, fmat, vmat, view_from_object, frame_from_object,
+             normals_to_frame, clip_from_object) in enumerate(parts):
+        # (writable copies: a read-only array would be another Numba type)
         transform_vertices(positions, normals, tangents if tangents is not None else no_tangents,
-                           uvs if uvs is not None else no_uvs, vmat, oi, clip_from_view @ view_from_object,
-                           frame_from_object, tf.normal_matrix(frame_from_object), view_from_object, vo,
+                           uvs if uvs is not None else no_uvs, vmat, oi, clip_from_object.copy(),
+                           frame_from_object.copy(), normals_to_frame.copy(), view_from_object.copy(), vo,
                            clip, p_frame, n_frame, t_frame, uv, vert_obj, vert_mat,
                            no_view if view_p is p_frame else view_p, reads_tangents, reads_uv)
         prepare_faces(faces, fmat, oi, view_p, cam.projection == "perspective", vo, fo,
@@ -337,13 +365,13 @@ def _split_by_material(mesh: Mesh, fmat: np.ndarray, used: np.ndarray, tangents)
             tangents[sel] if tangents is not None else None, uniq[:, 1].astype(np.int32))
 
 
-def _inverse(m: np.ndarray, scene: Scene, oi: int) -> np.ndarray:
+def _inverse(m: np.ndarray) -> np.ndarray | None:
+    """The inverse of an affine 4x4, or None when it is singular."""
     try:
         inv = np.linalg.inv(m)
     except np.linalg.LinAlgError:
-        inv = None
-    if inv is None or not np.all(np.isfinite(inv)) or abs(np.linalg.det(m[:3, :3])) < 1e-300:
-        raise ShadelabError("the model transform is singular, so object-space lighting is undefined",
-                            file=scene.source, field=f"objects[{oi}].scale")
+        return None
+    if not np.all(np.isfinite(inv)) or abs(np.linalg.det(m[:3, :3])) < 1e-300:
+        return None
     return inv
 

@@ -12,7 +12,8 @@ normal map and tangent-space lighting take phong_pixel one pixel at a time.  Pos
 and normals (Phong) and plain Gouraud colours are interpolated through per-triangle planes
 (raster.kernels.bary_planes), set up once per triangle and tile (the fused paths keep them in a
 small cache, _plane_cache: plain Gouraud reads it at every pixel, Phong at each new run of a
-triangle's pixels; the batched paths set them up per run).  For Phong the
+triangle's pixels; the batched paths set them up per run).  Plain Gouraud evaluates its planes in
+SIMD lanes (shadelab.lanes: a pixel's four planes at once, or a block row of one triangle).  For Phong the
 divisions and square roots run in straight loops of their own, ahead of the batched
 lighting.  Two common cases skip the tile's list of covered entries: plain Gouraud colours
 are interpolated and written in the tile's pixel loop itself, and when all of a tile's
@@ -29,6 +30,7 @@ import numpy as np
 from numba import njit, prange
 
 from .lighting import BATCH_ROWS, DIFFUSE_MAP, shade_batch
+from .lanes import PLANES, color4, keep_planes, row8
 from .lights import LIGHT_FIELDS
 from .raster.kernels import (BLOCK, BLOCKS_X, BW, BH, HALF, SUBPIXEL, TILE, attribute_rows, bary_planes,
                              plane_terms, rasterize_tile, tile_pixel, tile_rect)
@@ -37,7 +39,7 @@ from .shading import gouraud_pixel, phong_pixel, plain_normal, sample_texture, u
 
 FLAT, GOURAUD, PHONG = 0, 1, 2   # as prepare.FLAT, GOURAUD, PHONG
 # _NOT_INLINED: the helpers that a pixel loop calls with an array (_put, _plane_entry, _keep,
-# _kept_planes, _kept_planes3, _kept_color) are plain Numba functions, not inline="always".  Numba inlines at the
+# _kept_planes, _kept_planes3, _put32, lanes.keep_planes) are plain Numba functions, not inline="always".  Numba inlines at the
 # level of its IR and copies the array into a variable of the helper, with a reference-count
 # increment and decrement (two calls of NRT_incref / NRT_decref per pixel, which its pruning
 # misses in these loops); a plain function gets the array as a borrowed argument, and LLVM still
@@ -133,6 +135,13 @@ def _put(color_px, pixel, r, g, b, final):
     color_px[o], color_px[o + np.uint64(1)], color_px[o + np.uint64(2)] = r, g, b
 
 
+@njit(cache=True)    # not inline: see _NOT_INLINED
+def _put32(color_px, pixel, r, g, b):
+    """Pixel number ``pixel`` of the raveled colour buffer: r, g, b as they are (lanes.color4's)."""
+    o = np.uint64(3 * pixel)
+    color_px[o], color_px[o + np.uint64(1)], color_px[o + np.uint64(2)] = r, g, b
+
+
 @njit(cache=True, error_model="numpy")
 def _render_tile(k, sv, tv, face, clip_index, clip_bary, bounds, starts, items, tiles_x, winners,
                  mode, faces, p, n, tan, uv, face_obj, face_mat, face_front, materials, lights, views,
@@ -157,7 +166,8 @@ def _render_tile(k, sv, tv, face, clip_index, clip_bary, bounds, starts, items, 
         return
     if plain_colors.shape[0] > 0:               # plain Gouraud (summed vertex colours)
         _plain_gouraud_pixels(tri, face, sv, tv, clip_index, clip_bary, faces, plain_colors, back_colors,
-                              face_front, two_sided, bg, x_lo, y_lo, x_hi, y_hi, final, width, color_px)
+                              face_front, two_sided, bg, x_lo, y_lo, x_hi, y_hi, final, width, color_px,
+                              starts[k + 1] - starts[k] <= ROW_TEST_ITEMS)
         return
     if mode == PHONG and _plain_phong_pixels(tri, face, sv, tv, clip_index, clip_bary, faces, p, n, face_obj,
                                              face_mat, face_front, two_sided, tangent_space, materials, views, lights,
@@ -242,23 +252,40 @@ def _flat_pixels(tri, face, face_colors, bg, x_lo, y_lo, x_hi, y_hi, final, widt
                          face_colors[f, 1] if covered else bg[1], face_colors[f, 2] if covered else bg[2], final)
 
 
+#: plain Gouraud tiles with at most this many triangles (32 pixels a triangle or more) test each block
+#: row for one triangle covering it whole, and colour such rows 8 pixels at a time (lanes.row8);
+#: on smaller triangles the test costs more than it saves (measured on benchmarks/bm_llvmpipe.py's
+#: meshes, one thread, the pixel loop alone: 10k triangles at 1024x1024, 78 a tile, 25 % faster with
+#: the test; at 512x512, 230 a tile, and on 100k and the bunny, 3-4 % slower)
+ROW_TEST_ITEMS = TILE * TILE // 32
+
+
 @njit(cache=True, inline="always")
 def _plain_gouraud_pixels(tri, face, sv, tv, clip_index, clip_bary, faces, col, back_col, face_front, two_sided,
-                          bg, x_lo, y_lo, x_hi, y_hi, final, width, color_px):
+                          bg, x_lo, y_lo, x_hi, y_hi, final, width, color_px, row_test):
     """Plain Gouraud colours col (V, 3) (back_col on the back of a face when two_sided) interpolated and
-    written pixel by pixel, a triangle's planes set up at its first pixel in the tile and looked up in
-    the plane cache (_plane_cache) at each of its pixels.
+    written pixel by pixel, a triangle's planes (lanes.keep_planes) set up at its first pixel in the
+    tile and looked up in the plane cache (_plane_cache) at each of its pixels; each pixel's four
+    planes are evaluated in the lanes of one vector (lanes.color4).  row_test: a block row that one
+    triangle covers whole is coloured at once instead (lanes.row8).
 
     Every pixel reads its triangle's planes from the cache: a test for a new run of a triangle's
     pixels would be mispredicted at every other pixel or so (runs are 1.3-3.7 pixels long on
     benchmarks/bm_llvmpipe.py's meshes; shading alone 0-13 % faster than with that test, the same
-    bits)."""
-    tags, kept = _plane_cache(_GOURAUD_KEPT)
+    bits).  The set-up stays written out in this loop: as a helper of its own it is either a call
+    with every array's fields at each pixel or, inlined, reference counting of its arrays (3-10x
+    slower pixel loops; see _NOT_INLINED)."""
+    tags, kept = _plane_cache(PLANES)
     for blk in range(TILE * TILE // BLOCK):
         bx, by, nx, ny = _block_span(blk, x_lo, y_lo, x_hi, y_hi)
         for r in range(ny):
             j0, o0 = blk * BLOCK + r * BW, (by + r) * width + bx
-            for i in range(nx):
+            whole = False
+            if row_test and nx == BW:       # one triangle covers the block row: its first pixel does all
+                whole = tri[j0] >= 0
+                for i in range(1, BW):
+                    whole &= tri[j0 + i] == tri[j0]
+            for i in range(1 if whole else nx):
                 t = tri[j0 + i]
                 if t < 0:
                     if final:
@@ -270,10 +297,14 @@ def _plain_gouraud_pixels(tri, face, sv, tv, clip_index, clip_bary, faces, col, 
                     side = back_col if two_sided and not face_front[face[t]] else col
                     i0, i1, i2 = attribute_rows(tv, clip_index, faces, face, t)
                     tags[s] = t
-                    _keep(kept, s, 0, (pl[0], pl[1], pl[2], pl[3], pl[4]))
-                    _keep(kept, s, 5, _planes3(pl, side, i0, i1, i2))
-                cr, cg, cb = _kept_color(kept, s, bx + i, by + r)
-                _put(color_px, o0 + i, cr, cg, cb, final)
+                    keep_planes(kept, s, pl, _planes3(pl, side, i0, i1, i2))
+                if whole:
+                    row8(kept, s, bx, by + r, final, color_px, o0)
+                else:
+                    u = (bx + i) * SUBPIXEL + HALF - kept[s, 0]
+                    v = (by + r) * SUBPIXEL + HALF - kept[s, 1]
+                    cr, cg, cb = color4(kept, s, u, v, final)
+                    _put32(color_px, o0 + i, cr, cg, cb)
 
 
 @njit(cache=True, inline="always")
@@ -447,7 +478,6 @@ def _gouraud_tile(lit, count, x_lo, y_lo, sv, tv, clip_index, clip_bary, faces, 
 _NO_PLANES = (0.0,) * 14         # typed stand-ins before a tile's first run of a triangle's pixels
 _NO_PLANES3 = (0.0,) * 9
 _PL, _P3 = 14, 9                 # their lengths (bary_planes, _planes3)
-_GOURAUD_KEPT = 5 + _P3          # what _plane_color reads: bary_planes' first 5 (the denominator), _planes3
 # A tile's pixel loops meet a triangle in several runs, one per block row it crosses (with 32x32
 # tiles: 1.8 runs per triangle and tile on the 1M sphere at 1024x1024, 4-6 on the bunny and 100k, 13
 # on 10k).  Its planes are kept in a direct-mapped cache, slot t % _SLOTS, instead of being set up
@@ -499,23 +529,6 @@ def _light_plain(m, buf, px, view, lights, mat, params, dist_scale, final, color
         _put(color_px, px[0, q], buf[_OUT, q] + buf[_OUT + 3, q] + buf[_OUT + 6, q],
              buf[_OUT + 1, q] + buf[_OUT + 4, q] + buf[_OUT + 7, q],
              buf[_OUT + 2, q] + buf[_OUT + 5, q] + buf[_OUT + 8, q], final)
-
-
-@njit(cache=True)    # not inline: see _NOT_INLINED
-def _kept_color(kept, s, x, y):
-    """_plane_color at pixel (x, y) of the Gouraud planes kept in slot s (_GOURAUD_KEPT values)."""
-    return _plane_color((kept[s, 0], kept[s, 1], kept[s, 2], kept[s, 3], kept[s, 4]), _kept_planes3(kept, s, 5),
-                        x, y)
-
-
-@njit(cache=True, inline="always")
-def _plane_color(pl, pa, x, y):
-    """The colour at pixel (x, y) of bary_planes pl and _planes3 colour planes pa: the same
-    expressions as _interp_planes (the same bits)."""
-    u = x * SUBPIXEL + HALF - pl[0]
-    v = y * SUBPIXEL + HALF - pl[1]
-    r = 1.0 / (pl[2] + pl[3] * u + pl[4] * v)
-    return (pa[0] + pa[1] * u + pa[2] * v) * r, (pa[3] + pa[4] * u + pa[5] * v) * r, (pa[6] + pa[7] * u + pa[8] * v) * r
 
 
 @njit(cache=True, inline="always")
