@@ -274,7 +274,10 @@ def _plain_gouraud_pixels(tri, face, sv, tv, clip_index, clip_bary, faces, col, 
     benchmarks/bm_llvmpipe.py's meshes; shading alone 0-13 % faster than with that test, the same
     bits).  The set-up stays written out in this loop: as a helper of its own it is either a call
     with every array's fields at each pixel or, inlined, reference counting of its arrays (3-10x
-    slower pixel loops; see _NOT_INLINED)."""
+    slower pixel loops; see _NOT_INLINED).  Nor does it pick the side's colours into a variable
+    (``side = back_col if ... else col``): Numba counts references to that array at each set-up,
+    calls that also make LLVM spill the loop's registers (1M-triangle frames 7-9 % slower, the same
+    bits)."""
     tags, kept = _plane_cache(PLANES)
     for blk in range(TILE * TILE // BLOCK):
         bx, by, nx, ny = _block_span(blk, x_lo, y_lo, x_hi, y_hi)
@@ -294,10 +297,12 @@ def _plain_gouraud_pixels(tri, face, sv, tv, clip_index, clip_bary, faces, col, 
                 s = t & (_SLOTS - 1)
                 if tags[s] != t:
                     pl = bary_planes(sv, tv, clip_index, clip_bary, t)
-                    side = back_col if two_sided and not face_front[face[t]] else col
                     i0, i1, i2 = attribute_rows(tv, clip_index, faces, face, t)
                     tags[s] = t
-                    keep_planes(kept, s, pl, _planes3(pl, side, i0, i1, i2))
+                    if two_sided and not face_front[face[t]]:      # (no array variable: see below)
+                        keep_planes(kept, s, pl, _planes3(pl, back_col, i0, i1, i2))
+                    else:
+                        keep_planes(kept, s, pl, _planes3(pl, col, i0, i1, i2))
                 if whole:
                     row8(kept, s, bx, by + r, final, color_px, o0)
                 else:
