@@ -30,7 +30,7 @@ import numpy as np
 from numba import njit, prange
 
 from .lighting import BATCH_ROWS, DIFFUSE_MAP, shade_batch
-from .lanes import PLANES, color4, keep_planes, row8
+from .lanes import PLANES, ROW, color4, keep_planes, row8
 from .lights import LIGHT_FIELDS
 from .raster.kernels import (BLOCK, BLOCKS_X, BW, BH, HALF, SUBPIXEL, TILE, attribute_rows, bary_planes,
                              plane_terms, rasterize_tile, tile_pixel, tile_rect)
@@ -255,9 +255,11 @@ def _flat_pixels(tri, face, face_colors, bg, x_lo, y_lo, x_hi, y_hi, final, widt
 #: plain Gouraud tiles with at most this many triangles (32 pixels a triangle or more) test each block
 #: row for one triangle covering it whole, and colour such rows 8 pixels at a time (lanes.row8);
 #: on smaller triangles the test costs more than it saves (measured on benchmarks/bm_llvmpipe.py's
-#: meshes, one thread, the pixel loop alone: 10k triangles at 1024x1024, 78 a tile, 25 % faster with
-#: the test; at 512x512, 230 a tile, and on 100k and the bunny, 3-4 % slower)
+#: meshes, one thread, the pixel loop alone, against lanes.color4 without the test: 10k triangles at
+#: 1024x1024, 78 a tile, 8-14 % faster with it; at 512x512, 230 a tile, 11 % slower, and on 100k and
+#: the bunny 4-10 % slower)
 ROW_TEST_ITEMS = TILE * TILE // 32
+assert BW == ROW, "lanes.row8 colours one block row"
 
 
 @njit(cache=True, inline="always")
@@ -276,8 +278,8 @@ def _plain_gouraud_pixels(tri, face, sv, tv, clip_index, clip_bary, faces, col, 
     with every array's fields at each pixel or, inlined, reference counting of its arrays (3-10x
     slower pixel loops; see _NOT_INLINED).  Nor does it pick the side's colours into a variable
     (``side = back_col if ... else col``): Numba counts references to that array at each set-up,
-    calls that also make LLVM spill the loop's registers (1M-triangle frames 7-9 % slower, the same
-    bits)."""
+    calls that also make LLVM spill the loop's registers (1M-triangle frames up to 9 % slower, the
+    same bits)."""
     tags, kept = _plane_cache(PLANES)
     for blk in range(TILE * TILE // BLOCK):
         bx, by, nx, ny = _block_span(blk, x_lo, y_lo, x_hi, y_hi)
