@@ -168,3 +168,63 @@ def test_ply_fast_path_declines_polygons(tmp_path):
     (tmp_path / "q.ply").write_bytes(header + body)
     assert read_binary_ply(header + body) is None
     assert len(load_mesh(str(tmp_path / "q.ply")).faces) == 2    # trimesh splits the quad
+
+
+def test_fetch_order_numbers_vertices_by_first_use_and_unused_last():
+    from shadelab.mesh import fetch_order
+    faces = np.array([[4, 1, 0], [1, 2, 4], [5, 0, 2]])
+    assert fetch_order(faces, 7).tolist() == [4, 1, 0, 2, 5, 3, 6]
+
+
+def _scrambled_torus(seed=3):
+    """A torus with uvs whose vertices are numbered at random (so fetch order renumbers them)."""
+    t = torus(0.7, 0.3, 12, 20)
+    perm = np.random.default_rng(seed).permutation(len(t.positions))
+    new_id = np.empty_like(perm)
+    new_id[perm] = np.arange(len(perm))
+    return t.positions[perm], new_id[t.faces], t.normals[perm], t.uvs[perm]
+
+
+@pytest.fixture(scope="module")
+def bump_map(tmp_path_factory):
+    from PIL import Image
+    d = tmp_path_factory.mktemp("bump")
+    h = np.random.default_rng(5).normal(size=(8, 8))
+    gy, gx = np.gradient(np.kron(h, np.ones((4, 4))))
+    n = np.stack([-gx, -gy, np.full_like(gx, 1.2)], -1)
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    Image.fromarray(np.round((n + 1) / 2 * 255).astype(np.uint8), "RGB").save(d / "n.png")
+    Image.fromarray((np.indices((32, 32)).sum(0) % 2 * 200 + 30).astype(np.uint8), "L").convert("RGB").save(d / "d.png")
+    return str(d / "d.png"), str(d / "n.png")
+
+
+@pytest.mark.parametrize("settings", [dict(shading="flat"), dict(shading="flat", flat_normal="provoking"),
+                                      dict(shading="gouraud", two_sided=True), dict(shading="gouraud", cull="back"),
+                                      dict(shading="phong", space="tangent"), dict(shading="phong", space="object"),
+                                      dict(shading="phong", lighting="phong", viewer="infinite")])
+@pytest.mark.parametrize("textured", [False, True])
+def test_fetch_order_gives_the_same_image(monkeypatch, bump_map, settings, textured):
+    """A mesh renumbered in fetch order (Mesh.in_fetch_order, forced on by the threshold) gives the same
+    bits as the mesh as given: the same faces in the same order, every vertex with its own attributes."""
+    import shadelab.mesh as mesh_module
+    p, f, n, uv = _scrambled_torus()
+    mat = Material(ambient=(0.2, 0.2, 0.2), diffuse=(0.8, 0.7, 0.6), specular=(0.6, 0.6, 0.6), shininess=30,
+                   **(dict(diffuse_map=bump_map[0], normal_map=bump_map[1]) if textured else {}))
+
+    def image(mesh):
+        sc = Scene(objects=(Object(mesh=mesh, rotate=(50, 20, 0), material=mat),), lights=LIGHTS,
+                   camera=Camera(eye=(0, 0.5, 2.5)), image=ImageSettings(width=48, height=48),
+                   render=RenderSettings(**settings))
+        return render(sc)
+
+    given = Mesh(p, f, n, uv)
+    monkeypatch.setattr(mesh_module, "FETCH_ORDER_VERTICES", 10**9)
+    as_given = image(given)
+    assert given.in_fetch_order() is given
+    renumbered = Mesh(p, f, n, uv)
+    monkeypatch.setattr(mesh_module, "FETCH_ORDER_VERTICES", 0)
+    fetched = renumbered.in_fetch_order()
+    assert fetched is not renumbered and not np.array_equal(fetched.faces, f)
+    assert np.array_equal(fetched.positions[fetched.faces], p[f])      # the same faces, corner for corner
+    assert np.array_equal(image(renumbered), as_given)
+    assert fetched.in_fetch_order() is fetched                          # in fetch order already

@@ -10,12 +10,19 @@ vertices that share a position (the OBJ ``v`` index), used for generated normals
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .errors import ShadelabError
+
+#: a mesh with more vertices than this is rendered with them in fetch order (Mesh.in_fetch_order).  The
+#: 1M-face benchmark sphere (502k vertices, numbered by np.unique of their grid keys) rendered 1.17-1.29x
+#: as fast in fetch order, the same bits; the 100k one (50k vertices: its screen vertices fit the 2 MB
+#: L2) 1.02-1.04x, about the noise, for ~8 ms of reordering once.
+FETCH_ORDER_VERTICES = 1 << 16
 
 
 @dataclass(eq=False)
@@ -82,8 +89,50 @@ class Mesh:
         if self.tangents is not None:
             return self.tangents
         if "tangents" not in self._cache:
-            self._cache["tangents"] = generate_tangents(self.positions, self.normals, self.uvs, self.faces)
+            if "fetched_from" in self._cache:       # in_fetch_order's mesh: its source's, renumbered
+                source, order = self._cache["fetched_from"]
+                self._cache["tangents"] = np.take(source.vertex_tangents(), order, axis=0)
+            else:
+                self._cache["tangents"] = generate_tangents(self.positions, self.normals, self.uvs, self.faces)
         return self._cache["tangents"]
+
+    def in_fetch_order(self) -> "Mesh":
+        """This mesh with its vertices renumbered in the order its faces first use them (fetch_order).
+
+        The faces stay in their order (so do depth ties) and every vertex keeps its own attributes, so
+        the image is the same; but the per-vertex rows that neighbouring faces read (screen vertices,
+        colours, normals) then lie near each other in memory, and triangle set-up and rasterization
+        hit the cache instead of waiting on it.  Cached; self when the mesh has at most
+        FETCH_ORDER_VERTICES vertices or is in that order already.
+        """
+        if len(self.positions) <= FETCH_ORDER_VERTICES:
+            return self
+        if "fetch_order" not in self._cache:
+            order = fetch_order(self.faces, len(self.positions))
+            if np.array_equal(order, np.arange(len(order))):
+                self._cache["fetch_order"] = self
+            else:
+                new_id = np.empty_like(order)
+                new_id[order] = np.arange(len(order))
+
+                def rows(a):      # (np.take: 2-3x as fast as a[order] on (V, k) arrays)
+                    return None if a is None else np.take(a, order, axis=0)
+
+                m = Mesh(rows(self.positions), np.take(new_id, self.faces), rows(self.normals), rows(self.uvs),
+                         rows(self.tangents), self.face_material, self.materials, rows(self.position_id),
+                         self.source, self.normals_given)
+                m._cache["fetched_from"] = (self, order)
+                self._cache["fetch_order"] = m
+        return self._cache["fetch_order"]
+
+
+def fetch_order(faces: np.ndarray, n_vertices: int) -> np.ndarray:
+    """(V,) the vertex ids in the order faces (F, 3) first use them, face by face and corner by corner;
+    vertices no face uses come last, in their own order."""
+    flat = faces.reshape(-1)
+    first = np.full(n_vertices, len(flat), np.int64)
+    np.minimum.at(first, flat, np.arange(len(flat)))
+    return np.argsort(first, kind="stable")
 
 
 def face_normals_unnormalized(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -163,7 +212,14 @@ def any_perpendicular(n: np.ndarray) -> np.ndarray:
 
 def primitive(name: str, params: dict) -> Mesh:
     """A built-in mesh: sphere(radius, rings, segments), cube(size), plane(size, segments),
-    torus(major_radius, minor_radius, rings, segments); all with normals and uvs."""
+    torus(major_radius, minor_radius, rings, segments); all with normals and uvs.  Cached, like mesh
+    files: a re-render builds (and reorders, Mesh.in_fetch_order) it only once."""
+    return _primitive(name, tuple(sorted(params.items())))
+
+
+@functools.lru_cache(maxsize=8)
+def _primitive(name: str, items: tuple) -> Mesh:
+    params = dict(items)
     allowed = {"sphere": {"radius", "rings", "segments"}, "cube": {"size"},
                "plane": {"size", "segments"}, "torus": {"major_radius", "minor_radius", "rings", "segments"}}
     for k, v in params.items():

@@ -81,7 +81,9 @@ class Prepared:
 
 
 def resolve_mesh(obj, base_dir: str) -> Mesh:
-    """The object's Mesh: a file, a primitive, a Mesh or a trimesh.Trimesh."""
+    """The object's Mesh: a file, a primitive, a Mesh or a trimesh.Trimesh; in fetch order
+    (Mesh.in_fetch_order), except a trimesh.Trimesh, which is converted anew at every render (so
+    would be reordered at every render too)."""
     from .mesh import primitive
     m = obj.mesh
     if obj.primitive is not None:
@@ -94,10 +96,11 @@ def resolve_mesh(obj, base_dir: str) -> Mesh:
         mesh = load_mesh(os.path.join(base_dir, m))
     elif type(m).__name__ == "Trimesh":
         mesh = from_trimesh(m)
+        return mesh.welded() if obj.weld else mesh
     else:
         raise ShadelabError(f"expected a path, a primitive, a Mesh or a trimesh.Trimesh, got {type(m).__name__}",
                             field="objects.mesh")
-    return mesh.welded() if obj.weld else mesh
+    return (mesh.welded() if obj.weld else mesh).in_fetch_order()
 
 
 def from_trimesh(tm) -> Mesh:
