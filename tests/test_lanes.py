@@ -1,12 +1,13 @@
-"""shadelab.lanes: plain Gouraud colours in SIMD lanes are the scalar expressions' bits."""
+"""shadelab.lanes: plain Gouraud colours in SIMD lanes are the scalar expressions' bits; block maxima."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 from numba import njit
 
-from shadelab.conventions import SUBPIXEL
-from shadelab.lanes import HALF, PLANES, ROW, color4, keep_planes, row8
+from shadelab.conventions import HALF, SUBPIXEL
+from shadelab.lanes import PLANES, ROW, block_max, color4, keep_planes, row8
+from shadelab.raster.kernels import BLOCK
 
 
 @njit(cache=True)
@@ -128,3 +129,22 @@ def _whole_rows(setup, width, height):
         covered += int((rows >= 0).any(axis=1).sum())
         whole += int(((rows == rows[:, :1]) & (rows[:, :1] >= 0)).all(axis=1).sum())
     return whole, covered
+
+
+@njit(cache=True)
+def _block_maxima(depth, out):
+    for bn in range(out.shape[0]):
+        out[bn] = block_max(depth, bn * BLOCK, BLOCK)
+
+
+def test_block_max_is_each_blocks_largest_depth():
+    rng = np.random.default_rng(4)
+    depth = rng.random(64 * BLOCK)
+    depth[::7] = np.inf                     # empty pixels
+    depth[3 * BLOCK:4 * BLOCK] = np.inf     # an empty block
+    depth[5 * BLOCK:6 * BLOCK] = 0.0        # a block at the near plane
+    depth[9 * BLOCK + 31] = 2.0             # the largest in a block's last lane, then its first
+    depth[10 * BLOCK] = 2.0
+    out = np.empty(64)
+    _block_maxima(depth, out)
+    assert np.array_equal(out, depth.reshape(64, BLOCK).max(1))

@@ -67,6 +67,24 @@ def test_tile_lists_are_in_increasing_triangle_order():
         assert np.all(np.diff(lst) > 0)
 
 
+def test_depth_keys_bound_the_depths_and_carry_the_facing():
+    # the raster sorts a tile's triangles by facing and skips them by depth from their keys alone,
+    # without reading their vertices (kernels.depth_key): ZLO just below every vertex depth (so below
+    # every depth a pixel gets), FACING's sign that of the screen area, |FACING| - 1 the first depth
+    from shadelab.raster.kernels import DEPTH_STEPS, FACING, ZLO, setup_and_bin
+    from shadelab.workspace import fresh
+    clip, faces = _random_clip(np.random.default_rng(5), 400, near_cross=True)
+    sv, tv, face, ci, cb, bounds, *_ = setup_and_bin(clip, faces, 90, 60, fresh())
+    live = face >= 0
+    assert (ci[live] >= 0).any() and (ci[live] < 0).any()
+    x, y, z = (sv[tv[live], c] for c in range(3))        # (T, 3) per vertex
+    area = (x[:, 1] - x[:, 0]) * (y[:, 2] - y[:, 0]) - (y[:, 1] - y[:, 0]) * (x[:, 2] - x[:, 0])
+    zlo = bounds[live, ZLO] / DEPTH_STEPS
+    assert np.all(zlo < z.min(1)) and np.all(zlo >= z.min(1) - 2.0 / DEPTH_STEPS)
+    assert np.array_equal(bounds[live, FACING] > 0, area > 0) and (area > 0).any() and (area < 0).any()
+    assert np.array_equal(np.abs(bounds[live, FACING]) - 1, np.floor(z[:, 0] * DEPTH_STEPS))
+
+
 def test_tile_lists_hold_exactly_the_triangles_whose_box_meets_the_tile():
     # binning counts runs of consecutive single-tile triangles in a register (kernels.bin_box,
     # bin_fill): against every (tile, triangle) pair worked out from the boxes in NumPy, for runs of

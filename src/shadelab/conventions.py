@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 SUBPIXEL = 256  # 8 bits of sub-pixel precision, as GPUs and llvmpipe use
+HALF = SUBPIXEL // 2   # a pixel's centre, in sub-pixels from its corner
 
 
 def srgb_encode(c: np.ndarray) -> np.ndarray:

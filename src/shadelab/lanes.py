@@ -1,4 +1,5 @@
-"""Plain Gouraud colours from a triangle's planes in explicit SIMD lanes (LLVM vector IR).
+"""Explicit SIMD lanes (LLVM vector IR) where LLVM does not vectorize by itself: plain Gouraud
+colours from a triangle's planes, and the largest depth of a raster block.
 
 A plain Gouraud pixel evaluates four planes of the pixel offset (u, v) from the triangle's first
 vertex, each c + x u + y v: the perspective denominator d and the numerators of r, g and b; its
@@ -16,6 +17,8 @@ ordered compare), so the colours are the same bits as the scalar code (tests com
 Planes are read from row s of ``kept`` (slots, PLANES) float64, laid out as PLANES columns:
 the first vertex's sub-pixel (ax, ay), then the four constant terms c (d, r, g, b), the four x
 terms, the four y terms (keep_planes writes them).
+
+block_max is the raster's per-block depth maximum (raster.kernels), as a tree of vector maxima.
 """
 from __future__ import annotations
 
@@ -26,9 +29,8 @@ from numba import njit
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 
-from .conventions import SUBPIXEL
+from .conventions import HALF, SUBPIXEL
 
-HALF = SUBPIXEL // 2
 PLANES = 14                 # columns of a kept row
 _C, _X, _Y = 2, 6, 10       # first column of the c, x and y terms
 ROW = 8                     # pixels of row8
@@ -136,4 +138,32 @@ def row8(typingctx, kept, s, x0, y, final, color_px, pixel):
         at = builder.gep(buf.data, [builder.mul(args[6], ir.Constant(i64, 3))])
         builder.store(out, builder.bitcast(at, out.type.as_pointer()), align=4)
         return context.get_dummy_value()
+    return sig, codegen
+
+
+@intrinsic
+def block_max(typingctx, depth, blk, n):
+    """The largest of depth[blk:blk + n] (float64, never NaN; n a constant power of two, at least 8),
+    as a tree of vector maxima.  The loop it replaces was a chain of n - 1 dependent scalar maxima:
+    LLVM did not reassociate it even with fast-math flags (~4 % of a 1024x1024 bunny frame)."""
+    if not (isinstance(depth, types.Array) and depth.ndim == 1 and depth.dtype == types.float64
+            and depth.layout == "C" and isinstance(n, types.IntegerLiteral)
+            and n.literal_value >= 8 and n.literal_value & (n.literal_value - 1) == 0):
+        return None
+    lanes = n.literal_value
+    sig = types.float64(depth, blk, n)
+
+    def codegen(context, builder, signature, args):
+        a = context.make_array(signature.args[0])(context, builder, args[0])
+        i32 = ir.IntType(32)
+        start = context.cast(builder, args[1], signature.args[1], types.uint64)
+        v = builder.load(builder.bitcast(builder.gep(a.data, [start]), ir.VectorType(ir.DoubleType(), lanes).as_pointer()),
+                         align=8)
+        width = lanes
+        while width > 1:            # halves: max(lo, hi) lane by lane (select on ogt: one vmaxpd)
+            width //= 2
+            lo = builder.shuffle_vector(v, v, ir.Constant(ir.VectorType(i32, width), list(range(width))))
+            hi = builder.shuffle_vector(v, v, ir.Constant(ir.VectorType(i32, width), list(range(width, 2 * width))))
+            v = builder.select(builder.fcmp_ordered(">", lo, hi), lo, hi)
+        return builder.extract_element(v, ir.Constant(i32, 0))
     return sig, codegen

@@ -15,7 +15,8 @@ from .. import _kernel_cache  # noqa: F401  (drops stale Numba caches first)
 import numpy as np
 from numba import njit, prange
 
-from ..conventions import SUBPIXEL
+from ..conventions import HALF, SUBPIXEL
+from ..lanes import block_max
 from ..schedule import claim
 from .fragments import Fragments
 
@@ -24,7 +25,13 @@ from .fragments import Fragments
 #: meshes, but up to 20 % slower on a small object in a corner at 512x512 (16 tiles: one thread gets
 #: most of the work)
 TILE = 64
-HALF = SUBPIXEL // 2
+
+#: bounds (T, BOUNDS) int32 per raster triangle: its pixel box (x0, x1, y0, y1; columns 0-3), then its
+#: depth key (depth_key): the raster reads these 24 bytes in place of its vertices as long as it can
+BOUNDS = 6
+ZLO, FACING = 4, 5
+#: depth key units: a window depth (in [0, 1]) z is coded as floor(z * DEPTH_STEPS), an int32
+DEPTH_STEPS = 2.0 ** 30
 
 
 @njit(cache=True, inline="always")
@@ -68,7 +75,7 @@ def pixel_bounds(sv, tv, t, width, height):
 
 @njit(cache=True, inline="always")
 def bin_box(x0, x1, y0, y1, t, tiles_x, bounds, counts, c, last, run):
-    """bounds[t] = the pixel range (x0, x1, y0, y1) of raster triangle t, and one more triangle of
+    """bounds[t, :4] = the pixel range (x0, x1, y0, y1) of raster triangle t, and one more triangle of
     chunk c in counts[c, k] for every tile k it meets.
 
     A triangle inside one tile is counted in a run instead: (last, run) is the tile and the count
@@ -110,11 +117,33 @@ def add_run(counts, c, last, run):
 
 @njit(cache=True, inline="always")
 def bin_triangle(sv, tv, face, t, width, height, tiles_x, bounds, counts, c, last, run):
-    """bin_box for raster triangle t (an unused slot, face < 0, meets nothing)."""
+    """bin_box and depth_key for raster triangle t (an unused slot, face < 0, meets nothing)."""
     x0, x1, y0, y1 = 1, 0, 1, 0
     if face[t] >= 0:
         x0, x1, y0, y1 = pixel_bounds(sv, tv, t, width, height)
+        ax, ay, bx, by, cx, cy = vertices(sv, tv, t)
+        za, zb, zc = depths(sv, tv, t)
+        depth_key(ax, ay, bx, by, cx, cy, za, zb, zc, t, bounds)
     return bin_box(x0, x1, y0, y1, t, tiles_x, bounds, counts, c, last, run)
+
+
+@njit(cache=True, inline="always")
+def depth_key(ax, ay, bx, by, cx, cy, za, zb, zc, t, bounds):
+    """bounds[t, ZLO] and bounds[t, FACING] of raster triangle t (vertices (ax, ay), (bx, by), (cx, cy)
+    in sub-pixels, window depths za, zb, zc), in DEPTH_STEPS:
+
+    - ZLO: floor(min(za, zb, zc) * DEPTH_STEPS) - 1, so ZLO / DEPTH_STEPS (exact) is below every depth
+      the triangle gives a pixel (a convex combination of za, zb, zc, rounded by ~1e-16, far less
+      than the step of ~1e-9);
+    - FACING: floor(za * DEPTH_STEPS) + 1, negated unless the triangle's area on the screen is
+      positive (the very test the raster orients it by).
+
+    The raster sorts a tile's triangles by FACING and skips them by ZLO without reading their vertices:
+    those are a chain of dependent loads (items, then tv, then sv), which the tiles of the 1024x1024
+    bunny spent ~1/6 of their time waiting on."""
+    bounds[t, ZLO] = np.int32(np.floor(min(za, zb, zc) * DEPTH_STEPS)) - 1
+    code = np.int32(np.floor(za * DEPTH_STEPS)) + 1
+    bounds[t, FACING] = code if edge(ax, ay, bx, by, cx, cy) > 0.0 else -code
 
 
 @njit(parallel=True, cache=True)
@@ -207,19 +236,6 @@ def tile_pixel(j):
     return (blk % BLOCKS_X) * BW + q % BW, (blk // BLOCKS_X) * BH + q // BW
 
 
-#: zlo's relative slack for rounding (the depth of a covered lane is rounded by ~4e-16 of the largest
-#: vertex depth)
-Z_SLACK = 1e-12
-
-
-@njit(cache=True, fastmath={"nnan", "nsz", "reassoc"})    # not inline (keeps its flags): vectorized
-def _block_max(depth, blk):
-    """The largest of block blk's BLOCK depths (depth[blk:blk + BLOCK]; never NaN)."""
-    m = depth[blk]
-    for q in range(1, BLOCK):
-        m = max(m, depth[blk + np.uint64(q)])
-    return m
-
 
 #: a tile with more triangles than this (two a pixel) is depth-tested in one pass (_raster_tile): with
 #: so many sub-pixel triangles the cost is per triangle, not per pixel, and two passes were slower
@@ -250,17 +266,18 @@ def _raster_tile(sv, tv, bounds, items, start, end, x_lo, y_lo, x_hi, y_hi, dept
     # the tile's triangles split by the sign of their area, without a branch: negative (or zero) ones
     # from the front of `split` on (in increasing t), positive ones from its end back (so in decreasing t
     # from the front); and the sums of their first vertices' depths
+    # (from their depth keys: one load a triangle, beside its box; the offset 1 in |FACING| moves both
+    # groups' means alike)
     split = np.empty(max(n, 1), np.int32)
     n_neg, last = 0, n - 1
     z_neg = z_pos = 0.0
     for it in range(start, end):
         t = items[it]
-        i0, i1, i2 = corners(tv, t)
-        ax, ay, bx, by, cx, cy = sv[i0, 0], sv[i0, 1], sv[i1, 0], sv[i1, 1], sv[i2, 0], sv[i2, 1]
-        positive = edge(ax, ay, bx, by, cx, cy) > 0.0
+        facing = bounds[t, FACING]
+        positive = facing > 0
         split[n_neg] = t
         split[last] = t
-        za = sv[i0, 2]
+        za = np.float64(abs(facing))
         z_neg += 0.0 if positive else za
         z_pos += za if positive else 0.0
         n_neg += 0 if positive else 1
@@ -271,7 +288,7 @@ def _raster_tile(sv, tv, bounds, items, start, end, x_lo, y_lo, x_hi, y_hi, dept
         first0, stop0, step0, first1, stop1, step1 = first1, stop1, step1, first0, stop0, step0
     _raster_pass(sv, tv, bounds, split, first0, stop0, step0, x_lo, y_lo, x_hi, y_hi, depth, tri, off, zmax, False)
     for bn in range(zmax.shape[0]):   # the small boxes' pixels too (the first pass kept zmax for blocks only)
-        zmax[bn] = _block_max(depth, np.uint64(bn * BLOCK))
+        zmax[bn] = block_max(depth, bn * BLOCK, BLOCK)
     _raster_pass(sv, tv, bounds, split, first1, stop1, step1, x_lo, y_lo, x_hi, y_hi, depth, tri, off, zmax, True)
 
 
@@ -285,10 +302,10 @@ def _raster_pass(sv, tv, bounds, order, first, stop, step, x_lo, y_lo, x_hi, y_h
     hold only earlier triangles, so strict < keeps the first on equal depth, and a winner is
     kept as max(tri, t).  The late pass meets winners of either order and compares (depth, t):
     at equal depth the smaller t wins.
-    A block whose depths are all nearer than the triangle's nearest vertex (zlo) is skipped
-    (zmax: the block's largest depth, kept after each block pass): none of its lanes could win,
-    so the result is the same.  The late pass first skips a triangle so when every block its box
-    meets is nearer, before any set-up.
+    A block whose depths are all nearer than the triangle's lower depth bound (zlo, from its depth
+    key) is skipped (zmax: the block's largest depth, kept after each block pass): none of its lanes
+    could win, so the result is the same.  The late pass first skips a triangle so when every block
+    its box meets is nearer, before it reads its vertices.
     """
     for it in range(first, stop, step):
         t = order[it]
@@ -296,12 +313,10 @@ def _raster_pass(sv, tv, bounds, order, first, stop, step, x_lo, y_lo, x_hi, y_h
         y0, y1 = max(bounds[t, 2], y_lo), min(bounds[t, 3], y_hi)
         if (x0 > x1) | (y0 > y1):
             continue
-        za, zb, zc = depths(sv, tv, t)
-        # every depth the triangle gives a covered lane is >= zlo (a convex combination of za, zb, zc,
-        # rounded by a few ulps of the largest, far less than the slack)
-        zlo = min(za, zb, zc) - Z_SLACK * (abs(za) + abs(zb) + abs(zc))
+        zlo = bounds[t, ZLO] * (1.0 / DEPTH_STEPS)     # below every depth it gives a pixel (depth_key)
         if late and zlo > _box_zmax(zmax, x0 - x_lo, x1 - x_lo, y0 - y_lo, y1 - y_lo):
             continue                         # all of its box is nearer already (ties lose too)
+        za, zb, zc = depths(sv, tv, t)
         ax, ay, bx, by, cx, cy = vertices(sv, tv, t)
         area = edge(ax, ay, bx, by, cx, cy)
         if area == 0.0:
@@ -375,7 +390,7 @@ def _raster_pass(sv, tv, bounds, order, first, stop, step, x_lo, y_lo, x_hi, y_h
                         # raster); max is exact because the buffers hold only earlier triangles
                         tri[k] = max(tri[k], tt if hit else np.int32(-1))
                         depth[k] = min(zz if hit else np.inf, dk)
-                zmax[bn] = _block_max(depth, blk)
+                zmax[bn] = block_max(depth, blk, BLOCK)
 
 
 @njit(cache=True, inline="always")

@@ -24,7 +24,7 @@ from numba import njit, prange
 
 from ..conventions import SUBPIXEL
 from ..schedule import claim
-from .kernels import TILE, add_run, bin_box, bin_triangle, pixel_range
+from .kernels import BOUNDS, TILE, add_run, bin_box, bin_triangle, depth_key, pixel_range
 
 # guard band: |x|, |y| <= GUARD_PIXELS on screen keep every edge-function product exact in float64
 GUARD_PIXELS = 32768.0
@@ -199,8 +199,8 @@ def emit_triangles(clip, faces, code, width, height, chunk_t, chunk_c, sv, tv, f
     """Write every face's raster triangle(s) in face order (see setup_triangles); a clipped face's
     polygon vertices go to rows V + CLIP_VERTICES * j of sv (its j-th clipped face, counting by chunk).
 
-    Binning (tiles_x > 0): also bounds (T, 4) every triangle's inclusive pixel range
-    (x0, x1, y0, y1; empty when x0 > x1) and counts (CHUNKS, tiles) how many triangles of each
+    Binning (tiles_x > 0): also bounds (T, BOUNDS) every triangle's inclusive pixel range
+    (x0, x1, y0, y1; empty when x0 > x1) and depth key (raster.kernels.depth_key), and counts (CHUNKS, tiles) how many triangles of each
     chunk meet each tile (see raster.kernels.bin_fill).  workers: shadelab.schedule.
     """
     taken = np.zeros(3 * workers, np.int64)
@@ -243,6 +243,7 @@ def _emit_chunk(c, clip, faces, code, width, height, chunk_t, chunk_c, sv, tv, f
                 x0, x1, y0, y1 = pixel_range(min(ax, bx, cx), max(ax, bx, cx), min(ay, by, cy), max(ay, by, cy),
                                              width, height)
                 last, run = bin_box(x0, x1, y0, y1, u, tiles_x, bounds, counts, c, last, run)
+                depth_key(ax, ay, bx, by, cx, cy, sv[i0, 2], sv[i1, 2], sv[i2, 2], u, bounds)
             t += 1
         else:
             _clip_face(clip, faces, lo + f, k0 | k1 | k2, gx, gy, width, height, sv, tv, face, clip_index,
@@ -264,7 +265,7 @@ def setup_triangles(clip, faces, width, height, ws=None, tiles_x=0):
     slots have face = -1), so depth ties resolve the same on any thread count.
     ws: a workspace.Workspace to take the buffers from (default: fresh arrays).
     tiles_x > 0 (raster.kernels.setup_and_bin): also bin them to tiles; then returns
-    bounds (T, 4) int32, counts (CHUNKS, tiles) and chunk_t (CHUNKS + 1,) (chunk c's triangles) too.
+    bounds (T, BOUNDS) int32, counts (CHUNKS, tiles) and chunk_t (CHUNKS + 1,) (chunk c's triangles) too.
     """
     from numba import get_num_threads
     from ..workspace import fresh
@@ -285,7 +286,7 @@ def setup_triangles(clip, faces, width, height, ws=None, tiles_x=0):
     face = ws.get("setup.face", (T,), np.int32)
     clip_index = ws.get("setup.clip_index", (T,), np.int32)
     clip_bary = ws.get("setup.clip_bary", (n_bary, 3, 3), np.float64)
-    bounds = ws.get("bin.bounds", (T if tiles_x else 0, 4), np.int32)
+    bounds = ws.get("bin.bounds", (T if tiles_x else 0, BOUNDS), np.int32)
     n_tiles = tiles_x * ((height + TILE - 1) // TILE)
     counts = ws.get("bin.counts", (CHUNKS, n_tiles), np.int64)
     emit_triangles(clip, faces, code, width, height, chunk_t, chunk_c, sv, tv, face, clip_index, clip_bary,
