@@ -209,10 +209,9 @@ def _object_frames(translate, rotate, scale, matrix, cam, aspect: float, space: 
         view = v / np.linalg.norm(v)
     det = abs(np.linalg.det(frame_from_world[:3, :3]))
     scale_ = 1.0 / det ** (1.0 / 3.0) if det > 0 else 1.0
-    arrays = _read_only(view_from_object, np.array(frame_from_object), tf.normal_matrix(frame_from_object),
-                        clip_from_view @ view_from_object, lights_to_frame(_lights_world(lights), frame_from_world),
-                        view)
-    return arrays[:5] + (arrays[5], scale_)
+    return _read_only(view_from_object, np.array(frame_from_object), tf.normal_matrix(frame_from_object),
+                      clip_from_view @ view_from_object, lights_to_frame(_lights_world(lights), frame_from_world),
+                      view) + (scale_,)
 
 
 @functools.lru_cache(maxsize=8)
