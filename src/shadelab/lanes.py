@@ -157,8 +157,8 @@ def block_max(typingctx, depth, blk, n):
         a = context.make_array(signature.args[0])(context, builder, args[0])
         i32 = ir.IntType(32)
         start = context.cast(builder, args[1], signature.args[1], types.uint64)
-        v = builder.load(builder.bitcast(builder.gep(a.data, [start]), ir.VectorType(ir.DoubleType(), lanes).as_pointer()),
-                         align=8)
+        vt = ir.VectorType(ir.DoubleType(), lanes)
+        v = builder.load(builder.bitcast(builder.gep(a.data, [start]), vt.as_pointer()), align=8)
         width = lanes
         while width > 1:            # halves: max(lo, hi) lane by lane (select on ogt: one vmaxpd)
             width //= 2

@@ -19,9 +19,9 @@ import numpy as np
 from .errors import ShadelabError
 
 #: a mesh with more vertices than this is rendered with them in fetch order (Mesh.in_fetch_order).  The
-#: 1M-face benchmark sphere (502k vertices, numbered by np.unique of their grid keys) rendered 1.17-1.29x
+#: 1M-face benchmark sphere (502k vertices, numbered by np.unique of their grid keys) rendered 1.30-1.57x
 #: as fast in fetch order, the same bits; the 100k one (50k vertices: its screen vertices fit the 2 MB
-#: L2) 1.02-1.04x, about the noise, for ~8 ms of reordering once.
+#: L2) 1.00-1.12x, within the noise, for ~8 ms of reordering once.
 FETCH_ORDER_VERTICES = 1 << 16
 
 

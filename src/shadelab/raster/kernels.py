@@ -236,7 +236,6 @@ def tile_pixel(j):
     return (blk % BLOCKS_X) * BW + q % BW, (blk // BLOCKS_X) * BH + q // BW
 
 
-
 #: a tile with more triangles than this (two a pixel) is depth-tested in one pass (_raster_tile): with
 #: so many sub-pixel triangles the cost is per triangle, not per pixel, and two passes were slower
 #: (the 1M sphere at 512x512, 13k triangles a tile: 3-15 %); at 1024x1024 (5k a tile) they were 3-8 %

@@ -200,8 +200,9 @@ def emit_triangles(clip, faces, code, width, height, chunk_t, chunk_c, sv, tv, f
     polygon vertices go to rows V + CLIP_VERTICES * j of sv (its j-th clipped face, counting by chunk).
 
     Binning (tiles_x > 0): also bounds (T, BOUNDS) every triangle's inclusive pixel range
-    (x0, x1, y0, y1; empty when x0 > x1) and depth key (raster.kernels.depth_key), and counts (CHUNKS, tiles) how many triangles of each
-    chunk meet each tile (see raster.kernels.bin_fill).  workers: shadelab.schedule.
+    (x0, x1, y0, y1; empty when x0 > x1) and depth key (raster.kernels.depth_key), and counts
+    (CHUNKS, tiles) how many triangles of each chunk meet each tile (see raster.kernels.bin_fill).
+    workers: shadelab.schedule.
     """
     taken = np.zeros(3 * workers, np.int64)
     for w in prange(workers):
