@@ -355,6 +355,24 @@ def stats_ms(ts):
     return statistics.median(ms), min(ms), max(ms)
 
 
+def cpu_times():
+    """(steal, total) jiffies of all CPUs from /proc/stat (steal: time the hypervisor gave this
+    machine's CPUs to others), or None where there is no /proc/stat."""
+    try:
+        with open("/proc/stat") as f:
+            fields = [int(x) for x in f.readline().split()[1:]]
+    except (OSError, ValueError):
+        return None
+    return (fields[7] if len(fields) > 7 else 0), sum(fields[:8])
+
+
+def steal_share(before, after) -> float | None:
+    """The share of CPU time stolen by the hypervisor between two cpu_times() readings."""
+    if before is None or after is None or after[1] <= before[1]:
+        return None
+    return (after[0] - before[0]) / (after[1] - before[1])
+
+
 def fmt_ms(v: float) -> str:
     return f"{v:.0f}" if v >= 100 else (f"{v:.1f}" if v >= 10 else f"{v:.2f}")
 

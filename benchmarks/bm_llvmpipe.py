@@ -118,11 +118,12 @@ def main(argv=None):
            f"{'ratio':>7}")
     if args.backend == "gl":
         hdr += f" {'sl-gl ms':>22} {'sl-gl/lp':>8} {'gl-mad':>6}"
-    hdr += f" {'cover':>6} {'IoU':>6} {'mad':>5} {'p99':>4}"
+    hdr += f" {'cover':>6} {'IoU':>6} {'mad':>5} {'p99':>4} {'steal':>5}"
     print()
     print(hdr)
     print("-" * len(hdr))
     rows = []
+    run_cpu0 = C.cpu_times()
     for name, (pos, faces, nrm, model, mesh) in mesh_data.items():
         label = name if name == "bunny" else f"sphere-{name}"
         for size in sizes:
@@ -142,6 +143,7 @@ def main(argv=None):
                 rgb, cov = gl.image8(out)
                 agree = C.agreement(img, rgb, cov)
                 t_sl, t_gl, t_slgl = [], [], []
+                cpu0 = C.cpu_times()
                 for r in range(repeat):
                     order = ("sl", "gl") if r % 2 == 0 else ("gl", "sl")
                     for who in order:
@@ -153,11 +155,12 @@ def main(argv=None):
                         slgl_enter()
                         t_slgl.append(C.timed(slgl_frame)[0])
                         slgl_leave()
+                steal = C.steal_share(cpu0, C.cpu_times())
                 s_sl, s_gl = C.stats_ms(t_sl), C.stats_ms(t_gl)
                 ratio = s_sl[0] / s_gl[0]
                 cell = lambda s: f"{C.fmt_ms(s[0])} [{C.fmt_ms(s[1])}-{C.fmt_ms(s[2])}]"  # noqa: E731
                 line = (f"{label:<12}{len(faces):>9} {size:>5} {sh:<8} {cell(s_sl):>22} {cell(s_gl):>22} "
-                        f"{ratio:>6.1f}x")
+                        f"{ratio:>6.2f}x")
                 if args.backend == "gl":
                     if have_slgl:
                         s_slgl = C.stats_ms(t_slgl)
@@ -166,7 +169,7 @@ def main(argv=None):
                     else:
                         line += f" {'n/a':>22} {'n/a':>8} {'n/a':>6}"
                 line += (f" {agree['cov_sl']:>6.1%} {agree['iou']:>6.4f} {agree['mad']:>5.2f} "
-                         f"{agree['p99']:>4.0f}")
+                         f"{agree['p99']:>4.0f} " + (f"{steal:>5.1%}" if steal is not None else f"{'n/a':>5}"))
                 print(line, flush=True)
                 rows.append((label, size, sh, ratio, agree))
 
@@ -180,15 +183,18 @@ def main(argv=None):
     for sh in shadings:
         rs = [r[3] for r in rows if r[2] == sh]
         if rs:
-            per.append(f"{sh} {math.exp(sum(math.log(x) for x in rs) / len(rs)):.1f}x")
+            per.append(f"{sh} {math.exp(sum(math.log(x) for x in rs) / len(rs)):.2f}x")
     worst_mad = max(r[4]["mad"] for r in rows)
     worst_iou = min(r[4]["iou"] for r in rows)
     lo, hi = min(rows, key=lambda r: r[3]), max(rows, key=lambda r: r[3])
-    print(f"SUMMARY: {len(rows)} cells; shadelab/llvmpipe median-frame ratio: geometric mean {gm:.1f}x "
-          f"({', '.join(per)}); best {lo[3]:.1f}x ({lo[0]} {lo[1]} {lo[2]}), worst {hi[3]:.1f}x "
-          f"({hi[0]} {hi[1]} {hi[2]}); images agree: worst mean |diff| {worst_mad:.2f} levels, "
-          f"worst coverage IoU {worst_iou:.4f}")
-    print("(ratio > 1: shadelab is slower than llvmpipe by that factor)")
+    steal = C.steal_share(run_cpu0, C.cpu_times())
+    print(f"SUMMARY: {len(rows)} cells; shadelab/llvmpipe median-frame ratio: geometric mean {gm:.2f}x "
+          f"({', '.join(per)}); best {lo[3]:.2f}x ({lo[0]} {lo[1]} {lo[2]}), worst {hi[3]:.2f}x "
+          f"({hi[0]} {hi[1]} {hi[2]}); {sum(r[3] <= 0.5 for r in rows)} of {len(rows)} cells at or under 0.5; "
+          f"images agree: worst mean |diff| {worst_mad:.2f} levels, worst coverage IoU {worst_iou:.4f}; "
+          f"CPU time stolen by the hypervisor: " + (f"{steal:.1%}" if steal is not None else "n/a"))
+    print("(ratio > 1: shadelab is slower than llvmpipe by that factor; steal: the share of the machine's CPU "
+          "time its hypervisor gave to others during the cell, which slows both renderers unevenly)")
     if args.backend == "gl":
         print("(sl-gl: shadelab.render(scene, backend='gl'); sl-gl/lp: its ratio to llvmpipe; gl-mad: mean "
               "|sl-gl - shadelab cpu| in 8-bit levels over the whole frame)")
