@@ -7,11 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..conventions import SUBPIXEL
+from ..conventions import HALF, SUBPIXEL
 from .fragments import Fragments
 from .setup import setup_triangles
-
-HALF = SUBPIXEL // 2
 
 
 def _edge(ax, ay, bx, by, px, py):
