@@ -11,9 +11,6 @@ import warnings
 
 from .errors import ShadelabError
 
-#: set by entry() (the console script, python -m shadelab): the process is the command's own, so
-#: it may load Numba's cached kernels the quick way (_startup.py); main() called from Python does not
-_fast_start = False
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -63,7 +60,6 @@ def add_render_args(p: argparse.ArgumentParser) -> None:
 
 
 def run_render(a: argparse.Namespace) -> int:
-    from ._startup import fast_cache_loads
     from .conventions import to_png_bytes
     from .io.images import write_png
     from .pipeline import render
@@ -72,8 +68,6 @@ def run_render(a: argparse.Namespace) -> int:
     scene = Scene.load(a.scene)
     scene = scene.with_overrides(shading=a.shading, lighting=a.lighting, viewer=a.viewer, space=a.space,
                                  flat_normal=a.flat_normal, size=a.size, samples=a.samples)
-    if _fast_start:
-        fast_cache_loads()
     image = render(scene, backend=a.backend, max_memory=a.max_memory)
     try:
         write_png(out, to_png_bytes(image, scene.image.transfer), fast=True)
@@ -83,12 +77,18 @@ def run_render(a: argparse.Namespace) -> int:
 
 
 def run_demo(a: argparse.Namespace) -> int:
-    if _fast_start:
-        from ._startup import fast_cache_loads
-        fast_cache_loads()
     from .demo import write_demo
     write_demo(a.output, backend=a.backend)
     print(f"wrote {a.output}")
+    return 0
+
+
+def run_compile(a: argparse.Namespace) -> int:
+    import time
+    from .compile import cache_location, compile_all
+    start = time.perf_counter()
+    done = compile_all(a.jobs)
+    print(f"compiled {len(done)} kernels in {time.perf_counter() - start:.1f} s; cache: {cache_location()}")
     return 0
 
 
@@ -117,6 +117,10 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("-o", "--output", default="demo.png")
     d.add_argument("--backend", choices=("cpu", "gl"), default="cpu")
     d.set_defaults(run=run_demo)
+    c = sub.add_parser("compile", help="build the CPU kernels into Numba's cache ahead of the first render "
+                       "(for containers and cluster workers), on every core")
+    c.add_argument("-j", "--jobs", type=_positive_int, metavar="N", help="processes (default: one per core)")
+    c.set_defaults(run=run_compile)
     return p
 
 
@@ -164,11 +168,8 @@ def entry() -> None:
 
     Everything the command writes is complete (the PNG is renamed into place) before
     main returns; skipping the interpreter's teardown (Numba's and trimesh's atexit
-    work, about 0.3-0.4 s here) only makes the process end sooner.  The process being the
-    command's own, Numba's cached kernels are loaded the quick way (_startup.py).
+    work, about 0.3-0.4 s here) only makes the process end sooner.
     """
-    global _fast_start
-    _fast_start = True
     code = main()
     sys.stdout.flush()
     sys.stderr.flush()

@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-SUBPIXEL = 256  # 8 bits of sub-pixel precision, as GPUs and llvmpipe use
-HALF = SUBPIXEL // 2   # a pixel's centre, in sub-pixels from its corner
+# compiled into the kernels, so defined beside them (kernels.py: a change there invalidates the cache)
+from .kernels import HALF, SUBPIXEL  # noqa: E402,F401  (8 bits of sub-pixel precision; a pixel's centre)
 
 
 def srgb_encode(c: np.ndarray) -> np.ndarray:
@@ -29,10 +29,6 @@ def srgb_decode(t: np.ndarray) -> np.ndarray:
     """sRGB-encoded [0, 1] -> linear [0, 1] (the inverse curve, used on texels)."""
     t = np.asarray(t, np.float64)
     return np.where(t <= 0.04045, t / 12.92, np.power((np.maximum(t, 0.04045) + 0.055) / 1.055, 2.4))
-
-
-def encode_transfer(linear: np.ndarray, transfer: str) -> np.ndarray:
-    return srgb_encode(linear) if transfer == "srgb" else np.asarray(linear, np.float64)
 
 
 def decode_transfer(texel: np.ndarray, transfer: str) -> np.ndarray:

@@ -1,6 +1,7 @@
 """Lights packed into float64 rows for the kernels, carried into a lighting frame.
 
-The only switch on light type is ``incident`` (lighting.py), which reads these rows.
+The only switch on light type is ``kernels.incident``, which reads these rows (the layout is
+defined there, beside it).
 A row (LIGHT_FIELDS floats), all vectors in the frame the lighting is evaluated in:
   TYPE (0 directional, 1 point, 2 spot), POS xyz, DIR xyz (unit, the way the light
   travels), AMB rgb (L_a), DIF rgb (L_d), SPE rgb (L_s), ATT (a, b, c),
@@ -8,15 +9,12 @@ A row (LIGHT_FIELDS floats), all vectors in the frame the lighting is evaluated 
 """
 from __future__ import annotations
 
-from . import _kernel_cache  # noqa: F401  (drops stale Numba caches first)
-
 import math
 
 import numpy as np
 
-DIRECTIONAL, POINT, SPOT = 0, 1, 2
-TYPE, POS, DIR, AMB, DIF, SPE, ATT, COS_CUTOFF, SPOT_EXP = 0, 1, 4, 7, 10, 13, 16, 19, 20
-LIGHT_FIELDS = 21
+from .kernels import (AMB, ATT, COS_CUTOFF, DIF, DIR, DIRECTIONAL, LIGHT_FIELDS, POINT, POS, SPE, SPOT,  # noqa: F401
+                      SPOT_EXP, TYPE)
 _TYPES = {"directional": DIRECTIONAL, "point": POINT, "spot": SPOT}
 
 

@@ -1,14 +1,17 @@
-"""The pipeline, top to bottom (shadelab.render is pipeline.render):
+"""The CPU pipeline, top to bottom (shadelab.render is pipeline.render):
 
-scene -> prepare (transforms, vertex stage) -> rasterize -> Fragments -> shade -> resolve.
+    scene -> prepare  (vertex stage: every object into the lighting frame and clip space)
+          -> set_up   (clip against near/far, divide by w, snap to 1/256 pixel, bin to tiles)
+          -> light    (flat: once per face; Gouraud: once per vertex; Phong: nothing yet)
+          -> tiles    (per 64 x 64 tile: rasterize, then colour each pixel by its shading mode)
+          -> resolve  (with supersampling: clamp each sample, box filter)
 
-render() runs it fused per tile (tiles.render_tiles: each tile is rasterized and its
-winners shaded while in cache).  render_via_fragments() runs the same stages one after
-the other through whole-frame Fragments, with the Numba or the NumPy reference
-rasterizer; tests check that all of them give the same image.
+Every kernel is in kernels.py.  render_via_fragments() runs the same stages through whole-frame
+Fragments, with the Numba or the NumPy reference rasterizer; tests check they give the same image.
 """
 from __future__ import annotations
 
+import functools
 import os
 from typing import Any
 
@@ -20,6 +23,10 @@ from .scene import Scene
 #: refuse frames whose buffers would need more than this many bytes (override with max_memory=)
 DEFAULT_MAX_MEMORY = int(os.environ.get("SHADELAB_MAX_MEMORY", 8 * 1024 ** 3))
 _BYTES_PER_SAMPLE = 4 + 12 + 4 + 12  # face id, barycentrics, depth, colour
+#: faces are set up and binned in this many chunks (the order of the triangles does not depend on it)
+SETUP_CHUNKS = 16
+#: per-vertex and per-face work goes on several threads from this many items a thread
+PARALLEL_FACES = 20000
 
 
 def check_memory(scene: Scene, max_memory: int | None = None) -> None:
@@ -49,166 +56,145 @@ def render(scene: Scene | str | os.PathLike, backend: str = "cpu", max_memory: i
         return render_gl(scene)
     if backend != "cpu":
         raise ShadelabError(f"unknown backend {backend!r}; expected cpu or gl", field="backend")
+    return render_cpu(scene)
+
+
+def render_cpu(scene: Scene) -> np.ndarray:
+    """The CPU pipeline: see the module docstring."""
+    from . import kernels as K
+    from . import threads
+    from .compile import ensure_compiled
     from .prepare import prepare
-    from .raster.kernels import setup_and_bin
-    from .shading import resolve
-    from .tiles import render_tiles
     from .workspace import default
+    ensure_compiled()
     ws = default()
     prep = prepare(scene, ws)
+    screen, bins = set_up(prep, ws)
+    lit = light(prep, ws)
     H, W = prep.height, prep.width
-    setup = list(setup_and_bin(prep.clip, _drawn_faces(prep), W, H, ws))
-    setup[2] = _face_ids(prep, setup[2])
-    mark, winners = raster_ahead(prep, setup, ws)
-    face_colors, front, back = light_stage(prep, ws, mark, summed=True)
-    final = prep.samples == 1
     out = np.empty((scene.image.height, scene.image.width, 3), np.float32)
-    color = out if final else ws.get("color", (H, W, 3), np.float32)
-    face = ws.get("frag.face", (H, W), np.int32)
-    render_tiles(*setup, winners, prep.shading, prep.faces, prep.p, prep.n, prep.tangents, prep.uv, prep.face_obj,
-                 prep.face_mat, prep.face_front, prep.materials, prep.lights, prep.view, prep.dist_scale,
-                 prep.params, prep.tex_data, prep.tex_info, prep.two_sided, prep.tangent_space,
-                 face_colors, front, back, prep.background, final, color, face)
+    final = prep.samples == 1
+    target = K.Target(color=out if final else ws.get("color", (H, W, 3), np.float32),
+                      face=ws.get("frag.face", (H, W) if not final else (1, 1), np.int32),
+                      background=prep.background, final=final)
+    threads.run(K.render_tiles, ((prep.geometry, prep.look, lit), screen, bins, target), len(bins.order))
     if not final:
-        resolve(color, face, prep.background, prep.samples, out)
+        threads.run(K.resolve, (target.color, target.face, prep.background, prep.samples, out),
+                    threads.workers_for(out.shape[0], 16))
     return out
 
 
-def _drawn_faces(prep) -> np.ndarray:
-    return prep.faces[prep.draw] if len(prep.draw) != len(prep.faces) else prep.faces
+def set_up(prep, ws):
+    """Triangle set-up and binning of the faces drawn (prep.draw): (kernels.Screen, kernels.Bins)."""
+    from . import kernels as K
+    from . import threads
+    clip, faces, draw, size = prep.clip, prep.faces, prep.draw, (prep.width, prep.height)
+    V = len(clip)
+    workers = threads.workers_for(len(draw), PARALLEL_FACES)
+    code = ws.get("setup.code", (V,), np.int32)
+    sv = ws.get("setup.sv", (V, 4), np.float64)
+    threads.run(K.snap_vertices, (clip, size, code, sv), workers)
+    slots = ws.get("setup.slots", (SETUP_CHUNKS, 2), np.int64)
+    threads.run(K.count_slots, (faces, draw, code, slots), workers)
+    firsts = np.cumsum(slots, axis=0) - slots           # each chunk's first slot and clip row
+    T, n_bary = (int(x) for x in slots.sum(axis=0))
+    if n_bary:                      # room for the clipped polygons' vertices
+        snapped = sv
+        sv = ws.get("setup.sv_clipped", (V + n_bary // K.MAX_PIECES * K.CLIP_VERTICES, 4), np.float64)
+        sv[:V] = snapped
+    screen = K.Screen(sv=sv, tv=ws.get("setup.tv", (T, 3), np.int32), face=ws.get("setup.face", (T,), np.int32),
+                      clip_index=ws.get("setup.clip_index", (T,), np.int32),
+                      clip_bary=ws.get("setup.clip_bary", (n_bary, 3, 3), np.float64))
+    threads.run(K.emit_triangles, (clip, faces, draw, code, size, firsts, screen), workers)
+    tiles_x, tiles_y = (size[0] + K.TILE - 1) // K.TILE, (size[1] + K.TILE - 1) // K.TILE
+    bounds = ws.get("bin.bounds", (T, 4), np.int32)
+    counts = ws.get("bin.counts", (SETUP_CHUNKS, tiles_x * tiles_y), np.int64)
+    threads.run(K.count_bins, (screen, size, tiles_x, bounds, counts), workers)
+    # tile k's list: its triangles of chunk 0, then of chunk 1, ...: in triangle order
+    ends = np.cumsum(counts.T.ravel()).reshape(counts.shape[1], SETUP_CHUNKS)
+    offsets = np.ascontiguousarray((ends - counts.T).T)
+    starts = np.concatenate(([0], ends[:, -1])).astype(np.int64) if len(ends) else np.zeros(1, np.int64)
+    items = ws.get("bin.items", (int(starts[-1]),), np.int32)
+    threads.run(K.fill_bins, (bounds, tiles_x, offsets, items), workers)
+    order = tile_order(tiles_x, tiles_y, threads.workers_for(tiles_x * tiles_y))
+    return screen, K.Bins(bounds, starts, items, tiles_x, tiles_y, order)
 
 
-def _face_ids(prep, raster_face: np.ndarray) -> np.ndarray:
-    """Raster triangles' face numbers in the drawn list -> prep.faces numbers (-1 stays)."""
-    if len(prep.draw) == len(prep.faces):
-        return raster_face
-    return np.where(raster_face >= 0, prep.draw[np.maximum(raster_face, 0)], -1).astype(np.int32)
+@functools.lru_cache(maxsize=16)
+def tile_order(tiles_x: int, tiles_y: int, threads: int) -> np.ndarray:
+    """The tiles of each of `threads` workers (kernels.claim), (threads, n) int64, -1 padded: worker
+    i's run is tile rows i, i + threads, ..., each left to right (neighbouring tiles share triangles,
+    which keeps them in cache, and every run spans the frame, so the runs' work is about even)."""
+    threads = max(int(threads), 1)
+    runs = [(np.arange(first, tiles_y, threads)[:, None] * tiles_x + np.arange(tiles_x)).ravel()
+            for first in range(threads)]
+    order = np.full((threads, max(len(r) for r in runs)), -1, np.int64)
+    for i, run in enumerate(runs):
+        order[i, :len(run)] = run
+    return order
 
 
-#: flat lights only the faces that win a pixel when there are at least this many faces per sample
-#: (below it, rasterizing ahead costs more than the lighting it saves; measured on
-#: benchmarks/bm_llvmpipe.py's meshes: 0.04 faces per sample (10k at 512x512) 6 % slower that way,
-#: 0.07-0.1 about the same, 1M faces 15-20 % faster).  Gouraud's vertices gain nothing (measured).
-VISIBLE_ONLY_PER_SAMPLE = 1 / 20
-
-
-def raster_ahead(prep, setup, ws, per_sample=None):
-    """Flat with many faces for its samples (VISIBLE_ONLY_PER_SAMPLE, or per_sample): rasterize every
-    tile now (tiles.raster_winners), so that light_stage lights only the faces the frame shows.
-    Returns (mark, winners) for light_stage and tiles.render_tiles; otherwise winners has no rows
-    (each tile is then rasterized as it is shaded) and mark is _drawn_mark's."""
-    from .prepare import FLAT
-    from .raster.kernels import TILE
-    from .tiles import raster_winners
-    per_sample = VISIBLE_ONLY_PER_SAMPLE if per_sample is None else per_sample
-    if prep.shading != FLAT or len(prep.faces) < per_sample * prep.width * prep.height:
-        return _drawn_mark(prep, ws), np.zeros((0, TILE * TILE), np.int32)
-    sv, tv, face, _, _, bounds, starts, items, tiles_x, order = setup
-    mark = ws.get("light.mark", (len(prep.faces),), np.uint8)
-    mark[:] = 0
-    winners = ws.get("tiles.winners", (len(starts) - 1, TILE * TILE), np.int32)
-    raster_winners(sv, tv, face, bounds, starts, items, tiles_x, order, prep.width, prep.height, winners, mark)
-    return mark, winners
-
-
-def _drawn_mark(prep, ws) -> np.ndarray:
-    """Flat with culling: (F,) uint8, 1 for the faces that are drawn, so that light_stage lights only
-    those (a culled face's colour is never read; back-face culling drops half or more of a closed
-    mesh's faces, 2/3 of the benchmark sphere's in perspective); otherwise an array of no rows
-    (light them all)."""
-    from .prepare import FLAT
-    if prep.shading != FLAT or len(prep.draw) == len(prep.faces):
-        return np.zeros(0, np.uint8)
-    mark = ws.get("light.mark", (len(prep.faces),), np.uint8)
-    mark[:] = 0
-    mark[prep.draw] = 1
-    return mark
-
-
-def light_stage(prep, ws=None, mark=None, summed=False):
-    """The lighting done before shading pixels: (face colours (F, 3) for flat, front and back vertex
-    colours (V, 9) for Gouraud); arrays of no rows where the mode does not use them.
-
-    ws: a workspace.Workspace to take the colour arrays from (default: fresh arrays).
-    mark: raster_ahead's (F,) uint8 for flat, nonzero where a face is to be lit (the other rows of
-    the face colours are left undefined), or None / empty: light them all.
-    summed: for tiles.render_tiles, front and back colours (V, 3) summed where
-    shading.vertex_color_columns allows it (plain Gouraud).
-    """
-    from numba import get_num_threads
-    from . import shading as sh
+def light(prep, ws=None):
+    """The lighting done before the pixels, as kernels.Lit: flat, each face's colour (F, 6); Gouraud,
+    each vertex's parts (V, 6), and the back side's when two-sided; Phong: no rows."""
+    from . import kernels as K
+    from . import threads
     from .prepare import FLAT, GOURAUD
     from .workspace import fresh
     ws = ws or fresh()
-    workers = get_num_threads()
-    mark = np.zeros(0, np.uint8) if mark is None else mark
-    common = (prep.materials, prep.lights, prep.view, prep.dist_scale, prep.params, prep.tex_data, prep.tex_info)
-    face_colors = np.zeros((0, 3))
-    front = back = np.zeros((0, 9))
-    if prep.shading == FLAT:
-        face_colors = ws.get("light.face", (len(prep.faces), 3), np.float64)
-        sh.light_faces(prep.p, prep.n, prep.tangents, prep.uv, prep.faces, prep.face_obj, prep.face_mat,
-                       prep.face_front, *common, prep.two_sided, prep.tangent_space, prep.provoking, mark, face_colors,
-                       workers)
-    elif prep.shading == GOURAUD:
-        columns = sh.vertex_color_columns(prep.materials) if summed else 9
-        front = ws.get("light.front", (len(prep.p), columns), np.float64)
-        sh.light_vertices(prep.p, prep.n, prep.tangents, prep.uv, prep.vert_obj, prep.vert_mat, *common,
-                          False, prep.tangent_space, front, workers)
-        back = front
-        if prep.two_sided:
-            back = ws.get("light.back", (len(prep.p), columns), np.float64)
-            sh.light_vertices(prep.p, prep.n, prep.tangents, prep.uv, prep.vert_obj, prep.vert_mat, *common,
-                              True, prep.tangent_space, back, workers)
-    return face_colors, front, back
+    geom, look = prep.geometry, prep.look
+    if prep.shading not in (FLAT, GOURAUD):
+        none = np.zeros((0, K.LIT_FIELDS))
+        return K.Lit(none, none)
+    n = len(prep.faces) if prep.shading == FLAT else len(prep.p)
+    workers = threads.workers_for(n, PARALLEL_FACES // 4)
+    front = ws.get("light.front", (n, K.LIT_FIELDS), np.float64)
+    threads.run(K.light_points, (geom, look, False, front), workers)
+    back = front
+    if prep.two_sided and prep.shading == GOURAUD:
+        back = ws.get("light.back", (n, K.LIT_FIELDS), np.float64)
+        threads.run(K.light_points, (geom, look, True, back), workers)
+    return K.Lit(front, back)
 
 
 def render_via_fragments(scene: Scene, reference: bool = False) -> np.ndarray:
     """The same image as render(), stage by stage through Fragments (reference: the NumPy rasterizer)."""
+    from . import kernels as K
+    from . import threads
+    from .compile import KERNELS, ensure_compiled
     from .prepare import prepare
-    from .shading import resolve
+    ensure_compiled(KERNELS)
     prep = prepare(scene)
-    if reference:
-        from .raster.reference import rasterize_reference
-        frags = rasterize_reference(prep.clip, _drawn_faces(prep), prep.width, prep.height)
-        face = np.where(frags.face >= 0, _face_ids(prep, np.arange(len(prep.draw)))[np.maximum(frags.face, 0)], -1)
-        frags = type(frags)(face.astype(np.int32), frags.bary, frags.depth)
-    else:
-        frags = rasterize(prep)
+    frags = rasterize(prep, reference=reference)
     color = shade(prep, frags)
     out = np.empty((scene.image.height, scene.image.width, 3), np.float32)
-    resolve(color, frags.face, prep.background, prep.samples, out)
+    threads.run(K.resolve, (color, frags.face, prep.background, prep.samples, out), threads.workers_for(len(out), 16))
     return out
 
 
-def rasterize(prep, ws=None):
-    """Fragments of the prepared faces that survive culling (face ids index prep.faces).
-
-    ws: a workspace.Workspace to reuse buffers from (the Fragments live there until its next frame).
-    """
-    from .raster.kernels import rasterize as raster
-    frags = raster(prep.clip, _drawn_faces(prep), prep.width, prep.height, ws)
-    if len(prep.draw) != len(prep.faces):
-        face = np.where(frags.face >= 0, prep.draw[np.maximum(frags.face, 0)], -1).astype(np.int32)
-        frags = type(frags)(face, frags.bary, frags.depth)
+def rasterize(prep, ws=None, reference: bool = False):
+    """Fragments of the prepared faces that survive culling (face ids index prep.faces)."""
+    from . import kernels as K
+    from . import threads
+    from .raster.fragments import Fragments
+    from .workspace import fresh
+    ws = ws or fresh()
+    if reference:
+        from .raster.reference import rasterize_reference
+        return rasterize_reference(prep, ws)
+    screen, bins = set_up(prep, ws)
+    H, W = prep.height, prep.width
+    frags = Fragments(np.empty((H, W), np.int32), np.empty((H, W, 3), np.float32), np.empty((H, W), np.float32))
+    threads.run(K.raster_fragments, (screen, bins, (frags.face, frags.bary, frags.depth)), len(bins.order))
     return frags
 
 
-def shade(prep, frags, ws=None) -> np.ndarray:
-    """Colour every covered sample: (H, W, 3) float32 linear, unclamped (uncovered samples undefined)."""
-    from . import shading as sh
-    from .prepare import FLAT, GOURAUD
-    from .workspace import fresh
-    H, W = frags.face.shape
-    out = (ws or fresh()).get("color", (H, W, 3), np.float32)
-    face_colors, front, back = light_stage(prep)
-    common = (prep.materials, prep.lights, prep.view, prep.dist_scale, prep.params, prep.tex_data, prep.tex_info)
-    if prep.shading == FLAT:
-        sh.shade_flat(frags.face, face_colors, out)
-    elif prep.shading == GOURAUD:
-        sh.shade_gouraud(frags.face, frags.bary, prep.faces, prep.uv, prep.face_mat, prep.face_front,
-                         prep.materials, front, back, prep.two_sided, prep.tex_data, prep.tex_info, out)
-    else:
-        sh.shade_phong(frags.face, frags.bary, prep.faces, prep.p, prep.n, prep.tangents, prep.uv, prep.face_obj,
-                       prep.face_mat, prep.face_front, *common, prep.two_sided, prep.tangent_space, out)
+def shade(prep, frags) -> np.ndarray:
+    """Colour every covered sample of Fragments: (H, W, 3) float32 linear, unclamped (uncovered
+    samples undefined)."""
+    from . import kernels as K
+    from . import threads
+    out = np.empty(frags.face.shape + (3,), np.float32)
+    threads.run(K.shade_fragments, ((prep.geometry, prep.look, light(prep)), (frags.face, frags.bary), out),
+                threads.workers_for(len(out), 16))
     return out

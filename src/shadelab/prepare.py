@@ -16,17 +16,19 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from . import kernels as K
+from . import threads
 from . import transforms as tf
 from .errors import ShadelabError
-from .lighting import (ATT_AMBIENT, BLINN, DIFFUSE_MAP, GLOBAL_AMBIENT, KA, KD, KE, KS, LOCAL_VIEWER,
-                       MAT_FIELDS, NORMAL_MAP, PARAM_FIELDS, SHININESS)
-from .lights import LIGHT_FIELDS, lights_to_frame, pack_lights_world
+from .kernels import (ATT_AMBIENT, BLINN, DIFFUSE_MAP, FLAT, GLOBAL_AMBIENT, GOURAUD, KA, KD, KE, KS,
+                      LIGHT_FIELDS, LOCAL_VIEWER, MAT_FIELDS, NORMAL_MAP, PARAM_FIELDS, PHONG, SHININESS)
+from .lights import lights_to_frame, pack_lights_world
 from .mesh import Mesh
 from .scene import Material, Scene
-from .vertex import prepare_faces, transform_vertices
 
-FLAT, GOURAUD, PHONG = 0, 1, 2
 _SHADING = {"flat": FLAT, "gouraud": GOURAUD, "phong": PHONG}
+#: vertices and faces are transformed on several threads from this many a thread
+PARALLEL_VERTICES = 20000
 
 
 @dataclass
@@ -36,8 +38,6 @@ class Prepared:
     width, height: the raster size (image size times samples).
     clip (V, 4): clip-space positions.  p, n (V, 3): positions and unit normals in the frame.
     tangents (V, 4): unit tangent xyz in the frame and handedness w.  uv (V, 2).
-    reads_tangents, reads_uv: whether anything reads tangents (tangent-space lighting or a normal
-    map) and uv (a map); where False, that array's rows are left undefined (not written).
     vert_obj, vert_mat (V,): object and material of each vertex.
     faces (F, 3), face_obj, face_mat (F,), face_front (F,) bool: CCW as seen by the camera, or (0,)
     when neither culling nor two-sided lighting asks (then nothing reads it: every use is under
@@ -48,6 +48,7 @@ class Prepared:
     dist_scale (O,): frame length -> world length.  materials (M, MAT_FIELDS).
     tex_data (N, 3) float32, tex_info (K, 3) int64 [offset, width, height].
     params (PARAM_FIELDS,).
+    geometry and look are the same arrays as kernels.Geometry and kernels.Look.
     """
     width: int
     height: int
@@ -62,8 +63,6 @@ class Prepared:
     n: np.ndarray
     tangents: np.ndarray
     uv: np.ndarray
-    reads_tangents: bool
-    reads_uv: bool
     vert_obj: np.ndarray
     vert_mat: np.ndarray
     faces: np.ndarray
@@ -78,6 +77,16 @@ class Prepared:
     tex_data: np.ndarray
     tex_info: np.ndarray
     params: np.ndarray
+
+    @property
+    def geometry(self) -> K.Geometry:
+        return K.Geometry(self.p, self.n, self.tangents, self.uv, self.vert_obj, self.vert_mat, self.faces,
+                          self.face_obj, self.face_mat, self.face_front)
+
+    @property
+    def look(self) -> K.Look:
+        return K.Look(self.materials, self.lights, self.view, self.dist_scale, self.params, self.tex_data,
+                      self.tex_info)
 
 
 def resolve_mesh(obj, base_dir: str) -> Mesh:
@@ -216,15 +225,15 @@ def _object_frames(translate, rotate, scale, matrix, cam, aspect: float, space: 
 
 @functools.lru_cache(maxsize=8)
 def _every_face(count: int) -> np.ndarray:
-    """arange(count) as int64, read-only: the draw list without culling (8 MB at 1M faces, written
-    each frame before this was cached)."""
-    return _read_only(np.arange(count, dtype=np.int64))[0]
+    """arange(count) as int64: the draw list without culling (8 MB at 1M faces, written each frame
+    before this was cached).  Writable, as the kernels' other draw lists are (a read-only array is
+    another Numba type, so another compile); nothing writes it."""
+    return np.arange(count, dtype=np.int64)
 
 
 def prepare(scene: Scene, ws=None) -> Prepared:
     """The vertex stage for a scene.  ws: a workspace.Workspace to take the big arrays from
     (they then live until its next frame); default: fresh arrays."""
-    from .shading import uses_maps
     from .workspace import fresh
     ws = ws or fresh()
     rs, im, cam = scene.render, scene.image, scene.camera
@@ -243,7 +252,6 @@ def prepare(scene: Scene, ws=None) -> Prepared:
         return mat_index[m]
 
     need_tangents = rs.space == "tangent"
-    view_is_frame = rs.space in ("eye", "tangent")
     parts = []      # per object: (mesh arrays, face materials, vertex materials, matrices)
     lights, views, scales = [], [], []
     for oi, obj in enumerate(scene.objects):
@@ -266,63 +274,79 @@ def prepare(scene: Scene, ws=None) -> Prepared:
 
     V = sum(len(p[0]) for p in parts)
     F = sum(len(p[1]) for p in parts)
-    clip, p_frame = ws.get("prep.clip", (V, 4), np.float64), ws.get("prep.p", (V, 3), np.float64)
-    n_frame, t_frame = ws.get("prep.n", (V, 3), np.float64), ws.get("prep.t", (V, 4), np.float64)
-    uv = ws.get("prep.uv", (V, 2), np.float64)
-    vert_obj, vert_mat = ws.get("prep.vobj", (V,), np.int32), ws.get("prep.vmat", (V,), np.int32)
-    # the facing test matters only for culling and two-sided lighting (8 of 9 ms of prepare_faces on a
-    # 1M-face sphere); without them face_front has no rows, and every reader checks two_sided first
-    need_front = rs.cull != "none" or rs.two_sided
-    # view-space positions for the facing test: the frame positions themselves when the frame is view space
-    view_p = p_frame if view_is_frame or not need_front else ws.get("prep.view_p", (V, 3), np.float64)
-    # one object: its own face array is already the global one (no copy)
-    faces_all = parts[0][1] if len(parts) == 1 else ws.get("prep.faces", (F, 3), np.int64)
-    face_obj, face_mat = ws.get("prep.fobj", (F,), np.int32), ws.get("prep.fmat", (F,), np.int32)
-    face_front = ws.get("prep.front", (F if need_front else 0,), np.bool_)
+    clip = ws.get("prep.clip", (V, 4), np.float64)
+    geom = K.Geometry(
+        p=ws.get("prep.p", (V, 3), np.float64), n=ws.get("prep.n", (V, 3), np.float64),
+        tan=ws.get("prep.t", (V, 4), np.float64), uv=ws.get("prep.uv", (V, 2), np.float64),
+        vert_obj=ws.get("prep.vobj", (V,), np.int32), vert_mat=ws.get("prep.vmat", (V,), np.int32),
+        faces=ws.get("prep.faces", (F, 3), np.int64), face_obj=ws.get("prep.fobj", (F,), np.int32),
+        face_mat=ws.get("prep.fmat", (F,), np.int32),
+        # the facing test matters only for culling and two-sided lighting; without them face_front
+        # has no rows, and every reader checks two_sided first
+        face_front=ws.get("prep.front", (F if rs.cull != "none" or rs.two_sided else 0,), np.bool_))
+    # view-space positions for the facing test: the frame's own when the frame is view space
+    view_p = ws.get("prep.view_p", (0 if rs.space in ("eye", "tangent") or len(geom.face_front) == 0 else V, 3),
+                    np.float64)
     if not mat_rows:
         material_id(None)
     materials = np.ascontiguousarray(np.array(mat_rows))
-    # the kernels' own rule (run as Python: no kernel to load here)
-    reads_tangents, reads_uv = (bool(x) for x in uses_maps.py_func(materials, need_tangents))
     vo = fo = 0
-    no_tangents, no_uvs = np.zeros((0, 4)), np.zeros((0, 2))
-    no_view, no_faces = np.zeros((0, 3)), np.zeros((0, 3), np.int64)
     for oi, (positions, faces, normals, uvs, tangents, fmat, vmat, view_from_object, frame_from_object,
              normals_to_frame, clip_from_object) in enumerate(parts):
-        # (writable copies: a read-only array would be another Numba type)
-        transform_vertices(positions, normals, tangents if tangents is not None else no_tangents,
-                           uvs if uvs is not None else no_uvs, vmat, oi, clip_from_object.copy(),
-                           frame_from_object.copy(), normals_to_frame.copy(), view_from_object.copy(), vo,
-                           clip, p_frame, n_frame, t_frame, uv, vert_obj, vert_mat,
-                           no_view if view_p is p_frame else view_p, reads_tangents, reads_uv)
-        prepare_faces(faces, fmat, oi, view_p, cam.projection == "perspective", vo, fo,
-                      no_faces if faces is faces_all else faces_all, face_obj, face_mat, face_front)
+        src = (np.ascontiguousarray(positions, np.float64), np.ascontiguousarray(normals, np.float64),
+               _NO_TANGENTS if tangents is None else np.ascontiguousarray(tangents, np.float64),
+               _NO_UVS if uvs is None else np.ascontiguousarray(uvs, np.float64), np.ascontiguousarray(vmat, np.int32))
+        matrices = np.zeros((4, 4, 4))
+        matrices[0], matrices[1], matrices[3] = clip_from_object, frame_from_object, view_from_object
+        matrices[2, :3, :3] = normals_to_frame
+        threads.run(K.transform_vertices, (src, matrices, oi, vo, (clip, geom, view_p)),
+                    threads.workers_for(len(positions), PARALLEL_VERTICES))
+        threads.run(K.prepare_faces, (np.ascontiguousarray(faces, np.int64), np.ascontiguousarray(fmat, np.int32),
+                                      oi, (vo, fo), (cam.projection == "perspective", view_p if len(view_p) else geom.p),
+                                      geom), threads.workers_for(len(faces), PARALLEL_VERTICES))
         vo, fo = vo + len(positions), fo + len(faces)
 
     if rs.cull == "back":
-        draw = np.nonzero(face_front)[0]
+        draw = np.nonzero(geom.face_front)[0]
     elif rs.cull == "front":
-        draw = np.nonzero(~face_front)[0]
+        draw = np.nonzero(~geom.face_front)[0]
     else:
         draw = _every_face(F)
     tex_data, tex_info = textures.arrays()
-    params = np.zeros(PARAM_FIELDS)
-    params[BLINN] = rs.lighting == "blinn-phong"
-    params[LOCAL_VIEWER] = rs.viewer == "local"
-    params[ATT_AMBIENT] = rs.attenuate_ambient
-    params[GLOBAL_AMBIENT:GLOBAL_AMBIENT + 3] = rs.global_ambient
     n_lights = len(scene.lights)
     return Prepared(
         width=width, height=height, samples=im.samples, shading=_SHADING[rs.shading],
         provoking=rs.flat_normal == "provoking", two_sided=rs.two_sided, tangent_space=rs.space == "tangent",
         background=np.asarray(im.background, np.float64),
-        clip=clip, p=p_frame, n=n_frame, tangents=t_frame, uv=uv, reads_tangents=reads_tangents, reads_uv=reads_uv,
-        vert_obj=vert_obj, vert_mat=vert_mat,
-        faces=faces_all, face_obj=face_obj, face_mat=face_mat, face_front=face_front, draw=draw,
+        clip=clip, p=geom.p, n=geom.n, tangents=geom.tan, uv=geom.uv,
+        vert_obj=geom.vert_obj, vert_mat=geom.vert_mat,
+        faces=geom.faces, face_obj=geom.face_obj, face_mat=geom.face_mat, face_front=geom.face_front,
+        draw=draw.astype(np.int64, copy=False),
         lights=np.ascontiguousarray(np.array(lights).reshape(len(lights), n_lights, LIGHT_FIELDS)
                                     if lights else np.zeros((0, n_lights, LIGHT_FIELDS))),
         view=np.array(views, np.float64).reshape(-1, 3), dist_scale=np.array(scales, np.float64),
-        materials=materials, tex_data=tex_data, tex_info=tex_info, params=params)
+        materials=materials, tex_data=tex_data, tex_info=tex_info, params=render_params(scene))
+
+
+_NO_TANGENTS, _NO_UVS = np.zeros((0, 4)), np.zeros((0, 2))
+
+
+def render_params(scene: Scene) -> np.ndarray:
+    """The render settings the kernels read, (PARAM_FIELDS,) float64 (kernels.py: params)."""
+    rs = scene.render
+    params = np.zeros(PARAM_FIELDS)
+    params[BLINN] = rs.lighting == "blinn-phong"
+    params[LOCAL_VIEWER] = rs.viewer == "local"
+    params[ATT_AMBIENT] = rs.attenuate_ambient
+    params[GLOBAL_AMBIENT:GLOBAL_AMBIENT + 3] = rs.global_ambient
+    params[K.SHADING] = _SHADING[rs.shading]
+    params[K.TWO_SIDED] = rs.two_sided
+    params[K.TANGENT_SPACE] = rs.space == "tangent"
+    params[K.PROVOKING] = rs.flat_normal == "provoking"
+    params[K.MISTAKES] = 0
+    params[K.TERMS:K.TERMS + 5] = 1.0
+    params[K.ONLY_LIGHT] = -1
+    return params
 
 
 def _object_mesh(obj, scene: Scene, oi: int) -> Mesh:

@@ -9,7 +9,6 @@ import numpy as np
 
 from ..conventions import HALF, SUBPIXEL
 from .fragments import Fragments
-from .setup import setup_triangles
 
 
 def _edge(ax, ay, bx, by, px, py):
@@ -20,9 +19,12 @@ def _top_left(ax, ay, bx, by):
     return (ay == by and bx > ax) or (by < ay)
 
 
-def rasterize_reference(clip: np.ndarray, faces: np.ndarray, width: int, height: int) -> Fragments:
-    sv, tv, face, clip_index, clip_bary = setup_triangles(
-        np.ascontiguousarray(clip, np.float64), np.ascontiguousarray(faces, np.int64), width, height)
+def rasterize_reference(prep, ws=None) -> Fragments:
+    """Fragments of prep's drawn faces (prepare.Prepared), whole-frame, one triangle at a time."""
+    from ..pipeline import set_up
+    from ..workspace import fresh
+    width, height = prep.width, prep.height
+    sv, tv, face, clip_index, clip_bary = set_up(prep, ws or fresh())[0]
     corner = sv[tv]                   # (T, 3, 4): each triangle's screen vertices
     xy = corner[:, :, :2]             # whole sub-pixels, as float64 (their products need it)
     z, invw = corner[:, :, 2], corner[:, :, 3]
