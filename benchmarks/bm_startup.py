@@ -4,15 +4,19 @@
     python benchmarks/bm_startup.py               # 100k-triangle sphere, 512x512, phong, median of 7
     python benchmarks/bm_startup.py -n 11 --shading gouraud --tris 1m
 
+The goal (the start-up issue): a fresh `shadelab render` of a 100k-triangle mesh at 512x512, with
+the kernels in Numba's cache, in at most GOAL seconds on the 2-core machine; the summary also
+gives the ratio to the moderngl+llvmpipe script.
+
 In a temporary folder: the mesh as a binary PLY with vertex normals, a .toml scene naming it (the same
 camera, point light and material as bm_llvmpipe.py), and gl_first_image.py, a self-contained script that
 loads the same PLY with trimesh, creates an EGL context, compiles the same GLSL program, draws, reads back
-and writes a PNG.  Both are run once untimed first (warm Numba cache, warm page cache), then alternately
-N times each; each run's wall time is measured around subprocess.run.  Both write a PNG, and the two
+and writes a PNG.  Both are run once untimed first (warm Numba cache, warm page cache; with a cold
+cache that first shadelab run compiles the kernels, 20-40 s), then alternately N times each; each run's wall time is measured around subprocess.run.  Both write a PNG, and the two
 PNGs are compared (mean |diff| in 8-bit levels) so they did the same work.
 The shadelab command is the real console-script entry point next to the interpreter (not a pyenv shim);
-it runs this checkout's src/ (put first on the children's PYTHONPATH; --src picks another tree), and the
-command's quick start (shadelab/_startup.py) is also timed switched off (SHADELAB_NO_FAST_START=1).
+it runs this checkout's src/ (put first on the children's PYTHONPATH; --src picks another tree) with
+Numba's cache wherever that tree's kernels keep it (NUMBA_CACHE_DIR, if set, is passed on).
 Then startup_breakdown.py times the phases of a few more fresh processes (imports, each kernel's
 cache load, the frame, the PNG, exit).
 """
@@ -33,6 +37,7 @@ import _common as C  # noqa: E402
 import startup_breakdown  # noqa: E402
 
 SRC = os.path.normpath(os.path.join(HERE, "..", "src"))
+GOAL = 1.0   # seconds: a fresh shadelab render of 100k triangles at 512x512, warm cache
 
 GL_SCRIPT = r'''
 import sys
@@ -171,9 +176,9 @@ def shadelab_command():
     return [found] if found else [sys.executable, "-m", "shadelab"]
 
 
-def run_timed(cmd, cwd, env=None):
+def run_timed(cmd, cwd):
     t = time.perf_counter()
-    r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, env=env)
+    r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True)
     dt = time.perf_counter() - t
     if r.returncode != 0:
         raise SystemExit(f"command failed ({r.returncode}): {' '.join(cmd)}\n{r.stderr.strip()[-2000:]}")
@@ -195,12 +200,10 @@ def main(argv=None) -> int:
     if a.src:
         os.environ["PYTHONPATH"] = os.pathsep.join([os.path.abspath(a.src)] + [
             x for x in os.environ.get("PYTHONPATH", "").split(os.pathsep) if x])
-    os.environ.pop("SHADELAB_NO_FAST_START", None)
     # children may write .pyc files, as every installed package has them (pip byte-compiles at
     # install); with PYTHONDONTWRITEBYTECODE set, a source tree's modules are recompiled from
     # source in every process (~50 ms for shadelab's), which no installed shadelab pays
     os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
-    slow_env = dict(os.environ, SHADELAB_NO_FAST_START="1")
     which = subprocess.run([sys.executable, "-c", "import shadelab; print(shadelab.__file__)"],
                            capture_output=True, text=True).stdout.strip()
 
@@ -229,20 +232,22 @@ def main(argv=None) -> int:
         print(f"#   shadelab: {' '.join(sl_cmd)}   (imports {which})")
         print(f"#   llvmpipe: {' '.join(gl_cmd)}")
         print(f"#   llvmpipe (trimesh loader): {' '.join(gl_cmd_tm)}")
-        # warm: Numba cache, page cache, Mesa shader cache if any
-        for c in [sl_cmd, gl_cmd, gl_cmd_tm] + list(base_cmds.values()):
+        # warm: Numba cache (the first shadelab run compiles the kernels if it is cold), page cache,
+        # Mesa's shader cache if any
+        warm = run_timed(sl_cmd, tmp)
+        if warm > 5:
+            print(f"# the untimed first shadelab run took {warm:.0f} s: it compiled the kernels")
+        for c in [gl_cmd, gl_cmd_tm] + list(base_cmds.values()):
             run_timed(c, tmp)
         GL, GLT = "moderngl+llvmpipe (numpy PLY)", "moderngl+llvmpipe (trimesh PLY)"
-        SLOW = "shadelab render (quick start off)"
-        times = {"shadelab render": [], SLOW: [], GL: [], GLT: []}
+        times = {"shadelab render": [], GL: [], GLT: []}
         times.update({k: [] for k in base_cmds})
         for r in range(a.runs):
-            order = [("shadelab render", sl_cmd, None), (GL, gl_cmd, None), (SLOW, sl_cmd, slow_env),
-                     (GLT, gl_cmd_tm, None)]
+            order = [("shadelab render", sl_cmd), (GL, gl_cmd), (GLT, gl_cmd_tm)]
             if r % 2:
                 order.reverse()
-            for k, c, env in order + [(k, c, None) for k, c in base_cmds.items()]:
-                times[k].append(run_timed(c, tmp, env))
+            for k, c in order + list(base_cmds.items()):
+                times[k].append(run_timed(c, tmp))
 
         # where a fresh shadelab process spends its time (hooked in-process clocks; start and exit from
         # the parent's wall clock)
@@ -265,12 +270,15 @@ def main(argv=None) -> int:
             print()
             print(f"fresh shadelab process, breakdown ({len(parts)} more runs; startup_breakdown.py):")
             print(startup_breakdown.table(parts, loads))
-        sl, slow, gl, glt = (statistics.median(times[k]) for k in ("shadelab render", SLOW, GL, GLT))
+        sl, gl, glt = (statistics.median(times[k]) for k in ("shadelab render", GL, GLT))
         sl_min, gl_min = min(times["shadelab render"]), min(times[GL])
+        goal = f"goal <= {GOAL:.1f} s: {'met' if sl <= GOAL else 'NOT met'}"
+        if (a.tris, a.size) != ("100k", 512):
+            goal += " (the goal is for --tris 100k --size 512)"
         print()
-        print(f"SUMMARY: time to first image, shadelab / moderngl+llvmpipe = {sl:.3f} s / {gl:.3f} s = "
-              f"{sl / gl:.2f}x (numpy PLY reader; minima {sl_min:.3f} / {gl_min:.3f} = {sl_min / gl_min:.2f}x); "
-              f"{sl:.3f} s / {glt:.3f} s = {sl / glt:.2f}x (trimesh loader); quick start off: {slow:.3f} s; "
+        print(f"SUMMARY: time to first image, shadelab render {sl:.3f} s (min {sl_min:.3f}; {goal}); "
+              f"shadelab / moderngl+llvmpipe = {sl:.3f} / {gl:.3f} = {sl / gl:.2f}x (numpy PLY reader; minima "
+              f"{sl_min / gl_min:.2f}x), {sl:.3f} / {glt:.3f} = {sl / glt:.2f}x (trimesh loader); "
               f"images: mean |diff| {np.abs(a8 - b8).mean():.3f} levels (max {np.abs(a8 - b8).max()})")
     finally:
         if a.keep:

@@ -4,14 +4,15 @@
     python benchmarks/startup_breakdown.py SCENE [-o OUT.png] [-n RUNS] [-- extra CLI args]
 
 Each run is a fresh child process that runs the real command line (shadelab.cli.main, then a
-fast exit like the console script) with timing hooks: the first import of numpy, numba,
-Pillow and shadelab's own modules, Scene.load, the mesh file, each Numba kernel's cache load
-(Dispatcher.compile; the first also pays Numba's one-time set-up), the frame itself, the
-PNG's pixel conversion, encode and write.  Interpreter start (to the child's first line) and
+fast exit like the console script, shadelab.cli.entry) with timing hooks: the first import of
+numpy, numba, Pillow and shadelab's own modules, Scene.load, the mesh file, ensure_compiled's own
+work (the kernels' signatures), each Numba kernel's cache load (Dispatcher.compile; the first also
+pays Numba's one-time set-up), the frame itself, the PNG's pixel conversion, encode and write.  Interpreter start (to the child's first line) and
 exit (after its last) are taken from the parent's wall clock.  Times are exclusive (a hooked
 phase nested in another is subtracted from it); "other" is whatever no hook covered.
 The table gives the median and the minimum over the runs.  Child processes inherit this
-process's environment (set PYTHONPATH to time a source tree).
+process's environment (set PYTHONPATH to time a source tree).  The cache should be warm (one
+untimed run first, which compiles the kernels if it is not): a cache miss is timed as a "load".
 """
 from __future__ import annotations
 
@@ -121,14 +122,13 @@ patch_later("numba.core.dispatcher", _dispatcher)
 patch_later("shadelab.scene", lambda m: wrap(m.Scene, "load", "Scene.load (scene file)"))
 patch_later("shadelab.io.meshes", lambda m: wrap(m, "_load_uncached", "mesh file"))
 patch_later("shadelab.pipeline", lambda m: wrap(m, "render", "frame (kernels running, Python glue)"))
+patch_later("shadelab.compile", lambda m: wrap(m, "ensure_compiled", "ensure_compiled (signatures)"))
 patch_later("shadelab.conventions", lambda m: wrap(m, "to_png_bytes", "to 8-bit pixels"))
 patch_later("shadelab.io.images", lambda m: wrap(m, "write_png", "PNG encode + write"))
-patch_later("shadelab._startup", lambda m: wrap(m, "fast_cache_loads", "fast-start set-up (_startup.py)"))
 
 args = json.loads(sys.argv[1])
 T1 = _clock()
 import shadelab.cli as cli
-cli._fast_start = not os.environ.get("SHADELAB_NO_FAST_START")   # as cli.entry() does
 code = cli.main(args)
 T2 = _clock()
 total = T2 - T0
@@ -142,7 +142,7 @@ os._exit(code)
 '''
 
 ORDER = ["interpreter start (to first line)", "import numpy", "import numba", "import Pillow (PIL.Image)",
-         "import shadelab (own modules)", "fast-start set-up (_startup.py)", "Scene.load (scene file)", "mesh file",
+         "import shadelab (own modules)", "Scene.load (scene file)", "mesh file", "ensure_compiled (signatures)",
          "first kernel load (+ Numba set-up)", "other kernel loads", "frame (kernels running, Python glue)",
          "to 8-bit pixels", "PNG encode + write", "other (Python glue, argparse, imports not listed)",
          "process exit (after last line)"]
