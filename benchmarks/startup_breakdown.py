@@ -105,6 +105,7 @@ class _Finder(importlib.abc.MetaPathFinder):
 sys.meta_path.insert(0, _Finder())
 
 loads = []
+compiled = []       # kernels that were compiled, not loaded (a cold or stale cache)
 
 
 def _dispatcher(m):
@@ -113,8 +114,12 @@ def _dispatcher(m):
     def compile(self, sig):
         first = not loads
         loads.append(self.py_func.__name__)
+        misses = sum(self.stats.cache_misses.values())
         with _Timed("first kernel load (+ Numba set-up)" if first else "other kernel loads"):
-            return fn(self, sig)
+            result = fn(self, sig)
+        if sum(self.stats.cache_misses.values()) > misses:
+            compiled.append(self.py_func.__name__)
+        return result
     m.Dispatcher.compile = compile
 
 
@@ -136,7 +141,8 @@ out = {}
 for name, dt in events:
     out[name] = out.get(name, 0.0) + dt
 out["other (Python glue, argparse, imports not listed)"] = total - sum(out.values())
-sys.stdout.write(json.dumps({"phases": out, "loads": loads, "code": code, "w0": W0, "w1": time.time()}) + "\n")
+sys.stdout.write(json.dumps({"phases": out, "loads": loads, "compiled": compiled, "code": code, "w0": W0,
+                             "w1": time.time()}) + "\n")
 sys.stdout.flush()
 os._exit(code)
 '''
@@ -164,6 +170,9 @@ def run(cli_args, runs=5, cwd=None, env=None):
         ph = {"interpreter start (to first line)": d["w0"] - w0, **d["phases"],
               "process exit (after last line)": w1 - d["w1"]}
         ph["whole process (wall)"] = w1 - w0
+        if d["compiled"]:
+            raise SystemExit(f"a run compiled {', '.join(d['compiled'])} (the cache was cold or stale: "
+                             "kernels.py changed?); warm it and run again")
         results.append(ph)
         loads = d["loads"]
     return results, loads
@@ -191,7 +200,10 @@ def main(argv=None) -> int:
     p.add_argument("extra", nargs="*", help="more shadelab render arguments (after --)")
     a = p.parse_args(argv)
     cli = ["render", a.scene, "-o", a.output, *a.extra]
-    run(cli, 1)                                  # warm: Numba cache, page cache
+    try:
+        run(cli, 1)                              # warm: Numba cache, page cache
+    except SystemExit:
+        pass                                     # it compiled: the cache is warm now
     results, loads = run(cli, a.runs)
     print(f"fresh `shadelab render {' '.join(cli[1:])}`, {a.runs} runs:")
     print(table(results, loads))
