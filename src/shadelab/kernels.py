@@ -1,13 +1,15 @@
 """The CPU engine: every Numba kernel of shadelab, in one module, top to bottom.
 
-    vertex stage   transform_vertices, prepare_faces   object -> lighting frame and clip space
-    lighting       shade_point                          the contract's equations, once
-    surfaces       surface_terms                        normal maps, tangent space, two-sided
+    vertex stage   transform_vertices, prepare_faces    object -> lighting frame and clip space
+    lighting       shade_points                         the contract's equations, once, for points:
+                                                        normal maps, tangent space, two-sided
     lit points     light_points                         flat: per face; Gouraud: per vertex
-    set-up         setup_triangles                      clip (near/far, guard band), divide, snap
-    binning        bin_triangles                        per-tile lists, in triangle order
+    set-up         snap_vertices, count_slots,          clip (near/far, guard band), divide, snap
+                   emit_triangles
+    binning        count_bins, fill_bins                per-tile lists, in triangle order
+    tile raster    raster_tile                          exact edge functions, top-left rule, depth
+    samples        color_samples                        the one pixel path of each shading mode
     tiles          render_tiles                         raster a tile, then colour its pixels
-    samples        sample_color                         the one pixel path of each shading mode
     resolve        resolve                              clamp each sample, box filter
 
 Why one module: Numba's cache keys a compiled kernel on the source file it is defined in, not on
@@ -15,13 +17,15 @@ the files of the functions and constants it compiles in.  With every kernel, and
 compile in, in this file (it imports nothing from shadelab), editing any of it invalidates the
 cache; tests/test_kernel_cache.py checks both halves of that.
 
-Data travels in a few named tuples of arrays (Geometry, Look, Screen, Bins, Lit, Target): Numba
-types a NamedTuple by its fields, so ``geom.p`` costs nothing in a kernel.  The shading mode, the
+Data travels in a few named tuples of arrays (Geometry, Look, Screen, Bins, Target): Numba
+types a NamedTuple by its fields.  A kernel takes them apart once per call (per tile, per
+chunk): a field read inside a pixel loop would cost a reference count at every pixel, so the
+per-pixel functions take arrays.  The shading mode, the
 lighting model, the classic mistakes and the terms summed into the colour are numbers in
 ``look.params``, not different kernels: one compile covers every combination.
 
 Frames: positions, normals and lights are in the lighting frame (object, world or eye space; for
-space = "tangent", eye space, with tangent space entered per point in surface_terms).  Screen
+space = "tangent", eye space, with tangent space entered per point in shade_points).  Screen
 vertices are in sub-pixels (1/SUBPIXEL pixel), x right, y down, row 0 at the top.
 """
 from __future__ import annotations
@@ -64,8 +68,20 @@ EMISSION_TERM, GLOBAL_TERM, AMBIENT_TERM, DIFFUSE_TERM, SPECULAR_TERM = 0, 1, 2,
 NO_RENORMALIZE, NO_SPECULAR_GUARD, UNCLAMPED_DIFFUSE, REFLECT_SIGN = 1, 2, 4, 8
 UNNORMALIZED_HALF, CLAMP_AFTER_POW, NO_ATTENUATION, VIEWER_AT_ORIGIN, GL_VERTEX_CLAMP = 16, 32, 64, 128, 256
 
-# a lit point's colour parts (LIT_FIELDS): untextured rgb (emission + specular) and textured rgb
-# (global ambient + ambient + diffuse, which a diffuse map's texel multiplies)
+# packed rows of the vertices (vtx, VTX_FIELDS float64) and of the faces (fc, FC_FIELDS int64)
+VP, VN, VT, VW, VUV = 0, 3, 6, 9, 10   # position xyz, unit normal xyz, unit tangent xyz, handedness w, uv
+VTX_FIELDS = 12
+I0, I1, I2, FOBJ, FMAT, FFRONT = 0, 1, 2, 3, 4, 5   # vertex rows, object, material row, 1 = front
+FC_FIELDS = 6
+# objs (O, OBJ_FIELDS float64): per object, the viewer in its lighting frame (the eye for a local
+# viewer, else the unit v) and the scale from frame lengths to world lengths (attenuation)
+OV, OSCALE = 0, 3
+OBJ_FIELDS = 4
+
+# lit (N, sides, LIT_FIELDS): the colours lit before the pixels, per face for flat (the texel
+# applied) or per vertex for Gouraud, side 1 the back of two-sided lighting; each the untextured rgb
+# (emission + specular) and the textured rgb (global ambient + ambient + diffuse, which a diffuse
+# map's texel multiplies).  Phong: no rows.
 LIT_FIELDS = 6
 
 MAX_PIECES = 7         # a triangle clipped by 6 planes has at most 9 vertices: 7 fan triangles
@@ -76,6 +92,12 @@ _MAX_INT_EXPONENT = 4096   # whole exponents up to this are raised by repeated s
 #: every kernel and helper: cached on disk; no Python error checks on division (NumPy's rules);
 #: the GIL released, so that Python threads run the parallel ones side by side (threads.py)
 kernel = njit(cache=True, error_model="numpy", nogil=True)
+inlined = njit(cache=True, error_model="numpy", nogil=True, inline="always")
+# No function is inlined at Numba's level (inline="always"): an inlined function's array arguments
+# become variables of its caller, reference-counted at every call (two atomic operations and a call
+# per array, at every pixel); a plain function borrows them, and LLVM still inlines the small ones.
+# For the same reason the per-pixel and per-point functions take arrays, not the structures: a
+# structure's field read there would be counted too.
 
 
 # ------------------------------------------------------------------------------------------------
@@ -84,33 +106,26 @@ kernel = njit(cache=True, error_model="numpy", nogil=True)
 class Geometry(NamedTuple):
     """Every object's vertices and faces, concatenated, in the lighting frame.
 
-    p, n (V, 3) float64: positions and unit normals; tan (V, 4): unit tangent xyz and handedness w
-    ((0, 0, 0, 1) without tangents); uv (V, 2); vert_obj, vert_mat (V,) int32: object, material row.
-    faces (F, 3) int64 rows of the vertex arrays; face_obj, face_mat (F,) int32; face_front (F,)
-    bool: counter-clockwise as seen by the camera ((0,) when nothing reads it: no culling, one-sided).
+    vtx (V, VTX_FIELDS) float64: per vertex its position, unit normal, unit tangent and handedness
+    w ((0, 0, 0, 1) without tangents) and uv (columns VP, VN, VT, VW, VUV); vert_obj, vert_mat (V,)
+    int32: its object and material row.  fc (F, FC_FIELDS) int64: per face its three rows of vtx,
+    its object and material row, and FFRONT 1 when it is counter-clockwise as seen by the camera
+    (computed only when culling or two-sided lighting asks; else 1).
     """
-    p: np.ndarray
-    n: np.ndarray
-    tan: np.ndarray
-    uv: np.ndarray
+    vtx: np.ndarray
     vert_obj: np.ndarray
     vert_mat: np.ndarray
-    faces: np.ndarray
-    face_obj: np.ndarray
-    face_mat: np.ndarray
-    face_front: np.ndarray
+    fc: np.ndarray
 
 
 class Look(NamedTuple):
     """What lights the surfaces.  materials (M, MAT_FIELDS); lights (O, L, LIGHT_FIELDS): the lights
-    in each object's lighting frame; views (O, 3): the eye (local viewer) or the unit v (infinite) in
-    that frame; dist_scale (O,): frame length -> world length (attenuation uses world distances);
+    in each object's lighting frame; objs (O, OBJ_FIELDS): each object's viewer and distance scale;
     params (PARAM_FIELDS,); tex_data (N, 3) float32 texels of every map, row-major from the top row;
     tex_info (K, 3) int64 [offset, width, height] per map."""
     materials: np.ndarray
     lights: np.ndarray
-    views: np.ndarray
-    dist_scale: np.ndarray
+    objs: np.ndarray
     params: np.ndarray
     tex_data: np.ndarray
     tex_info: np.ndarray
@@ -140,14 +155,6 @@ class Bins(NamedTuple):
     tiles_x: int
     tiles_y: int
     order: np.ndarray
-
-
-class Lit(NamedTuple):
-    """Colours lit before the pixels (LIT_FIELDS columns): per face for flat (the texel already
-    applied), per vertex for Gouraud; back: the back side's (two-sided), else the same array.
-    Phong: arrays of no rows."""
-    front: np.ndarray
-    back: np.ndarray
 
 
 class Target(NamedTuple):
@@ -229,14 +236,14 @@ def transform_vertices(src, matrices, obj, offset, out, share):
 
     src: (positions, normals (V, 3) object space, tangents (V, 4) or (0, 4), uvs (V, 2) or (0, 2),
     vmat (V,) or (1,) material rows); matrices (4, 4, 4): clip_from_object, frame_from_object,
-    normals_to_frame (the inverse transpose, 3x3 in the corner), view_from_object.  Writes clip
-    (., 4), geom.p, n, tan, uv, vert_obj, vert_mat, and view_p (., 3) view-space positions unless
-    it has no rows; out = (clip, geom, view_p).  share: see claim.
+    normals_to_frame (the inverse transpose, 3x3 in the corner), view_from_object.  out = (clip
+    (., 4), geom, view_p (., 3) view-space positions, or no rows).  share: see claim.
     """
     clip, geom, view_p = out
+    vtx, vert_obj, vert_mat = geom.vtx, geom.vert_obj, geom.vert_mat
     positions, normals, tangents, uvs, vmat = src
     cm, fm, nm, vm = matrices[0], matrices[1], matrices[2], matrices[3]
-    has_t, has_uv = tangents.shape[0] > 0, uvs.shape[0] > 0
+    has_t, has_uv, has_view = tangents.shape[0] > 0, uvs.shape[0] > 0, view_p.shape[0] > 0
     lo, hi = claim_range(share, positions.shape[0], CHUNK)
     while lo < hi:
         for i in range(lo, hi):
@@ -244,53 +251,54 @@ def transform_vertices(src, matrices, obj, offset, out, share):
             o = offset + i
             for r in range(4):
                 clip[o, r] = cm[r, 0] * x + cm[r, 1] * y + cm[r, 2] * z + cm[r, 3]
-            geom.p[o, 0], geom.p[o, 1], geom.p[o, 2] = _affine(fm, x, y, z)
-            if view_p.shape[0] > 0:
+            vtx[o, VP], vtx[o, VP + 1], vtx[o, VP + 2] = _affine(fm, x, y, z)
+            if has_view:
                 view_p[o, 0], view_p[o, 1], view_p[o, 2] = _affine(vm, x, y, z)
-            geom.n[o, 0], geom.n[o, 1], geom.n[o, 2] = _linear_unit(nm, normals[i, 0], normals[i, 1], normals[i, 2])
+            vtx[o, VN], vtx[o, VN + 1], vtx[o, VN + 2] = _linear_unit(nm, normals[i, 0], normals[i, 1], normals[i, 2])
             if has_t:
-                geom.tan[o, 0], geom.tan[o, 1], geom.tan[o, 2] = _linear_unit(fm, tangents[i, 0], tangents[i, 1],
-                                                                              tangents[i, 2])
-                geom.tan[o, 3] = tangents[i, 3]
+                vtx[o, VT], vtx[o, VT + 1], vtx[o, VT + 2] = _linear_unit(fm, tangents[i, 0], tangents[i, 1],
+                                                                          tangents[i, 2])
+                vtx[o, VW] = tangents[i, 3]
             else:
-                geom.tan[o, 0], geom.tan[o, 1], geom.tan[o, 2], geom.tan[o, 3] = 0.0, 0.0, 0.0, 1.0
-            geom.uv[o, 0], geom.uv[o, 1] = (uvs[i, 0], uvs[i, 1]) if has_uv else (0.0, 0.0)
-            geom.vert_obj[o] = obj
-            geom.vert_mat[o] = vmat[0] if vmat.shape[0] == 1 else vmat[i]
+                vtx[o, VT], vtx[o, VT + 1], vtx[o, VT + 2], vtx[o, VW] = 0.0, 0.0, 0.0, 1.0
+            vtx[o, VUV], vtx[o, VUV + 1] = (uvs[i, 0], uvs[i, 1]) if has_uv else (0.0, 0.0)
+            vert_obj[o] = obj
+            vert_mat[o] = vmat[0] if vmat.shape[0] == 1 else vmat[i]
         lo, hi = claim_range(share, positions.shape[0], CHUNK)
 
 
 @kernel
-def prepare_faces(faces, fmat, obj, offsets, facing, geom, share):
-    """One object's faces into geom at rows f_offset + f (offsets = (v_offset, f_offset)): faces +
-    v_offset, face_obj, face_mat (fmat (F,), or (1,): one row for all), and face_front when it has
-    rows: counter-clockwise as seen by the camera, from the view-space positions view_p (.., 3).
-    In view space the camera sits at the origin (perspective) or looks along -Z (orthographic):
-    front when ((p1 - p0) x (p2 - p0)) . (eye - p0) > 0.  facing = (perspective, view_p)."""
-    perspective, view_p = facing
+def prepare_faces(faces, fmat, obj, offsets, facing, fc, share):
+    """One object's faces into fc at rows f_offset + f (offsets = (v_offset, f_offset)): faces +
+    v_offset, the object, the material row (fmat (F,), or (1,): one row for all) and FFRONT.
+    facing = (test, perspective, view_p (., 3) view-space positions): with test, FFRONT is 1 when
+    the face is counter-clockwise as seen by the camera, which sits at the origin (perspective) or
+    looks along -Z (orthographic): ((p1 - p0) x (p2 - p0)) . (eye - p0) > 0; else 1."""
+    test, perspective, view_p = facing
     v_offset, f_offset = offsets
-    facing = geom.face_front.shape[0] > 0
     lo, hi = claim_range(share, faces.shape[0], CHUNK)
     while lo < hi:
         for f in range(lo, hi):
             i0, i1, i2 = faces[f, 0] + v_offset, faces[f, 1] + v_offset, faces[f, 2] + v_offset
             o = f_offset + f
-            geom.faces[o, 0], geom.faces[o, 1], geom.faces[o, 2] = i0, i1, i2
-            geom.face_obj[o] = obj
-            geom.face_mat[o] = fmat[0] if fmat.shape[0] == 1 else fmat[f]
-            if facing:
+            fc[o, I0], fc[o, I1], fc[o, I2] = i0, i1, i2
+            fc[o, FOBJ] = obj
+            fc[o, FMAT] = fmat[0] if fmat.shape[0] == 1 else fmat[f]
+            front = True
+            if test:
                 ax, ay, az = view_p[i0, 0], view_p[i0, 1], view_p[i0, 2]
                 e1x, e1y, e1z = view_p[i1, 0] - ax, view_p[i1, 1] - ay, view_p[i1, 2] - az
                 e2x, e2y, e2z = view_p[i2, 0] - ax, view_p[i2, 1] - ay, view_p[i2, 2] - az
                 nx, ny, nz = e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
-                geom.face_front[o] = (-(nx * ax + ny * ay + nz * az) > 0.0) if perspective else (nz > 0.0)
+                front = (-(nx * ax + ny * ay + nz * az) > 0.0) if perspective else (nz > 0.0)
+            fc[o, FFRONT] = 1 if front else 0
         lo, hi = claim_range(share, faces.shape[0], CHUNK)
 
 
 # ------------------------------------------------------------------------------------------------
 # Lighting: the contract's equations ("Lighting, exactly"), written once
 # ------------------------------------------------------------------------------------------------
-@kernel
+@inlined
 def normalize3(x, y, z):
     """(x, y, z) / |(x, y, z)|; the zero vector stays zero."""
     n = math.sqrt(x * x + y * y + z * z)
@@ -300,12 +308,12 @@ def normalize3(x, y, z):
     return 0.0, 0.0, 0.0
 
 
-@kernel
+@inlined
 def dot3(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-@kernel
+@inlined
 def power(x, alpha):
     """x ** alpha for x >= 0 with 0 ** 0 = 1; by repeated squaring for small whole exponents."""
     if alpha == 0.0:
@@ -324,7 +332,7 @@ def power(x, alpha):
     return x ** alpha
 
 
-@kernel
+@inlined
 def signed_power(x, alpha):
     """The mistake clamp-after-pow: x ** alpha for any x, the real power where one exists (a whole
     exponent keeps or flips the sign), 0 where none does."""
@@ -336,29 +344,30 @@ def signed_power(x, alpha):
     return -p if int(alpha) % 2 == 1 else p
 
 
-@kernel
-def incident(light, p, dist_scale, mistakes):
-    """Light arriving at p: (l unit towards the light, A = 1 / (a + b d + c d^2), spot factor).
-    d is in world units: dist_scale turns the frame's lengths into world lengths."""
-    if light[TYPE] == DIRECTIONAL:
-        return (-light[DIR], -light[DIR + 1], -light[DIR + 2]), 1.0, 1.0
-    dx, dy, dz = light[POS] - p[0], light[POS + 1] - p[1], light[POS + 2] - p[2]
+@inlined
+def incident(kind, pos, dirn, falloff, p, dist_scale, mistakes):
+    """Light arriving at p from a light of type `kind` at pos, travelling along the unit dirn,
+    falloff = (a, b, c, cos_cutoff, spot_exponent): (l unit towards the light, A = 1 / (a + b d +
+    c d^2), spot factor).  d is in world units: dist_scale turns the frame's lengths into world's."""
+    if kind == DIRECTIONAL:
+        return (-dirn[0], -dirn[1], -dirn[2]), 1.0, 1.0
+    dx, dy, dz = pos[0] - p[0], pos[1] - p[1], pos[2] - p[2]
     d = math.sqrt(dx * dx + dy * dy + dz * dz)
     inv = 1.0 / d if d > 0.0 else 0.0
     l = (dx * inv, dy * inv, dz * inv)
-    a, b, c = light[ATT], light[ATT + 1], light[ATT + 2]
+    a, b, c, cos_cutoff, exponent = falloff
     att = 1.0
     if not (mistakes & NO_ATTENUATION) and not (a == 1.0 and b == 0.0 and c == 0.0):
         dw = d * dist_scale
         att = 1.0 / (a + b * dw + c * dw * dw)
     s = 1.0
-    if light[TYPE] == SPOT:
-        dot_sl = -(l[0] * light[DIR] + l[1] * light[DIR + 1] + l[2] * light[DIR + 2])
-        s = 0.0 if dot_sl < light[COS_CUTOFF] else power(max(dot_sl, 0.0), light[SPOT_EXP])
+    if kind == SPOT:
+        dot_sl = -(l[0] * dirn[0] + l[1] * dirn[1] + l[2] * dirn[2])
+        s = 0.0 if dot_sl < cos_cutoff else power(max(dot_sl, 0.0), exponent)
     return l, att, s
 
 
-@kernel
+@inlined
 def specular_factor(n, l, v, dot_nl, alpha, blinn, mistakes):
     """S: max(r.v, 0) ** alpha (Phong, r = 2 (n.l) n - l) or max(n.h, 0) ** alpha (Blinn-Phong,
     h = normalize(l + v)); 0 where n.l <= 0."""
@@ -380,82 +389,18 @@ def specular_factor(n, l, v, dot_nl, alpha, blinn, mistakes):
     return power(max(base, 0.0), alpha)
 
 
-@kernel
-def view_vector(p, view, local, mistakes):
-    """v: towards the eye at ``view`` (local viewer) or the constant unit ``view`` (infinite)."""
-    if local and mistakes & VIEWER_AT_ORIGIN:
-        return normalize3(-p[0], -p[1], -p[2])
-    if local:
-        return normalize3(view[0] - p[0], view[1] - p[1], view[2] - p[2])
-    return view[0], view[1], view[2]
-
-
-@kernel
-def shade_point(p, n, view, lights, mat, params, dist_scale):
-    """The whole local illumination model at point p with unit normal n (3-tuples), lights (L,
-    LIGHT_FIELDS) and view in the same frame as p and n.
-
-    Returns the contract's terms, each rgb: (emission, k_a * global_ambient, sum of ambient_i,
-    sum of diffuse_i, sum of specular_i), as one 15-tuple; params[ONLY_LIGHT] >= 0 sums one light.
-    """
-    mistakes = int(params[MISTAKES])
-    v = view_vector(p, view, params[LOCAL_VIEWER] != 0.0, mistakes)
-    blinn = params[BLINN] != 0.0
-    att_amb = params[ATT_AMBIENT] != 0.0
-    only = int(params[ONLY_LIGHT])
-    alpha = mat[SHININESS]
-    ar = ag = ab = dr = dg = db = sr = sg = sb = 0.0
-    for i in range(lights.shape[0]):
-        if only >= 0 and i != only:
-            continue
-        lt = lights[i]
-        l, att, s = incident(lt, p, dist_scale, mistakes)
-        dot_nl = dot3(n, l)
-        fa = att * s if att_amb else 1.0
-        fd = att * s * (dot_nl if mistakes & UNCLAMPED_DIFFUSE else max(dot_nl, 0.0))
-        fs = att * s * specular_factor(n, l, v, dot_nl, alpha, blinn, mistakes)
-        ar += lt[AMB] * fa
-        ag += lt[AMB + 1] * fa
-        ab += lt[AMB + 2] * fa
-        dr += lt[DIF] * fd
-        dg += lt[DIF + 1] * fd
-        db += lt[DIF + 2] * fd
-        sr += lt[SPE] * fs
-        sg += lt[SPE + 1] * fs
-        sb += lt[SPE + 2] * fs
-    return (mat[KE], mat[KE + 1], mat[KE + 2], mat[KA] * params[GLOBAL_AMBIENT],
-            mat[KA + 1] * params[GLOBAL_AMBIENT + 1], mat[KA + 2] * params[GLOBAL_AMBIENT + 2],
-            mat[KA] * ar, mat[KA + 1] * ag, mat[KA + 2] * ab,
-            mat[KD] * dr, mat[KD + 1] * dg, mat[KD + 2] * db,
-            mat[KS] * sr, mat[KS + 1] * sg, mat[KS + 2] * sb)
-
-
-@kernel
-def lit_parts(terms, params):
-    """shade_point's terms -> (untextured rgb, textured rgb) weighted by params[TERMS:]: the colour
-    is untextured + t * textured, t the diffuse map's texel (1 without one)."""
-    we, wg, wa = params[TERMS + EMISSION_TERM], params[TERMS + GLOBAL_TERM], params[TERMS + AMBIENT_TERM]
-    wd, ws = params[TERMS + DIFFUSE_TERM], params[TERMS + SPECULAR_TERM]
-    return (we * terms[0] + ws * terms[12], we * terms[1] + ws * terms[13], we * terms[2] + ws * terms[14],
-            wg * terms[3] + wa * terms[6] + wd * terms[9], wg * terms[4] + wa * terms[7] + wd * terms[10],
-            wg * terms[5] + wa * terms[8] + wd * terms[11])
-
-
-# ------------------------------------------------------------------------------------------------
-# Surfaces: textures, tangent frames, normal maps, tangent-space lighting
-# ------------------------------------------------------------------------------------------------
-@kernel
-def sample_texture(look, tid, u, v):
-    """Map tid at (u, v), bilinear between the four nearest texel centres, wrapping both ways;
-    texel (i, j) (row 0 = the image's top row) is centred at ((i + 0.5) / W, 1 - (j + 0.5) / H)."""
-    off, w, h = look.tex_info[tid, 0], look.tex_info[tid, 1], look.tex_info[tid, 2]
+@inlined
+def sample_texture(t, info, tid, u, v):
+    """Map tid at (u, v), bilinear between the four nearest texel centres, wrapping both ways; t,
+    info: Look.tex_data, tex_info.  Texel (i, j) (row 0 = the image's top row) is centred at
+    ((i + 0.5) / W, 1 - (j + 0.5) / H)."""
+    off, w, h = info[tid, 0], info[tid, 1], info[tid, 2]
     x = u * w - 0.5
     y = (1.0 - v) * h - 0.5
     fx, fy = math.floor(x), math.floor(y)
     ax, ay = x - fx, y - fy
     i0, j0 = int(fx) % w, int(fy) % h
     i1, j1 = (i0 + 1) % w, (j0 + 1) % h
-    t = look.tex_data
     k00, k01, k10, k11 = off + j0 * w + i0, off + j0 * w + i1, off + j1 * w + i0, off + j1 * w + i1
     w00, w01, w10, w11 = (1.0 - ax) * (1.0 - ay), ax * (1.0 - ay), (1.0 - ax) * ay, ax * ay
     return (w00 * t[k00, 0] + w01 * t[k01, 0] + w10 * t[k10, 0] + w11 * t[k11, 0],
@@ -463,16 +408,17 @@ def sample_texture(look, tid, u, v):
             w00 * t[k00, 2] + w01 * t[k01, 2] + w10 * t[k10, 2] + w11 * t[k11, 2])
 
 
-@kernel
-def texel_factor(look, mat, u, v):
-    """The diffuse map's t at (u, v) (1, 1, 1 without one)."""
-    tid = int(mat[DIFFUSE_MAP])
+@inlined
+def texel_factor(mats, mat, tex, u, v):
+    """Material row mat's diffuse map's factor at (u, v) (1, 1, 1 without one); tex = (tex_data,
+    tex_info)."""
+    tid = int(mats[mat, DIFFUSE_MAP])
     if tid < 0:
         return 1.0, 1.0, 1.0
-    return sample_texture(look, tid, u, v)
+    return sample_texture(tex[0], tex[1], tid, u, v)
 
 
-@kernel
+@inlined
 def tangent_frame(n, t, w):
     """Orthonormal (T, B, N) from a normal and a tangent: N = normalize(n), T re-orthogonalized
     against N, B = w (N x T).  ok False where T vanishes (any perpendicular T is used then)."""
@@ -492,125 +438,194 @@ def tangent_frame(n, t, w):
     return (tx, ty, tz), b, (nx, ny, nz), ok
 
 
-@kernel
-def _to_frame(tf, bf, nf, x, y, z):
-    """(x, y, z) in the basis T, B, N: rows of the rotation into tangent space."""
+@inlined
+def to_frame(tbn, x, y, z):
+    """(x, y, z) in the basis tbn = (T, B, N): the rotation into tangent space."""
+    tf, bf, nf = tbn
     return (tf[0] * x + tf[1] * y + tf[2] * z, bf[0] * x + bf[1] * y + bf[2] * z,
             nf[0] * x + nf[1] * y + nf[2] * z)
 
 
+# points lit together (shade_points), a row each (POINT_FIELDS float64): position, normal (any
+# length), tangent xyz and handedness w, uv, object, material row, 1 = lit from behind (two-sided)
+PP, PN, PT, PW, PUV, POBJ, PMAT, PBACK = 0, 3, 6, 9, 10, 12, 13, 14
+POINT_FIELDS = 15
+BATCH = 256            # points per shade_points call from the pixel loops
+
+
 @kernel
-def surface_terms(pt, obj, mat, back, look, scratch):
-    """Light a surface point: pt = (p, n, tangent xyz, w, uv), in the lighting frame (eye space
-    when tangent space), n not necessarily unit; back: lit from behind (two-sided), which negates the
-    (perturbed) normal.  scratch (L + 1, LIGHT_FIELDS) work space.  Returns shade_point's terms.
-    A normal map (material NORMAL_MAP >= 0) perturbs n: normalize(n_t.x T + n_t.y B + n_t.z N) with
-    n_t = normalize(2 t - 1); space = "tangent" carries lights and viewer into T, B, N."""
-    p, n, t, w, uv = pt
-    params = look.params
-    tangent_space = params[TANGENT_SPACE] != 0.0
-    nmap = int(mat[NORMAL_MAP])
-    lights, view, dscale = look.lights[obj], look.views[obj], look.dist_scale[obj]
-    if not tangent_space and nmap < 0:
-        nx, ny, nz = n if int(params[MISTAKES]) & NO_RENORMALIZE else normalize3(n[0], n[1], n[2])
-        if back:
-            nx, ny, nz = -nx, -ny, -nz
-        return shade_point(p, (nx, ny, nz), view, lights, mat, params, dscale)
-    tf, bf, nf, t_ok = tangent_frame(n, t, w)
-    q = (0.0, 0.0, 1.0)                                     # the shading normal in tangent space
-    if nmap >= 0 and t_ok:
-        r, g, b = sample_texture(look, nmap, uv[0], uv[1])
-        qq = normalize3(2.0 * r - 1.0, 2.0 * g - 1.0, 2.0 * b - 1.0)
-        if qq[0] != 0.0 or qq[1] != 0.0 or qq[2] != 0.0:
-            q = qq
-    if back:
-        q = (-q[0], -q[1], -q[2])
-    if not tangent_space:
-        s = normalize3(q[0] * tf[0] + q[1] * bf[0] + q[2] * nf[0], q[0] * tf[1] + q[1] * bf[1] + q[2] * nf[1],
-                       q[0] * tf[2] + q[1] * bf[2] + q[2] * nf[2])
-        return shade_point(p, s, view, lights, mat, params, dscale)
-    # tangent space: the point is the origin, the axes T, B, N
-    L = lights.shape[0]
-    for i in range(L):
-        for c in range(LIGHT_FIELDS):
-            scratch[i, c] = lights[i, c]
-        scratch[i, POS], scratch[i, POS + 1], scratch[i, POS + 2] = _to_frame(
-            tf, bf, nf, lights[i, POS] - p[0], lights[i, POS + 1] - p[1], lights[i, POS + 2] - p[2])
-        scratch[i, DIR], scratch[i, DIR + 1], scratch[i, DIR + 2] = _to_frame(
-            tf, bf, nf, lights[i, DIR], lights[i, DIR + 1], lights[i, DIR + 2])
-    vt = scratch[L]
-    if params[LOCAL_VIEWER] != 0.0:
-        vt[0], vt[1], vt[2] = _to_frame(tf, bf, nf, view[0] - p[0], view[1] - p[1], view[2] - p[2])
-    else:
-        vt[0], vt[1], vt[2] = _to_frame(tf, bf, nf, view[0], view[1], view[2])
-    return shade_point((0.0, 0.0, 0.0), q, vt, scratch[:L], mat, params, dscale)
+def shade_points(pts, count, look, out):
+    """The lighting of the contract at the surface points pts[:count] (POINT_FIELDS rows, in each
+    object's lighting frame; eye space for tangent space), written once for every path (per face,
+    per vertex, per pixel).  out[j] (LIT_FIELDS): the untextured and textured parts, the terms
+    weighted by params[TERMS:] (kernels' params; ONLY_LIGHT >= 0 sums that light alone).
+
+    Per point: the shading normal is n renormalized (not with the mistake no-renormalize), or the
+    normal map's normalize(n_t.x T + n_t.y B + n_t.z N) with n_t = normalize(2 t - 1); negated
+    when lit from behind.  space = "tangent" carries every light and the viewer into T, B, N and
+    evaluates there.  Per light i, with A = 1 / (a + b d + c d^2) and the spot factor s:
+    ambient_i = k_a L_a (times A s when attenuate_ambient), diffuse_i = A s k_d L_d max(n.l, 0),
+    specular_i = A s k_s L_s S (specular_factor).  The colour is emission + k_a global_ambient +
+    the sum of the three terms over the lights."""
+    mats, lt, objs, params, tex, info = look
+    mistakes = int(params[MISTAKES])
+    local, blinn = params[LOCAL_VIEWER] != 0.0, params[BLINN] != 0.0
+    att_amb, tangent_space = params[ATT_AMBIENT] != 0.0, params[TANGENT_SPACE] != 0.0
+    only = int(params[ONLY_LIGHT])
+    we, wg, wa = params[TERMS + EMISSION_TERM], params[TERMS + GLOBAL_TERM], params[TERMS + AMBIENT_TERM]
+    wd, ws = params[TERMS + DIFFUSE_TERM], params[TERMS + SPECULAR_TERM]
+    for j in range(count):
+        obj, mat, back = int(pts[j, POBJ]), int(pts[j, PMAT]), pts[j, PBACK] != 0.0
+        p = (pts[j, PP], pts[j, PP + 1], pts[j, PP + 2])
+        n = (pts[j, PN], pts[j, PN + 1], pts[j, PN + 2])
+        eye = (objs[obj, OV], objs[obj, OV + 1], objs[obj, OV + 2])
+        dscale = objs[obj, OSCALE]
+        nmap = int(mats[mat, NORMAL_MAP])
+        # the shading normal s, in the frame the lights are evaluated in
+        rotate = False
+        tbn = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+        if not tangent_space and nmap < 0:
+            s = n if mistakes & NO_RENORMALIZE else normalize3(n[0], n[1], n[2])
+            if back:
+                s = (-s[0], -s[1], -s[2])
+        else:
+            tf, bf, nf, t_ok = tangent_frame(n, (pts[j, PT], pts[j, PT + 1], pts[j, PT + 2]), pts[j, PW])
+            q = (0.0, 0.0, 1.0)
+            if nmap >= 0 and t_ok:
+                r, g, b = sample_texture(tex, info, nmap, pts[j, PUV], pts[j, PUV + 1])
+                qq = normalize3(2.0 * r - 1.0, 2.0 * g - 1.0, 2.0 * b - 1.0)
+                if qq[0] != 0.0 or qq[1] != 0.0 or qq[2] != 0.0:
+                    q = qq
+            if back:
+                q = (-q[0], -q[1], -q[2])
+            if tangent_space:                   # the point is the origin, the axes T, B, N
+                s, rotate, tbn = q, True, (tf, bf, nf)
+            else:
+                s = normalize3(q[0] * tf[0] + q[1] * bf[0] + q[2] * nf[0], q[0] * tf[1] + q[1] * bf[1] + q[2] * nf[1],
+                               q[0] * tf[2] + q[1] * bf[2] + q[2] * nf[2])
+        # v: towards the eye (local viewer; the mistake viewer-at-origin: towards the frame's
+        # origin) or the constant unit v (infinite)
+        if local:
+            ex, ey, ez = (0.0, 0.0, 0.0) if mistakes & VIEWER_AT_ORIGIN else eye
+            v = (ex - p[0], ey - p[1], ez - p[2])
+            if rotate:
+                v = to_frame(tbn, v[0], v[1], v[2])
+            v = normalize3(v[0], v[1], v[2])
+        else:
+            v = to_frame(tbn, eye[0], eye[1], eye[2]) if rotate else eye
+        at = (0.0, 0.0, 0.0) if rotate else p
+        alpha = mats[mat, SHININESS]
+        ar = ag = ab = dr = dg = db = sr = sg = sb = 0.0
+        for i in range(lt.shape[1]):
+            if only >= 0 and i != only:
+                continue
+            pos = (lt[obj, i, POS], lt[obj, i, POS + 1], lt[obj, i, POS + 2])
+            dirn = (lt[obj, i, DIR], lt[obj, i, DIR + 1], lt[obj, i, DIR + 2])
+            if rotate:
+                pos = to_frame(tbn, pos[0] - p[0], pos[1] - p[1], pos[2] - p[2])
+                dirn = to_frame(tbn, dirn[0], dirn[1], dirn[2])
+            l, att, sp = incident(lt[obj, i, TYPE], pos, dirn, (lt[obj, i, ATT], lt[obj, i, ATT + 1],
+                                  lt[obj, i, ATT + 2], lt[obj, i, COS_CUTOFF], lt[obj, i, SPOT_EXP]), at, dscale,
+                                  mistakes)
+            dot_nl = s[0] * l[0] + s[1] * l[1] + s[2] * l[2]
+            fa = att * sp if att_amb else 1.0
+            fd = att * sp * (dot_nl if mistakes & UNCLAMPED_DIFFUSE else max(dot_nl, 0.0))
+            fs = att * sp * specular_factor(s, l, v, dot_nl, alpha, blinn, mistakes)
+            ar += lt[obj, i, AMB] * fa
+            ag += lt[obj, i, AMB + 1] * fa
+            ab += lt[obj, i, AMB + 2] * fa
+            dr += lt[obj, i, DIF] * fd
+            dg += lt[obj, i, DIF + 1] * fd
+            db += lt[obj, i, DIF + 2] * fd
+            sr += lt[obj, i, SPE] * fs
+            sg += lt[obj, i, SPE + 1] * fs
+            sb += lt[obj, i, SPE + 2] * fs
+        # untextured: emission + specular; textured: global ambient + ambient + diffuse
+        out[j, 0] = we * mats[mat, KE] + ws * mats[mat, KS] * sr
+        out[j, 1] = we * mats[mat, KE + 1] + ws * mats[mat, KS + 1] * sg
+        out[j, 2] = we * mats[mat, KE + 2] + ws * mats[mat, KS + 2] * sb
+        out[j, 3] = (wg * mats[mat, KA] * params[GLOBAL_AMBIENT] + wa * mats[mat, KA] * ar
+                     + wd * mats[mat, KD] * dr)
+        out[j, 4] = (wg * mats[mat, KA + 1] * params[GLOBAL_AMBIENT + 1] + wa * mats[mat, KA + 1] * ag
+                     + wd * mats[mat, KD + 1] * dg)
+        out[j, 5] = (wg * mats[mat, KA + 2] * params[GLOBAL_AMBIENT + 2] + wa * mats[mat, KA + 2] * ab
+                     + wd * mats[mat, KD + 2] * db)
 
 
 # ------------------------------------------------------------------------------------------------
 # Lit points: flat lights each face once, Gouraud each vertex
 # ------------------------------------------------------------------------------------------------
-@kernel
-def face_point(geom, f, provoking):
-    """Where flat shading lights face f: (p, n, tangent, w, uv) of its last vertex (provoking), or
-    its centroid with the unit geometric normal (p1 - p0) x (p2 - p0), the summed tangent, the first
-    vertex's w and the centroid's uv."""
-    i0, i1, i2 = geom.faces[f, 0], geom.faces[f, 1], geom.faces[f, 2]
-    p, tan, uv = geom.p, geom.tan, geom.uv
-    if provoking:
-        return ((p[i2, 0], p[i2, 1], p[i2, 2]), (geom.n[i2, 0], geom.n[i2, 1], geom.n[i2, 2]),
-                (tan[i2, 0], tan[i2, 1], tan[i2, 2]), tan[i2, 3], (uv[i2, 0], uv[i2, 1]))
-    e1 = (p[i1, 0] - p[i0, 0], p[i1, 1] - p[i0, 1], p[i1, 2] - p[i0, 2])
-    e2 = (p[i2, 0] - p[i0, 0], p[i2, 1] - p[i0, 1], p[i2, 2] - p[i0, 2])
-    return (((p[i0, 0] + p[i1, 0] + p[i2, 0]) / 3.0, (p[i0, 1] + p[i1, 1] + p[i2, 1]) / 3.0,
-             (p[i0, 2] + p[i1, 2] + p[i2, 2]) / 3.0),
-            normalize3(e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]),
-            (tan[i0, 0] + tan[i1, 0] + tan[i2, 0], tan[i0, 1] + tan[i1, 1] + tan[i2, 1],
-             tan[i0, 2] + tan[i1, 2] + tan[i2, 2]), tan[i0, 3],
-            ((uv[i0, 0] + uv[i1, 0] + uv[i2, 0]) / 3.0, (uv[i0, 1] + uv[i1, 1] + uv[i2, 1]) / 3.0))
+@inlined
+def put_point(pts, j, geo, attrs):
+    """Row j of pts: geo = (p, n, tangent, w, uv), attrs = (object, material row, back)."""
+    p, n, t, w, uv = geo
+    obj, mat, back = attrs
+    pts[j, PP], pts[j, PP + 1], pts[j, PP + 2] = p
+    pts[j, PN], pts[j, PN + 1], pts[j, PN + 2] = n
+    pts[j, PT], pts[j, PT + 1], pts[j, PT + 2] = t
+    pts[j, PW], pts[j, PUV], pts[j, PUV + 1] = w, uv[0], uv[1]
+    pts[j, POBJ], pts[j, PMAT], pts[j, PBACK] = obj, mat, 1.0 if back else 0.0
 
 
-@kernel
-def vertex_point(geom, i):
+@inlined
+def vertex_point(vtx, i):
     """Vertex i as a surface point (p, n, tangent, w, uv)."""
-    return ((geom.p[i, 0], geom.p[i, 1], geom.p[i, 2]), (geom.n[i, 0], geom.n[i, 1], geom.n[i, 2]),
-            (geom.tan[i, 0], geom.tan[i, 1], geom.tan[i, 2]), geom.tan[i, 3], (geom.uv[i, 0], geom.uv[i, 1]))
+    return ((vtx[i, VP], vtx[i, VP + 1], vtx[i, VP + 2]), (vtx[i, VN], vtx[i, VN + 1], vtx[i, VN + 2]),
+            (vtx[i, VT], vtx[i, VT + 1], vtx[i, VT + 2]), vtx[i, VW], (vtx[i, VUV], vtx[i, VUV + 1]))
+
+
+@inlined
+def face_point(vtx, corners, provoking):
+    """Where flat shading lights the face of vertices `corners`: (p, n, tangent, w, uv) of its last
+    vertex (provoking), or its centroid with the unit geometric normal (p1 - p0) x (p2 - p0), the
+    summed tangent, the first vertex's w and the centroid's uv."""
+    i0, i1, i2 = corners
+    if provoking:
+        return vertex_point(vtx, i2)
+    e1 = (vtx[i1, VP] - vtx[i0, VP], vtx[i1, VP + 1] - vtx[i0, VP + 1], vtx[i1, VP + 2] - vtx[i0, VP + 2])
+    e2 = (vtx[i2, VP] - vtx[i0, VP], vtx[i2, VP + 1] - vtx[i0, VP + 1], vtx[i2, VP + 2] - vtx[i0, VP + 2])
+    p = ((vtx[i0, VP] + vtx[i1, VP] + vtx[i2, VP]) / 3.0, (vtx[i0, VP + 1] + vtx[i1, VP + 1] + vtx[i2, VP + 1]) / 3.0,
+         (vtx[i0, VP + 2] + vtx[i1, VP + 2] + vtx[i2, VP + 2]) / 3.0)
+    t = (vtx[i0, VT] + vtx[i1, VT] + vtx[i2, VT], vtx[i0, VT + 1] + vtx[i1, VT + 1] + vtx[i2, VT + 1],
+         vtx[i0, VT + 2] + vtx[i1, VT + 2] + vtx[i2, VT + 2])
+    uv = ((vtx[i0, VUV] + vtx[i1, VUV] + vtx[i2, VUV]) / 3.0, (vtx[i0, VUV + 1] + vtx[i1, VUV + 1] + vtx[i2, VUV + 1]) / 3.0)
+    n = normalize3(e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0])
+    return p, n, t, vtx[i0, VW], uv
 
 
 @kernel
-def _light_chunk(geom, look, lo, hi, back, out, scratch):
-    """light_points' work for points lo..hi-1."""
-    params = look.params
+def light_points(geom, look, side, lit, share):
+    """lit[:, side] (kernels: lit): flat, every face's colour, the texel at its point applied (a
+    back face of two-sided lighting lit from behind); Gouraud, every vertex's parts, lit from behind
+    for side 1 (the back side of two-sided lighting; the mistake gl-vertex-clamp clamps them)."""
+    vtx, vert_obj, vert_mat, fc = geom
+    mats, params = look.materials, look.params
+    tex = (look.tex_data, look.tex_info)
     per_face = params[SHADING] == FLAT
-    two_sided = params[TWO_SIDED] != 0.0
+    provoking, two_sided = params[PROVOKING] != 0.0, params[TWO_SIDED] != 0.0
     clamp = int(params[MISTAKES]) & GL_VERTEX_CLAMP
-    for i in range(lo, hi):
-        if per_face:
-            pt = face_point(geom, i, params[PROVOKING] != 0.0)
-            obj, mat = geom.face_obj[i], look.materials[geom.face_mat[i]]
-            side = two_sided and not geom.face_front[i]
-        else:
-            pt = vertex_point(geom, i)
-            obj, mat = geom.vert_obj[i], look.materials[geom.vert_mat[i]]
-            side = back
-        ur, ug, ub, xr, xg, xb = lit_parts(surface_terms(pt, obj, mat, side, look, scratch), params)
-        if per_face:                 # the face's texel is known: bake it in
-            tr, tg, tb = texel_factor(look, mat, pt[4][0], pt[4][1])
-            ur, ug, ub, xr, xg, xb = ur + tr * xr, ug + tg * xg, ub + tb * xb, 0.0, 0.0, 0.0
-        elif clamp:                  # the mistake gl-vertex-clamp: OpenGL's per-vertex clamp
-            ur, ug, ub = min(max(ur + xr, 0.0), 1.0), min(max(ug + xg, 0.0), 1.0), min(max(ub + xb, 0.0), 1.0)
-            xr = xg = xb = 0.0
-        out[i, 0], out[i, 1], out[i, 2], out[i, 3], out[i, 4], out[i, 5] = ur, ug, ub, xr, xg, xb
-
-
-@kernel
-def light_points(geom, look, back, out, share):
-    """Flat: every face's colour (F, LIT_FIELDS), texel applied; Gouraud: every vertex's parts
-    (V, LIT_FIELDS), lit from behind when back (the back side of two-sided lighting)."""
-    n = geom.faces.shape[0] if look.params[SHADING] == FLAT else geom.p.shape[0]
-    scratch = np.empty((look.lights.shape[1] + 1, LIGHT_FIELDS))
+    n = fc.shape[0] if per_face else vtx.shape[0]
+    pts, out = np.empty((CHUNK, POINT_FIELDS)), np.empty((CHUNK, LIT_FIELDS))
     lo, hi = claim_range(share, n, CHUNK)
     while lo < hi:
-        _light_chunk(geom, look, lo, hi, back, out, scratch)
+        for i in range(lo, hi):
+            if per_face:
+                geo = face_point(vtx, (fc[i, I0], fc[i, I1], fc[i, I2]), provoking)
+                put_point(pts, i - lo, geo, (fc[i, FOBJ], fc[i, FMAT], two_sided and fc[i, FFRONT] == 0))
+            else:
+                put_point(pts, i - lo, vertex_point(vtx, i), (vert_obj[i], vert_mat[i], side == 1))
+        shade_points(pts, hi - lo, look, out)
+        for i in range(lo, hi):
+            j = i - lo
+            ur, ug, ub, xr, xg, xb = out[j, 0], out[j, 1], out[j, 2], out[j, 3], out[j, 4], out[j, 5]
+            if per_face:                 # the face's texel is known: bake it in
+                tr, tg, tb = texel_factor(mats, int(pts[j, PMAT]), tex, pts[j, PUV], pts[j, PUV + 1])
+                ur, ug, ub, xr, xg, xb = ur + tr * xr, ug + tg * xg, ub + tb * xb, 0.0, 0.0, 0.0
+            elif clamp:                  # the mistake gl-vertex-clamp: OpenGL's per-vertex clamp
+                ur, ug, ub = min(max(ur + xr, 0.0), 1.0), min(max(ug + xg, 0.0), 1.0), min(max(ub + xb, 0.0), 1.0)
+                xr = xg = xb = 0.0
+            lit[i, side, 0], lit[i, side, 1], lit[i, side, 2] = ur, ug, ub
+            lit[i, side, 3], lit[i, side, 4], lit[i, side, 5] = xr, xg, xb
         lo, hi = claim_range(share, n, CHUNK)
 
 
@@ -623,14 +638,14 @@ def _guard(width, height):
     return max(GUARD_PIXELS / (0.5 * width), 1.0), max(GUARD_PIXELS / (0.5 * height), 1.0)
 
 
-@kernel
+@inlined
 def outcode(x, y, z, w, gx, gy):
     """Bits of the planes a clip-space point is outside of: near, far, then the guard band."""
     return ((z < -w) * 1 | (z > w) * 2 | (x > gx * w) * 4 | (x < -gx * w) * 8 | (y > gy * w) * 16
             | (y < -gy * w) * 32)
 
 
-@kernel
+@inlined
 def _plane_dist(k, q, gx, gy):
     """Signed distance of clip-space point q = (x, y, z, w) inside plane k of outcode."""
     x, y, z, w = q[0], q[1], q[2], q[3]
@@ -647,7 +662,7 @@ def _plane_dist(k, q, gx, gy):
     return gy * w + y
 
 
-@kernel
+@inlined
 def snap(x, y, z, w, width, height):
     """Perspective divide, viewport (row 0 at the top), snap to 1/SUBPIXEL pixel.
     Returns x, y in sub-pixels, window depth in [0, 1], 1 / w."""
@@ -722,7 +737,7 @@ def _clip_face(clip, corners, planes, size, screen, slots):
                 screen.clip_bary[b0 + k, q, c] = P[i, 4 + c] if k < pieces else 0.0
 
 
-@kernel
+@inlined
 def chunk_range(n, chunks, c):
     """Items [lo, hi) of chunk c of n items cut into `chunks` runs."""
     size = (n + chunks - 1) // chunks
@@ -756,6 +771,7 @@ def emit_triangles(clip, faces, draw, code, size, firsts, screen, share):
     own.  firsts (chunks, 2): each chunk's first triangle slot and clip-barycentric row."""
     V = clip.shape[0]
     chunks = firsts.shape[0]
+    tv, face, clip_index = screen.tv, screen.face, screen.clip_index
     c = claim(share, chunks)
     while c >= 0:
         lo, hi = chunk_range(draw.shape[0], chunks, c)
@@ -767,9 +783,9 @@ def emit_triangles(clip, faces, draw, code, size, firsts, screen, share):
             if k0 & k1 & k2 != 0:
                 continue
             if k0 | k1 | k2 == 0:
-                screen.tv[t, 0], screen.tv[t, 1], screen.tv[t, 2] = i0, i1, i2
-                screen.face[t] = f
-                screen.clip_index[t] = -1
+                tv[t, 0], tv[t, 1], tv[t, 2] = i0, i1, i2
+                face[t] = f
+                clip_index[t] = -1
                 t += 1
             else:
                 _clip_face(clip, (i0, i1, i2), k0 | k1 | k2, size, screen,
@@ -782,25 +798,22 @@ def emit_triangles(clip, faces, draw, code, size, firsts, screen, share):
 # ------------------------------------------------------------------------------------------------
 # Binning: which triangles meet which tile
 # ------------------------------------------------------------------------------------------------
-@kernel
+@inlined
 def edge(ax, ay, bx, by, px, py):
     """Edge function of a -> b at p: > 0 on the inside of a positively oriented triangle (y down)."""
     return (bx - ax) * (py - ay) - (by - ay) * (px - ax)
 
 
-@kernel
+@inlined
 def is_top_left(ax, ay, bx, by):
     """Edge a -> b of a positively oriented triangle (screen y down) is a top or a left edge."""
     return (ay == by and bx > ax) or by < ay
 
 
 @kernel
-def pixel_box(screen, t, width, height):
+def pixel_box(sv, tv, t, width, height):
     """Inclusive pixel range (x0, x1, y0, y1) whose centres may lie in triangle t (empty when
-    x0 > x1 or y0 > y1; an unused slot is empty)."""
-    if screen.face[t] < 0:
-        return 1, 0, 1, 0
-    sv, tv = screen.sv, screen.tv
+    x0 > x1 or y0 > y1)."""
     i0, i1, i2 = tv[t, 0], tv[t, 1], tv[t, 2]
     minx, maxx = min(sv[i0, 0], sv[i1, 0], sv[i2, 0]), max(sv[i0, 0], sv[i1, 0], sv[i2, 0])
     miny, maxy = min(sv[i0, 1], sv[i1, 1], sv[i2, 1]), max(sv[i0, 1], sv[i1, 1], sv[i2, 1])
@@ -814,12 +827,13 @@ def count_bins(screen, size, tiles_x, bounds, counts, share):
     chunk of the triangles meet each tile."""
     width, height = size
     chunks = counts.shape[0]
+    sv, tv, face = screen.sv, screen.tv, screen.face
     c = claim(share, chunks)
     while c >= 0:
         counts[c, :] = 0
-        lo, hi = chunk_range(screen.face.shape[0], chunks, c)
+        lo, hi = chunk_range(face.shape[0], chunks, c)
         for t in range(lo, hi):
-            x0, x1, y0, y1 = pixel_box(screen, t, width, height)
+            x0, x1, y0, y1 = pixel_box(sv, tv, t, width, height) if face[t] >= 0 else (1, 0, 1, 0)
             bounds[t, 0], bounds[t, 1], bounds[t, 2], bounds[t, 3] = x0, x1, y0, y1
             if x0 <= x1 and y0 <= y1:
                 for ty in range(y0 // TILE, y1 // TILE + 1):
@@ -851,7 +865,7 @@ def fill_bins(bounds, tiles_x, offsets, items, share):
 # ------------------------------------------------------------------------------------------------
 # The tile rasterizer: exact integer edge functions, the top-left rule, nearest depth wins
 # ------------------------------------------------------------------------------------------------
-@kernel
+@inlined
 def _span(wr, d, inv_d, m, lo, hi, x0):
     """Narrow the pixel run lo..hi of a row to where the edge w(x) = wr + (x - x0) d (a whole number
     for whole x) is inside, w > m; the float quotient is a first guess, the exact tests decide."""
@@ -874,13 +888,13 @@ def _span(wr, d, inv_d, m, lo, hi, x0):
 
 
 @kernel
-def raster_triangle(screen, t, box, rect, depth, tri):
+def raster_triangle(sv, tv, t, box, rect, buffers):
     """Depth-test triangle t over the pixels of box (x0, x1, y0, y1, within the tile) into the
-    tile's depth (TILE * TILE,) float64 and tri (TILE * TILE,) int32 buffers, row-major from the
-    tile's corner (rect = (x_lo, y_lo)).  A pixel is covered when its centre is inside all three
+    tile's buffers = (depth (TILE * TILE,) float64, tri (TILE * TILE,) int32), row-major from the
+    tile's corner (rect = (x_lo, y_lo)); sv, tv: Screen's.  A pixel is covered when its centre is inside all three
     edges, or on a top or left one; it keeps the nearer depth, and at equal depth the earlier
     triangle (triangles come in increasing t, and the test is strict)."""
-    sv, tv = screen.sv, screen.tv
+    depth, tri = buffers
     i0, i1, i2 = tv[t, 0], tv[t, 1], tv[t, 2]
     ax, ay, za = sv[i0, 0], sv[i0, 1], sv[i0, 2]
     bx, by, zb = sv[i1, 0], sv[i1, 1], sv[i1, 2]
@@ -932,30 +946,32 @@ def tile_rect(bins, k, width, height):
 
 
 @kernel
-def raster_tile(screen, bins, k, size, depth, tri):
-    """Every triangle of tile k's list into its depth and tri buffers (reset first)."""
+def raster_tile(screen, bins, k, size, buffers):
+    """Every triangle of tile k's list into its buffers = (depth, tri), reset first."""
+    depth, tri = buffers
     x_lo, y_lo, x_hi, y_hi = tile_rect(bins, k, size[0], size[1])
     depth[:] = np.inf
     tri[:] = -1
+    sv, tv, bounds, items = screen.sv, screen.tv, bins.bounds, bins.items
     for it in range(bins.starts[k], bins.starts[k + 1]):
-        t = bins.items[it]
-        b = bins.bounds[t]
-        box = (max(b[0], x_lo), min(b[1], x_hi), max(b[2], y_lo), min(b[3], y_hi))
+        t = items[it]
+        box = (max(bounds[t, 0], x_lo), min(bounds[t, 1], x_hi), max(bounds[t, 2], y_lo), min(bounds[t, 3], y_hi))
         if box[0] <= box[1] and box[2] <= box[3]:
-            raster_triangle(screen, t, box, (x_lo, y_lo), depth, tri)
+            raster_triangle(sv, tv, t, box, (x_lo, y_lo), buffers)
 
 
 # ------------------------------------------------------------------------------------------------
 # Samples: the one pixel path of each shading mode
 # ------------------------------------------------------------------------------------------------
 @kernel
-def bary_planes(screen, t):
+def bary_planes(sv, tv, clip, t):
     """Perspective-correct barycentrics of triangle t w.r.t. its *face's* vertices, as planes in a
     point's offset (u, v) = (px - ax, py - ay) from its first screen vertex (sub-pixels):
     b_j = (c_j + x_j u + y_j v) / (c + x u + y v).  Returns (ax, ay, c, x, y, c0, x0, y0, c1, x1,
     y1, c2, x2, y2).  The numerators are the edge functions times 1 / w of each vertex; a clipped
-    triangle combines them by its clip_bary rows (which sum to 1, so the denominator stays)."""
-    sv, tv = screen.sv, screen.tv
+    triangle combines them by its clip_bary rows (which sum to 1, so the denominator stays).
+    sv, tv: Screen's; clip = (clip_index, clip_bary)."""
+    clip_index, clip_bary = clip
     i0, i1, i2 = tv[t, 0], tv[t, 1], tv[t, 2]
     ax, ay, bx, by, cx, cy = sv[i0, 0], sv[i0, 1], sv[i1, 0], sv[i1, 1], sv[i2, 0], sv[i2, 1]
     w0, w1, w2 = sv[i0, 3], sv[i1, 3], sv[i2, 3]
@@ -964,17 +980,20 @@ def bary_planes(screen, t):
     x1, y1 = (cy - ay) * w1, (ax - cx) * w1
     x2, y2 = (ay - by) * w2, (bx - ax) * w2
     x, y = x0 + x1 + x2, y0 + y1 + y2
-    k = screen.clip_index[t]
+    k = clip_index[t]
     if k >= 0:
-        cb = screen.clip_bary[k]
+        cb = clip_bary
         return (ax, ay, c0, x, y,
-                c0 * cb[0, 0], x0 * cb[0, 0] + x1 * cb[1, 0] + x2 * cb[2, 0], y0 * cb[0, 0] + y1 * cb[1, 0] + y2 * cb[2, 0],
-                c0 * cb[0, 1], x0 * cb[0, 1] + x1 * cb[1, 1] + x2 * cb[2, 1], y0 * cb[0, 1] + y1 * cb[1, 1] + y2 * cb[2, 1],
-                c0 * cb[0, 2], x0 * cb[0, 2] + x1 * cb[1, 2] + x2 * cb[2, 2], y0 * cb[0, 2] + y1 * cb[1, 2] + y2 * cb[2, 2])
+                c0 * cb[k, 0, 0], x0 * cb[k, 0, 0] + x1 * cb[k, 1, 0] + x2 * cb[k, 2, 0],
+                y0 * cb[k, 0, 0] + y1 * cb[k, 1, 0] + y2 * cb[k, 2, 0],
+                c0 * cb[k, 0, 1], x0 * cb[k, 0, 1] + x1 * cb[k, 1, 1] + x2 * cb[k, 2, 1],
+                y0 * cb[k, 0, 1] + y1 * cb[k, 1, 1] + y2 * cb[k, 2, 1],
+                c0 * cb[k, 0, 2], x0 * cb[k, 0, 2] + x1 * cb[k, 1, 2] + x2 * cb[k, 2, 2],
+                y0 * cb[k, 0, 2] + y1 * cb[k, 1, 2] + y2 * cb[k, 2, 2])
     return ax, ay, c0, x, y, c0, x0, y0, 0.0, x1, y1, 0.0, x2, y2
 
 
-@kernel
+@inlined
 def plane_bary(pl, px, py):
     """bary_planes pl at the point (px, py) in sub-pixels: (b0, b1, b2)."""
     u, v = px - pl[0], py - pl[1]
@@ -982,99 +1001,141 @@ def plane_bary(pl, px, py):
     return (pl[5] + pl[6] * u + pl[7] * v) * r, (pl[8] + pl[9] * u + pl[10] * v) * r, (pl[11] + pl[12] * u + pl[13] * v) * r
 
 
-@kernel
-def _mix3(a, i0, i1, i2, b):
-    """sum_j b_j a[i_j] of three rows of the (N, 3) array a."""
-    return (b[0] * a[i0, 0] + b[1] * a[i1, 0] + b[2] * a[i2, 0], b[0] * a[i0, 1] + b[1] * a[i1, 1] + b[2] * a[i2, 1],
-            b[0] * a[i0, 2] + b[1] * a[i1, 2] + b[2] * a[i2, 2])
+@inlined
+def mix3(vtx, col, corners, b):
+    """sum_j b_j vtx[i_j, col:col + 3] over the corners (i0, i1, i2)."""
+    i0, i1, i2 = corners
+    return (b[0] * vtx[i0, col] + b[1] * vtx[i1, col] + b[2] * vtx[i2, col],
+            b[0] * vtx[i0, col + 1] + b[1] * vtx[i1, col + 1] + b[2] * vtx[i2, col + 1],
+            b[0] * vtx[i0, col + 2] + b[1] * vtx[i1, col + 2] + b[2] * vtx[i2, col + 2])
+
+
+@inlined
+def gouraud_color(lit, corners, side, b, texel):
+    """Gouraud: the vertices' lit parts (side 1: the back's) interpolated by b, the texel factor
+    multiplying the textured part."""
+    i0, i1, i2 = corners
+    return (b[0] * lit[i0, side, 0] + b[1] * lit[i1, side, 0] + b[2] * lit[i2, side, 0]
+            + texel[0] * (b[0] * lit[i0, side, 3] + b[1] * lit[i1, side, 3] + b[2] * lit[i2, side, 3]),
+            b[0] * lit[i0, side, 1] + b[1] * lit[i1, side, 1] + b[2] * lit[i2, side, 1]
+            + texel[1] * (b[0] * lit[i0, side, 4] + b[1] * lit[i1, side, 4] + b[2] * lit[i2, side, 4]),
+            b[0] * lit[i0, side, 2] + b[1] * lit[i1, side, 2] + b[2] * lit[i2, side, 2]
+            + texel[2] * (b[0] * lit[i0, side, 5] + b[1] * lit[i1, side, 5] + b[2] * lit[i2, side, 5]))
 
 
 @kernel
-def sample_color(geom, look, lit, f, b, scratch):
-    """The colour of a sample of face f with perspective-correct barycentrics b = (b0, b1, b2)
-    w.r.t. its vertices: linear rgb, unclamped.
+def color_samples(samples, count, frame, pts, out):
+    """The one pixel path of each shading mode, for the samples[:count] (rows: face, b0, b1, b2
+    (perspective-correct barycentrics w.r.t. the face's vertices), then anything of the caller's);
+    writes out[:count] (linear rgb, unclamped).  frame = (geom, look, lit); pts, and out's first
+    LIT_FIELDS columns, are work space for shade_points (rows >= count).
 
-    flat: the face's lit colour.  Gouraud: its vertices' parts interpolated, the texel at the
-    interpolated uv multiplying the textured part.  Phong: position, normal (renormalized unless the
-    mistake no-renormalize), tangent and uv interpolated, lit here (surface_terms)."""
-    params = look.params
-    mode = params[SHADING]
-    if mode == FLAT:
-        c = lit.front
-        return c[f, 0], c[f, 1], c[f, 2]
-    i0, i1, i2 = geom.faces[f, 0], geom.faces[f, 1], geom.faces[f, 2]
-    mat = look.materials[geom.face_mat[f]]
-    back = params[TWO_SIDED] != 0.0 and not geom.face_front[f]
-    uv = (0.0, 0.0)
-    if mat[DIFFUSE_MAP] >= 0 or mat[NORMAL_MAP] >= 0:
-        uv = (b[0] * geom.uv[i0, 0] + b[1] * geom.uv[i1, 0] + b[2] * geom.uv[i2, 0],
-              b[0] * geom.uv[i0, 1] + b[1] * geom.uv[i1, 1] + b[2] * geom.uv[i2, 1])
-    if mode == GOURAUD:
-        c = lit.back if back else lit.front
-        ur = b[0] * c[i0, 0] + b[1] * c[i1, 0] + b[2] * c[i2, 0]
-        ug = b[0] * c[i0, 1] + b[1] * c[i1, 1] + b[2] * c[i2, 1]
-        ub = b[0] * c[i0, 2] + b[1] * c[i1, 2] + b[2] * c[i2, 2]
-        xr = b[0] * c[i0, 3] + b[1] * c[i1, 3] + b[2] * c[i2, 3]
-        xg = b[0] * c[i0, 4] + b[1] * c[i1, 4] + b[2] * c[i2, 4]
-        xb = b[0] * c[i0, 5] + b[1] * c[i1, 5] + b[2] * c[i2, 5]
-    else:
-        pt = (_mix3(geom.p, i0, i1, i2, b), _mix3(geom.n, i0, i1, i2, b), _mix3(geom.tan, i0, i1, i2, b),
-              geom.tan[i0, 3], uv)
-        terms = surface_terms(pt, geom.face_obj[f], mat, back, look, scratch)
-        ur, ug, ub, xr, xg, xb = lit_parts(terms, params)
-    tr, tg, tb = texel_factor(look, mat, uv[0], uv[1])
-    return ur + tr * xr, ug + tg * xg, ub + tb * xb
+    flat: the face's lit colour.  Gouraud: its vertices' lit parts interpolated, the texel at the
+    interpolated uv multiplying the textured part.  Phong: position, normal, tangent and uv
+    interpolated and lit (shade_points); the texel multiplies the textured part."""
+    geom, look, lit = frame
+    vtx, fc = geom.vtx, geom.fc
+    mats, params = look.materials, look.params
+    tex = (look.tex_data, look.tex_info)
+    mode, two_sided = params[SHADING], params[TWO_SIDED] != 0.0
+    for j in range(count):
+        f = int(samples[j, 0])
+        if mode == FLAT:
+            out[j, 0], out[j, 1], out[j, 2] = lit[f, 0, 0], lit[f, 0, 1], lit[f, 0, 2]
+            continue
+        b = (samples[j, 1], samples[j, 2], samples[j, 3])
+        corners = (fc[f, I0], fc[f, I1], fc[f, I2])
+        mat, back = fc[f, FMAT], two_sided and fc[f, FFRONT] == 0
+        uv = (0.0, 0.0)
+        if mats[mat, DIFFUSE_MAP] >= 0 or mats[mat, NORMAL_MAP] >= 0:
+            i0, i1, i2 = corners
+            uv = (b[0] * vtx[i0, VUV] + b[1] * vtx[i1, VUV] + b[2] * vtx[i2, VUV],
+                  b[0] * vtx[i0, VUV + 1] + b[1] * vtx[i1, VUV + 1] + b[2] * vtx[i2, VUV + 1])
+        if mode == GOURAUD:
+            texel = texel_factor(mats, mat, tex, uv[0], uv[1])
+            out[j, 0], out[j, 1], out[j, 2] = gouraud_color(lit, corners, 1 if back and lit.shape[1] == 2 else 0,
+                                                            b, texel)
+        else:
+            put_point(pts, j, (mix3(vtx, VP, corners, b), mix3(vtx, VN, corners, b), mix3(vtx, VT, corners, b),
+                               vtx[corners[0], VW], uv), (fc[f, FOBJ], mat, back))
+    if mode != PHONG:
+        return
+    shade_points(pts, count, look, out)
+    for j in range(count):
+        tr, tg, tb = texel_factor(mats, int(pts[j, PMAT]), tex, pts[j, PUV], pts[j, PUV + 1])
+        out[j, 0], out[j, 1], out[j, 2] = out[j, 0] + tr * out[j, 3], out[j, 1] + tg * out[j, 4], out[j, 2] + tb * out[j, 5]
 
 
 # ------------------------------------------------------------------------------------------------
 # Tiles: raster a tile, then colour its pixels while they are in cache
 # ------------------------------------------------------------------------------------------------
 @kernel
-def _render_tile(k, frame, screen, bins, target, buffers):
-    """Tile k into target; frame = (geom, look, lit); buffers = (depth, tri, scratch)."""
-    geom, look, lit = frame
-    depth, tri, scratch = buffers
-    height, width = target.color.shape[0], target.color.shape[1]
+def _flush(batch, count, frame, target):
+    """Colour the batch's samples (color_samples) and write them into target at their pixels."""
+    samples, pts, out = batch
+    color, face_out, bg, final = target
+    color_samples(samples, count, frame, pts, out)
+    for j in range(count):
+        y, x = int(samples[j, 4]), int(samples[j, 5])
+        r, g, b = out[j, 0], out[j, 1], out[j, 2]
+        if final:
+            r, g, b = min(max(r, 0.0), 1.0), min(max(g, 0.0), 1.0), min(max(b, 0.0), 1.0)
+        else:
+            face_out[y, x] = int(samples[j, 0])
+        color[y, x, 0], color[y, x, 1], color[y, x, 2] = r, g, b
+
+
+@kernel
+def _render_tile(k, frame, grid, target, buffers):
+    """Tile k into target: raster, then colour (color_samples) BATCH covered pixels at a time;
+    grid = (screen, bins); buffers = (depth, tri, samples, pts, out)."""
+    screen, bins = grid
+    depth, tri, samples, pts, out = buffers
+    color, face_out, bg, final = target
+    sv, tv, sface, clip = screen.sv, screen.tv, screen.face, (screen.clip_index, screen.clip_bary)
+    flat = frame[1].params[SHADING] == FLAT
+    height, width = color.shape[0], color.shape[1]
     x_lo, y_lo, x_hi, y_hi = tile_rect(bins, k, width, height)
-    bg = target.background
     if bins.starts[k] == bins.starts[k + 1]:
         tri[:] = -1
     else:
-        raster_tile(screen, bins, k, (width, height), depth, tri)
-    final = target.final
+        raster_tile(screen, bins, k, (width, height), (depth, tri))
     last, pl = -1, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    n = 0
     for y in range(y_lo, y_hi + 1):
         for x in range(x_lo, x_hi + 1):
             t = tri[(y - y_lo) * TILE + (x - x_lo)]
             if t < 0:
                 if final:
-                    target.color[y, x, 0], target.color[y, x, 1], target.color[y, x, 2] = bg[0], bg[1], bg[2]
+                    color[y, x, 0], color[y, x, 1], color[y, x, 2] = bg[0], bg[1], bg[2]
                 else:
-                    target.face[y, x] = -1
+                    face_out[y, x] = -1
                 continue
-            f = screen.face[t]
-            if t != last:
-                last, pl = t, bary_planes(screen, t)
-            r, g, b = sample_color(geom, look, lit, f, plane_bary(pl, x * SUBPIXEL + HALF, y * SUBPIXEL + HALF),
-                                   scratch)
-            if final:
-                r, g, b = min(max(r, 0.0), 1.0), min(max(g, 0.0), 1.0), min(max(b, 0.0), 1.0)
-            else:
-                target.face[y, x] = f
-            target.color[y, x, 0], target.color[y, x, 1], target.color[y, x, 2] = r, g, b
+            b = (0.0, 0.0, 0.0)
+            if not flat:                                     # (flat needs no barycentrics)
+                if t != last:
+                    last, pl = t, bary_planes(sv, tv, clip, t)
+                b = plane_bary(pl, x * SUBPIXEL + HALF, y * SUBPIXEL + HALF)
+            samples[n, 0], samples[n, 1], samples[n, 2], samples[n, 3] = sface[t], b[0], b[1], b[2]
+            samples[n, 4], samples[n, 5] = y, x
+            n += 1
+            if n == BATCH:
+                _flush((samples, pts, out), n, frame, target)
+                n = 0
+    _flush((samples, pts, out), n, frame, target)
 
 
 @kernel
 def render_tiles(frame, screen, bins, target, share):
     """Every tile: raster, then colour (frame = (geom, look, lit)), the tiles of bins.order shared
     by the workers (claim); each tile writes only its own pixels."""
-    L = frame[1].lights.shape[1]
-    buffers = (np.empty(TILE * TILE), np.empty(TILE * TILE, np.int32), np.empty((L + 1, LIGHT_FIELDS)))
+    buffers = (np.empty(TILE * TILE), np.empty(TILE * TILE, np.int32), np.empty((BATCH, 6)),
+               np.empty((BATCH, POINT_FIELDS)), np.empty((BATCH, LIT_FIELDS)))
     tiles = bins.order.reshape(-1)
     i = claim(share, tiles.shape[0])
     while i >= 0:
         if tiles[i] >= 0:
-            _render_tile(tiles[i], frame, screen, bins, target, buffers)
+            _render_tile(tiles[i], frame, (screen, bins), target, buffers)
         i = claim(share, tiles.shape[0])
 
 
@@ -1084,6 +1145,7 @@ def raster_fragments(screen, bins, frags, share):
     w.r.t. the face's vertices, depth (H, W) float32 (1 where empty))."""
     face, bary, depth = frags
     height, width = face.shape
+    sv, tv, sface, clip = screen.sv, screen.tv, screen.face, (screen.clip_index, screen.clip_bary)
     tiles = bins.order.reshape(-1)
     zb, tri = np.empty(TILE * TILE), np.empty(TILE * TILE, np.int32)
     i = claim(share, tiles.shape[0])
@@ -1092,14 +1154,14 @@ def raster_fragments(screen, bins, frags, share):
         i = claim(share, tiles.shape[0])
         if k < 0:
             continue
-        raster_tile(screen, bins, k, (width, height), zb, tri)
+        raster_tile(screen, bins, k, (width, height), (zb, tri))
         x_lo, y_lo, x_hi, y_hi = tile_rect(bins, k, width, height)
         for y in range(y_lo, y_hi + 1):
             for x in range(x_lo, x_hi + 1):
                 j = (y - y_lo) * TILE + (x - x_lo)
                 t = tri[j]
-                face[y, x] = screen.face[t] if t >= 0 else -1
-                b = plane_bary(bary_planes(screen, t), x * SUBPIXEL + HALF, y * SUBPIXEL + HALF) if t >= 0 \
+                face[y, x] = sface[t] if t >= 0 else -1
+                b = plane_bary(bary_planes(sv, tv, clip, t), x * SUBPIXEL + HALF, y * SUBPIXEL + HALF) if t >= 0 \
                     else (0.0, 0.0, 0.0)
                 bary[y, x, 0], bary[y, x, 1], bary[y, x, 2] = b
                 depth[y, x] = zb[j] if t >= 0 else 1.0
@@ -1107,19 +1169,24 @@ def raster_fragments(screen, bins, frags, share):
 
 @kernel
 def shade_fragments(frame, frags, out, share):
-    """sample_color at every covered sample of frags = (face, bary) (Fragments) into out (H, W, 3)."""
-    geom, look, lit = frame
+    """color_samples at every covered sample of frags = (face, bary) (Fragments) into out (H, W, 3)."""
     face, bary = frags
     H, W = face.shape
-    scratch = np.empty((look.lights.shape[1] + 1, LIGHT_FIELDS))
+    samples, pts, col = np.empty((W, 4)), np.empty((W, POINT_FIELDS)), np.empty((W, LIT_FIELDS))
+    where = np.empty(W, np.int64)
     lo, hi = claim_range(share, H, 4)
     while lo < hi:
         for y in range(lo, hi):
+            n = 0
             for x in range(W):
-                f = face[y, x]
-                if f >= 0:
-                    b = (np.float64(bary[y, x, 0]), np.float64(bary[y, x, 1]), np.float64(bary[y, x, 2]))
-                    out[y, x, 0], out[y, x, 1], out[y, x, 2] = sample_color(geom, look, lit, f, b, scratch)
+                if face[y, x] >= 0:
+                    samples[n, 0], samples[n, 1], samples[n, 2], samples[n, 3] = face[y, x], bary[y, x, 0], \
+                        bary[y, x, 1], bary[y, x, 2]
+                    where[n] = x
+                    n += 1
+            color_samples(samples, n, frame, pts, col)
+            for j in range(n):
+                out[y, where[j], 0], out[y, where[j], 1], out[y, where[j], 2] = col[j, 0], col[j, 1], col[j, 2]
         lo, hi = claim_range(share, H, 4)
 
 

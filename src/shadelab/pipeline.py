@@ -88,7 +88,7 @@ def set_up(prep, ws):
     """Triangle set-up and binning of the faces drawn (prep.draw): (kernels.Screen, kernels.Bins)."""
     from . import kernels as K
     from . import threads
-    clip, faces, draw, size = prep.clip, prep.faces, prep.draw, (prep.width, prep.height)
+    clip, faces, draw, size = prep.clip, prep.geometry.fc, prep.draw, (prep.width, prep.height)
     V = len(clip)
     workers = threads.workers_for(len(draw), PARALLEL_FACES)
     code = ws.get("setup.code", (V,), np.int32)
@@ -134,27 +134,23 @@ def tile_order(tiles_x: int, tiles_y: int, threads: int) -> np.ndarray:
     return order
 
 
-def light(prep, ws=None):
-    """The lighting done before the pixels, as kernels.Lit: flat, each face's colour (F, 6); Gouraud,
-    each vertex's parts (V, 6), and the back side's when two-sided; Phong: no rows."""
+def light(prep, ws=None) -> np.ndarray:
+    """The lighting done before the pixels: (N, sides, LIT_FIELDS) (kernels.py: lit) of each face's
+    colour (flat) or each vertex's parts (Gouraud; sides 2 when two-sided); no rows for Phong."""
     from . import kernels as K
     from . import threads
     from .prepare import FLAT, GOURAUD
     from .workspace import fresh
     ws = ws or fresh()
-    geom, look = prep.geometry, prep.look
     if prep.shading not in (FLAT, GOURAUD):
-        none = np.zeros((0, K.LIT_FIELDS))
-        return K.Lit(none, none)
+        return np.zeros((0, 1, K.LIT_FIELDS))
     n = len(prep.faces) if prep.shading == FLAT else len(prep.p)
+    sides = 2 if prep.two_sided and prep.shading == GOURAUD else 1
+    lit = ws.get("light.lit", (n, sides, K.LIT_FIELDS), np.float64)
     workers = threads.workers_for(n, PARALLEL_FACES // 4)
-    front = ws.get("light.front", (n, K.LIT_FIELDS), np.float64)
-    threads.run(K.light_points, (geom, look, False, front), workers)
-    back = front
-    if prep.two_sided and prep.shading == GOURAUD:
-        back = ws.get("light.back", (n, K.LIT_FIELDS), np.float64)
-        threads.run(K.light_points, (geom, look, True, back), workers)
-    return K.Lit(front, back)
+    for side in range(sides):
+        threads.run(K.light_points, (prep.geometry, prep.look, side, lit), workers)
+    return lit
 
 
 def render_via_fragments(scene: Scene, reference: bool = False) -> np.ndarray:

@@ -37,12 +37,12 @@ class Prepared:
 
     width, height: the raster size (image size times samples).
     clip (V, 4): clip-space positions.  p, n (V, 3): positions and unit normals in the frame.
+    (p, n, tangents, uv, faces, face_obj, face_mat, face_front, view and dist_scale are views or
+    copies of geometry's and look's packed arrays, for the OpenGL backend and for tests.)
     tangents (V, 4): unit tangent xyz in the frame and handedness w.  uv (V, 2).
     vert_obj, vert_mat (V,): object and material of each vertex.
-    faces (F, 3), face_obj, face_mat (F,), face_front (F,) bool: CCW as seen by the camera, or (0,)
-    when neither culling nor two-sided lighting asks (then nothing reads it: every use is under
-    two_sided).
-    (With one object, faces is that object's own face array, not a copy: read it, do not write it.)
+    faces (F, 3), face_obj, face_mat (F,), face_front (F,) bool: CCW as seen by the camera (all
+    True when neither culling nor two-sided lighting asks: then nothing reads it).
     draw (D,): the faces to rasterize (after culling); read-only (shared) without culling.
     lights (O, L, LIGHT_FIELDS), view (O, 3): eye position (local) or unit v (infinite),
     dist_scale (O,): frame length -> world length.  materials (M, MAT_FIELDS).
@@ -78,15 +78,8 @@ class Prepared:
     tex_info: np.ndarray
     params: np.ndarray
 
-    @property
-    def geometry(self) -> K.Geometry:
-        return K.Geometry(self.p, self.n, self.tangents, self.uv, self.vert_obj, self.vert_mat, self.faces,
-                          self.face_obj, self.face_mat, self.face_front)
-
-    @property
-    def look(self) -> K.Look:
-        return K.Look(self.materials, self.lights, self.view, self.dist_scale, self.params, self.tex_data,
-                      self.tex_info)
+    geometry: K.Geometry       # the same vertices and faces, packed, as the kernels read them
+    look: K.Look
 
 
 def resolve_mesh(obj, base_dir: str) -> Mesh:
@@ -275,18 +268,13 @@ def prepare(scene: Scene, ws=None) -> Prepared:
     V = sum(len(p[0]) for p in parts)
     F = sum(len(p[1]) for p in parts)
     clip = ws.get("prep.clip", (V, 4), np.float64)
-    geom = K.Geometry(
-        p=ws.get("prep.p", (V, 3), np.float64), n=ws.get("prep.n", (V, 3), np.float64),
-        tan=ws.get("prep.t", (V, 4), np.float64), uv=ws.get("prep.uv", (V, 2), np.float64),
-        vert_obj=ws.get("prep.vobj", (V,), np.int32), vert_mat=ws.get("prep.vmat", (V,), np.int32),
-        faces=ws.get("prep.faces", (F, 3), np.int64), face_obj=ws.get("prep.fobj", (F,), np.int32),
-        face_mat=ws.get("prep.fmat", (F,), np.int32),
-        # the facing test matters only for culling and two-sided lighting; without them face_front
-        # has no rows, and every reader checks two_sided first
-        face_front=ws.get("prep.front", (F if rs.cull != "none" or rs.two_sided else 0,), np.bool_))
-    # view-space positions for the facing test: the frame's own when the frame is view space
-    view_p = ws.get("prep.view_p", (0 if rs.space in ("eye", "tangent") or len(geom.face_front) == 0 else V, 3),
-                    np.float64)
+    geom = K.Geometry(vtx=ws.get("prep.vtx", (V, K.VTX_FIELDS), np.float64),
+                      vert_obj=ws.get("prep.vobj", (V,), np.int32), vert_mat=ws.get("prep.vmat", (V,), np.int32),
+                      fc=ws.get("prep.fc", (F, K.FC_FIELDS), np.int64))
+    # the facing test matters only for culling and two-sided lighting
+    facing = rs.cull != "none" or rs.two_sided
+    # view-space positions for the facing test: none when the frame is view space (the frame's own)
+    view_p = ws.get("prep.view_p", (V if facing and rs.space not in ("eye", "tangent") else 0, 3), np.float64)
     if not mat_rows:
         material_id(None)
     materials = np.ascontiguousarray(np.array(mat_rows))
@@ -301,31 +289,40 @@ def prepare(scene: Scene, ws=None) -> Prepared:
         matrices[2, :3, :3] = normals_to_frame
         threads.run(K.transform_vertices, (src, matrices, oi, vo, (clip, geom, view_p)),
                     threads.workers_for(len(positions), PARALLEL_VERTICES))
+        view_positions = view_p if len(view_p) or not facing else geom.vtx[:, K.VP:K.VP + 3]
         threads.run(K.prepare_faces, (np.ascontiguousarray(faces, np.int64), np.ascontiguousarray(fmat, np.int32),
-                                      oi, (vo, fo), (cam.projection == "perspective", view_p if len(view_p) else geom.p),
-                                      geom), threads.workers_for(len(faces), PARALLEL_VERTICES))
+                                      oi, (vo, fo), (facing, cam.projection == "perspective",
+                                                     np.ascontiguousarray(view_positions)), geom.fc),
+                    threads.workers_for(len(faces), PARALLEL_VERTICES))
         vo, fo = vo + len(positions), fo + len(faces)
+    vtx, fc = geom.vtx, geom.fc
+    face_front = fc[:, K.FFRONT] != 0
 
     if rs.cull == "back":
-        draw = np.nonzero(geom.face_front)[0]
+        draw = np.nonzero(face_front)[0]
     elif rs.cull == "front":
-        draw = np.nonzero(~geom.face_front)[0]
+        draw = np.nonzero(~face_front)[0]
     else:
         draw = _every_face(F)
     tex_data, tex_info = textures.arrays()
     n_lights = len(scene.lights)
+    lights = np.ascontiguousarray(np.array(lights).reshape(len(lights), n_lights, LIGHT_FIELDS)
+                                  if lights else np.zeros((0, n_lights, LIGHT_FIELDS)))
+    objs = np.zeros((len(views), K.OBJ_FIELDS))
+    objs[:, K.OV:K.OV + 3] = np.array(views, np.float64).reshape(-1, 3)
+    objs[:, K.OSCALE] = scales
+    params = render_params(scene)
     return Prepared(
         width=width, height=height, samples=im.samples, shading=_SHADING[rs.shading],
         provoking=rs.flat_normal == "provoking", two_sided=rs.two_sided, tangent_space=rs.space == "tangent",
         background=np.asarray(im.background, np.float64),
-        clip=clip, p=geom.p, n=geom.n, tangents=geom.tan, uv=geom.uv,
-        vert_obj=geom.vert_obj, vert_mat=geom.vert_mat,
-        faces=geom.faces, face_obj=geom.face_obj, face_mat=geom.face_mat, face_front=geom.face_front,
-        draw=draw.astype(np.int64, copy=False),
-        lights=np.ascontiguousarray(np.array(lights).reshape(len(lights), n_lights, LIGHT_FIELDS)
-                                    if lights else np.zeros((0, n_lights, LIGHT_FIELDS))),
-        view=np.array(views, np.float64).reshape(-1, 3), dist_scale=np.array(scales, np.float64),
-        materials=materials, tex_data=tex_data, tex_info=tex_info, params=render_params(scene))
+        clip=clip, p=vtx[:, K.VP:K.VP + 3], n=vtx[:, K.VN:K.VN + 3], tangents=vtx[:, K.VT:K.VT + 4],
+        uv=vtx[:, K.VUV:K.VUV + 2], vert_obj=geom.vert_obj, vert_mat=geom.vert_mat,
+        faces=fc[:, :3], face_obj=fc[:, K.FOBJ].astype(np.int32), face_mat=fc[:, K.FMAT].astype(np.int32),
+        face_front=face_front, draw=draw.astype(np.int64, copy=False),
+        lights=lights, view=objs[:, K.OV:K.OV + 3], dist_scale=objs[:, K.OSCALE],
+        materials=materials, tex_data=tex_data, tex_info=tex_info, params=params,
+        geometry=geom, look=K.Look(materials, lights, objs, params, tex_data, tex_info))
 
 
 _NO_TANGENTS, _NO_UVS = np.zeros((0, 4)), np.zeros((0, 2))
