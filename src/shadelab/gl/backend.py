@@ -92,6 +92,15 @@ def _f4(a) -> np.ndarray:
     return np.ascontiguousarray(a, np.float32)
 
 
+def _repeat_reduced(uv: np.ndarray) -> np.ndarray:
+    """Texture coordinates (D, k, 2) of D faces' k corners, less the whole part of each face's first
+    corner (float64 -> float32).  Maps repeat with period 1, so the contract's sample is the same;
+    the float32 the shaders interpolate and scale by the map's size then stays near 0, where it
+    holds a texel position to ~1e-6 of a texel however far the mesh's uvs run from 0."""
+    uv = np.asarray(uv, np.float64)
+    return _f4(uv - np.floor(uv[:, :1, :]))
+
+
 def _vertex_attributes(prep) -> dict[str, tuple[np.ndarray, str]]:
     """Per-vertex data of the drawn faces, expanded to 3 vertices per face: name -> (array, format).
 
@@ -100,17 +109,29 @@ def _vertex_attributes(prep) -> dict[str, tuple[np.ndarray, str]]:
     the tangent's w from the face's first vertex).  flat: the same point on all 3 vertices, as
     shading.light_faces picks it (the centroid with the geometric normal, the summed tangent and the
     centroid's uv; or the last vertex for `provoking`), w from the face's first vertex.
+    in_uv: reduced per face (_repeat_reduced).
     """
+    from ..lighting import DIFFUSE_MAP, NORMAL_MAP
     from ..prepare import FLAT, PHONG
     faces = prep.faces[prep.draw]
     idx = faces.reshape(-1)
-    # rows the CPU kernels would not read are left unwritten by prepare: give the shaders defined ones
-    tangents = prep.tangents if prep.reads_tangents else np.tile(np.array([0.0, 0.0, 0.0, 1.0]), (len(prep.p), 1))
-    uv_all = prep.uv if prep.reads_uv else np.zeros((len(prep.p), 2))
+    D = len(faces)
+    mats = prep.materials
+    any_normal_map = bool(np.any(mats[:, NORMAL_MAP] >= 0))
+    uses_uv = any_normal_map or bool(np.any(mats[:, DIFFUSE_MAP] >= 0))
+    uses_tangents = bool(prep.tangent_space) or any_normal_map
+    # the shaders read uv only where a map is, tangents only for a normal map or tangent space; give
+    # them defined rows otherwise (prepare may leave rows nothing reads unwritten: reads_uv/_tangents)
+    if uses_tangents and getattr(prep, "reads_tangents", True):
+        tangents = prep.tangents
+    else:
+        tangents = np.tile(np.array([0.0, 0.0, 0.0, 1.0]), (len(prep.p), 1))
+    uv_all = prep.uv if uses_uv and getattr(prep, "reads_uv", True) else None
     if prep.shading == FLAT:
         i0, i1, i2 = faces[:, 0], faces[:, 1], faces[:, 2]
         if prep.provoking:
-            p, n, t, uv = prep.p[i2], prep.n[i2], np.array(tangents[i2], np.float64), uv_all[i2]
+            p, n, t = prep.p[i2], prep.n[i2], np.array(tangents[i2], np.float64)
+            uv = uv_all[i2] if uv_all is not None else None
         else:
             p0, p1, p2 = prep.p[i0], prep.p[i1], prep.p[i2]
             p = (p0 + p1 + p2) / 3.0
@@ -118,16 +139,21 @@ def _vertex_attributes(prep) -> dict[str, tuple[np.ndarray, str]]:
             length = np.linalg.norm(n, axis=1, keepdims=True)    # unit before float32: no underflow
             n = np.divide(n, length, out=np.zeros_like(n), where=length > 0)
             t = tangents[i0] + tangents[i1] + tangents[i2]
-            uv = (uv_all[i0] + uv_all[i1] + uv_all[i2]) / 3.0
+            uv = (uv_all[i0] + uv_all[i1] + uv_all[i2]) / 3.0 if uv_all is not None else None
         t[:, 3] = tangents[i0, 3]
+        uv = _repeat_reduced(uv[:, None, :])[:, 0] if uv is not None else np.zeros((D, 2), np.float32)
         p, n, t, uv = (np.repeat(_f4(a), 3, axis=0) for a in (p, n, t, uv))
     else:
         # rounded to float32 per vertex, then gathered per face corner (the same values, less work)
-        p, n, uv = (np.take(_f4(a), idx, axis=0) for a in (prep.p, prep.n, uv_all))
+        p, n = (np.take(_f4(a), idx, axis=0) for a in (prep.p, prep.n))
         t = np.take(_f4(tangents), idx, axis=0)
         if prep.shading == PHONG:
             t[:, 3] = np.repeat(_f4(tangents[faces[:, 0], 3]), 3)      # w from the face's first vertex
-    back = ~prep.face_front[prep.draw] if prep.two_sided else np.zeros(len(prep.draw), bool)
+        if uv_all is not None:
+            uv = _repeat_reduced(np.take(uv_all, faces, axis=0)).reshape(-1, 2)
+        else:
+            uv = np.zeros((3 * D, 2), np.float32)
+    back = ~prep.face_front[prep.draw] if prep.two_sided else np.zeros(D, bool)
 
     def per_face_int(a):
         return np.ascontiguousarray(np.repeat(a, 3), np.int32), "1i"

@@ -1,7 +1,9 @@
-// shading.sample_texture: bilinear, repeat-wrapped sample at (u, v) of texture tid in the atlas;
-// texel (i, j) is centred at ((i + .5) / W, 1 - (j + .5) / H).  Done by hand with texelFetch so
-// GL's filtering rules play no part.  u_tex_data: RGB32F atlas, texel k at (k % width, k / width);
-// u_tex_info: row tid = (offset, width, height).
+// The contract's texture sample (shading.sample_texture): bilinear between the four nearest texel
+// centres, repeat-wrapped, at (u, v) of texture tid in the atlas; texel (i, j) (row 0 = the image's top
+// row) is centred at ((i + .5) / W, 1 - (j + .5) / H).  Done by hand with texelFetch so GL's own
+// filtering and wrapping play no part.  u_tex_data: RGB32F atlas, texel k at (k % width, k / width);
+// u_tex_info: row tid = (offset, width, height).  (u, v) arrive near 0 (the backend takes each face's
+// whole part off: backend._repeat_reduced), so u * W holds the texel position to float32 precision.
 uniform sampler2D u_tex_data;
 uniform isampler2D u_tex_info;
 
@@ -10,9 +12,10 @@ vec3 atlas_texel(int k) {
     return texelFetch(u_tex_data, ivec2(k % aw, k / aw), 0).rgb;
 }
 
+// i mod n in [0, n) for any i and n > 0, with % only on non-negative operands: GLSL leaves % undefined
+// when an operand is negative (llvmpipe computes it as unsigned: -1 % 3 gave 0, -3 % 3 gave 1).
 int wrap(int i, int n) {
-    int m = i % n;
-    return m < 0 ? m + n : m;     // Python's modulo: never negative
+    return i >= 0 ? i % n : (n - 1) - ((-1 - i) % n);
 }
 
 vec3 sample_texture(int tid, float u, float v) {
