@@ -11,8 +11,13 @@ What runs where:
   function for function, in float32): in the vertex shader for flat (once per face, the colour with
   its texel passed ``flat``) and Gouraud (per vertex: emission, ambient + diffuse and specular as
   three perspective-correct varyings), in the fragment shader for Phong (per pixel).  Also clipping,
-  rasterization (GL's own coverage rules), the depth test, perspective-correct interpolation and
-  the per-pixel diffuse-map sampling for Gouraud and Phong.  Two-sided lighting picks the back
+  rasterization, the depth test, perspective-correct interpolation and the per-pixel texture
+  sampling (by hand, with texelFetch: sample_texture.glsl) for Gouraud and Phong.
+- Coverage is the contract's, not GL's default: positions are snapped on the CPU to the contract's
+  1/256-pixel grid, GL draws the image upside down (its window y = the image's row, so its tie rule
+  for pixel centres on an edge is the contract's top-left rule in the image's orientation) and its
+  viewport is a guard band around the image, so GL does not clip triangles at the image's edges
+  (window_clip, guard_viewport).  Two-sided lighting picks the back
   side from ``prep.face_front`` (the CPU's facing), not ``gl_FrontFacing``.
 - CPU again, with 2 x 2 or more samples per pixel: the resolve (``shading.resolve``: clamp each
   sample, box filter), straight from the raw float32 samples read back (alpha -1 = no face).  With one
@@ -40,6 +45,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..conventions import SUBPIXEL
 from ..errors import ShadelabError
 from .program import ProgramCache, ShadingKey
 
@@ -92,6 +98,62 @@ def _f4(a) -> np.ndarray:
     return np.ascontiguousarray(a, np.float32)
 
 
+def guard_viewport(width: int, height: int, max_dims: tuple[int, int] = (16384, 16384)) -> tuple[int, int, int, int]:
+    """The GL viewport (x0, y0, w, h) for a width x height raster: a guard band around the image.
+
+    GL clips triangles against the viewport's edges, and a clipped triangle's new vertices land off the
+    sub-pixel grid, which moves its edges (and so which triangle owns a pixel centre on them).  The CPU
+    clips in x, y only far outside the image (its guard band), so here the viewport is as large as GL
+    allows (a power of two per axis, at most max_dims = GL_MAX_VIEWPORT_DIMS) with the image in its
+    middle: x0 = -((w - width) // 2) <= 0, and the framebuffer, width x height, still only holds the
+    image.  Where the raster is wider than the largest power of two, the viewport is the raster itself.
+    """
+    def axis(n: int, limit: int) -> tuple[int, int]:
+        size = 1 << (max(int(limit), 1).bit_length() - 1)       # the largest power of two <= limit
+        if size < n:
+            return 0, n
+        return -((size - n) // 2), size
+
+    x0, w = axis(width, max_dims[0])
+    y0, h = axis(height, max_dims[1])
+    return x0, y0, w, h
+
+
+def window_clip(clip: np.ndarray, width: int, height: int, viewport: tuple[int, int, int, int]) -> np.ndarray:
+    """prepare's clip-space positions (V, 4) -> the clip-space positions GL is given (V, 4), float64.
+
+    The contract's screen space (conventions.py): x_s = (x/w + 1) W / 2, y_s = (1 - y/w) H / 2, y down,
+    row 0 at the top, W x H = width x height (the raster, samples included); vertices snapped to
+    X = floor(x_s * SUBPIXEL + 0.5) / SUBPIXEL, Y likewise.  GL's window space is made the same as
+    that screen space: GL window y = y_s (the image is drawn upside down by GL's bottom-left-origin
+    rule, so the framebuffer's first row in memory is the image's row 0, and GL's own tie rule for
+    centres on an edge becomes the contract's top-left rule), and the viewport is ``viewport`` (see
+    guard_viewport), so GL window x = x_s too.
+
+    Every vertex goes through the linear map of clip space that does this (z and w unchanged, so GL's
+    near/far clipping, depth and perspective-correct interpolation are those of prepare's positions).
+    A vertex with w > 0 and a snapped position within the viewport is then moved onto the snapped
+    point at its own w.  With the viewport's size a power of two, each snapped position is a short
+    binary fraction in NDC, so GL's own 1/256 snapping gives back X, Y (up to the rounding of the
+    division by w, far under half a sub-pixel)."""
+    x0, y0, vw, vh = viewport
+    clip = np.asarray(clip, np.float64)
+    x, y, w = clip[:, 0], clip[:, 1], clip[:, 3]
+    out = clip.copy()
+    # GL: x_win = (x'/w + 1) vw / 2 + x0 must be x_s = (x/w + 1) W / 2; likewise y_win = y_s
+    out[:, 0] = ((x + w) * (0.5 * width) - (x0 + 0.5 * vw) * w) / (0.5 * vw)
+    out[:, 1] = ((w - y) * (0.5 * height) - (y0 + 0.5 * vh) * w) / (0.5 * vh)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        xs = np.floor((x / w + 1.0) * 0.5 * width * SUBPIXEL + 0.5) / SUBPIXEL
+        ys = np.floor((1.0 - y / w) * 0.5 * height * SUBPIXEL + 0.5) / SUBPIXEL
+        nx = (xs - x0 - 0.5 * vw) / (0.5 * vw)          # the snapped point in the viewport's NDC
+        ny = (ys - y0 - 0.5 * vh) / (0.5 * vh)
+    snap = (w > 0) & (np.abs(nx) <= 1.0) & (np.abs(ny) <= 1.0)
+    out[snap, 0] = nx[snap] * w[snap]
+    out[snap, 1] = ny[snap] * w[snap]
+    return out
+
+
 def _repeat_reduced(uv: np.ndarray) -> np.ndarray:
     """Texture coordinates (D, k, 2) of D faces' k corners, less the whole part of each face's first
     corner (float64 -> float32).  Maps repeat with period 1, so the contract's sample is the same;
@@ -101,7 +163,7 @@ def _repeat_reduced(uv: np.ndarray) -> np.ndarray:
     return _f4(uv - np.floor(uv[:, :1, :]))
 
 
-def _vertex_attributes(prep) -> dict[str, tuple[np.ndarray, str]]:
+def _vertex_attributes(prep, viewport: tuple[int, int, int, int]) -> dict[str, tuple[np.ndarray, str]]:
     """Per-vertex data of the drawn faces, expanded to 3 vertices per face: name -> (array, format).
 
     Geometry only, no lighting: the surface point each vertex is lit at (in the lighting frame), in
@@ -109,7 +171,7 @@ def _vertex_attributes(prep) -> dict[str, tuple[np.ndarray, str]]:
     the tangent's w from the face's first vertex).  flat: the same point on all 3 vertices, as
     shading.light_faces picks it (the centroid with the geometric normal, the summed tangent and the
     centroid's uv; or the last vertex for `provoking`), w from the face's first vertex.
-    in_uv: reduced per face (_repeat_reduced).
+    in_clip: window_clip's positions for viewport; in_uv: reduced per face (_repeat_reduced).
     """
     from ..lighting import DIFFUSE_MAP, NORMAL_MAP
     from ..prepare import FLAT, PHONG
@@ -158,7 +220,8 @@ def _vertex_attributes(prep) -> dict[str, tuple[np.ndarray, str]]:
     def per_face_int(a):
         return np.ascontiguousarray(np.repeat(a, 3), np.int32), "1i"
 
-    return {"in_clip": (np.take(_f4(prep.clip), idx, axis=0), "4f"), "in_p": (p, "3f"), "in_n": (n, "3f"),
+    clip = window_clip(np.take(prep.clip, idx, axis=0), int(prep.width), int(prep.height), viewport)
+    return {"in_clip": (_f4(clip), "4f"), "in_p": (p, "3f"), "in_n": (n, "3f"),
             "in_t": (t, "4f"), "in_uv": (uv, "2f"), "in_obj": per_face_int(prep.face_obj[prep.draw]),
             "in_mat": per_face_int(prep.face_mat[prep.draw]), "in_back": per_face_int(back)}
 
@@ -203,6 +266,16 @@ def _table_texture(ctx, rows: np.ndarray, components: int = 1, dtype: str = "f4"
 def _nearest():
     import moderngl
     return moderngl.NEAREST
+
+
+def _max_viewport(ctx) -> tuple[int, int]:
+    """GL_MAX_VIEWPORT_DIMS, kept within GL_VIEWPORT_BOUNDS_RANGE (a centred viewport of size s starts
+    at -s/2): what guard_viewport may use."""
+    info = ctx.info
+    dims = info.get("GL_MAX_VIEWPORT_DIMS") or (4096, 4096)
+    bounds = info.get("GL_VIEWPORT_BOUNDS_RANGE") or (-2 * dims[0], 2 * dims[0])
+    reach = 2 * int(min(-bounds[0], bounds[1]))
+    return min(int(dims[0]), reach), min(int(dims[1]), reach)
 
 
 def _max_texture_size(ctx) -> int:
@@ -281,6 +354,7 @@ class _Resident:
         self.owned = []
         self.vao = None
         self.n_vertices = 3 * len(prep.draw)
+        self.viewport = guard_viewport(int(prep.width), int(prep.height), _max_viewport(ctx))
         if not self.n_vertices:
             return
         self.prog = prog = programs.get(self.key)
@@ -311,7 +385,7 @@ class _Resident:
         # non-indexed, 3 vertices per face: on llvmpipe an indexed draw of the same triangles was slower
         # (1M-triangle sphere: ~1.5x the draw time), and flat / two-sided need per-face data anyway
         content = []
-        for name, (arr, fmt) in _vertex_attributes(prep).items():
+        for name, (arr, fmt) in _vertex_attributes(prep, self.viewport).items():
             if name in prog:
                 buf = ctx.buffer(arr)
                 self.owned.append(buf)
@@ -374,7 +448,7 @@ def _draw(prep, resident: _Resident) -> np.ndarray:
     W, H = int(prep.width), int(prep.height)
     fbo = _target(ctx, W, H)
     fbo.use()
-    ctx.viewport = (0, 0, W, H)
+    ctx.viewport = resident.viewport       # the guard band; GL window y = image row (window_clip)
     ctx.disable(moderngl.CULL_FACE | moderngl.BLEND)   # culling: only prep.draw faces are drawn
     ctx.enable(moderngl.DEPTH_TEST)
     ctx.depth_func = "<"            # at equal depth the earlier triangle stays
@@ -385,10 +459,10 @@ def _draw(prep, resident: _Resident) -> np.ndarray:
     if resident.key.clamp_output:       # the colour target is the image: rgb only
         raw = _state["target"][4]
         fbo.read_into(raw, components=3, dtype="f4")
-        return raw[::-1]
+        return raw
     raw = _state["target"][3]
     fbo.read_into(raw, components=4, dtype="f4")
-    return raw[::-1]
+    return raw
 
 
 def render_samples(prep, resident: _Resident | None = None):
