@@ -465,24 +465,6 @@ def _draw(prep, resident: _Resident) -> np.ndarray:
     return raw
 
 
-def render_samples(prep, resident: _Resident | None = None):
-    """Rasterize and shade prep on the GPU: (colour (H, W, 3) float32 unclamped, coverage (H, W) bool),
-    row 0 at the top, H x W = prep.height x prep.width (the supersampled raster).
-
-    resident: prep's data already on the GPU (from an earlier frame); default: uploaded for this
-    frame and released after it."""
-    ctx, programs = get_context()
-    own = resident is None
-    if own:
-        resident = _Resident(ctx, programs, prep)
-    try:
-        raw = _draw(prep, resident)
-    finally:
-        if own:
-            resident.release()
-    return np.ascontiguousarray(raw[..., :3]), raw[..., 3] > 0
-
-
 # ---------------------------------------------------------------- the scene cache
 def _file_stamp(path) -> tuple:
     import os
