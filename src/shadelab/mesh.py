@@ -66,10 +66,6 @@ class Mesh:
         if self.tangents is not None:
             self.tangents = np.asarray(self.tangents, np.float64).reshape(n, 4)
 
-    @property
-    def has_uvs(self) -> bool:
-        return self.uvs is not None
-
     def welded(self) -> "Mesh":
         """``weld = true``: generated normals are shared by all vertices at equal positions.
 
