@@ -25,8 +25,7 @@ _LIGHT = ("type", "position", "direction", "ambient", "diffuse", "specular", "at
           "spot_cutoff", "spot_exponent")
 _MATERIAL = ("ambient", "diffuse", "specular", "shininess", "emission", "diffuse_map", "normal_map")
 #: size parameters of the built-in primitives (see mesh.primitive)
-PRIMITIVE_PARAMS = ("radius", "size", "major_radius", "minor_radius", "subdivisions",
-                    "segments", "rings")
+PRIMITIVE_PARAMS = ("radius", "size", "major_radius", "minor_radius", "segments", "rings")
 _OBJECT = ("mesh", "primitive", "translate", "rotate", "scale", "matrix", "weld", "material") \
     + PRIMITIVE_PARAMS
 
