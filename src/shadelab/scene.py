@@ -247,6 +247,20 @@ class Material:
                 raise ShadelabError(f"expected a file path, got {v!r}", field=f"material.{name}")
 
 
+def _singular3(a: tuple[tuple[float, ...], ...]) -> bool:
+    """Whether the 3x3 matrix a (rows) is singular to float64 precision: its determinant is 0, or
+    tiny next to the product of its column lengths (so it does not refuse a merely small scale, as
+    diag(1e-20, 1, 1), but does refuse columns that are parallel to within rounding)."""
+    import numpy as np
+    m = np.array(a, np.float64)
+    with np.errstate(over="ignore", invalid="ignore", under="ignore"):
+        lengths = np.linalg.norm(m, axis=0)
+        if not np.all(lengths > 0):
+            return True
+        det = np.linalg.det(m / lengths)          # columns scaled to unit length: |det| <= 1
+    return not abs(det) > 1e-12
+
+
 @dataclass(frozen=True)
 class Object:
     """One object: a mesh (path, primitive name, Mesh or trimesh.Trimesh) and its model transform.
@@ -284,7 +298,13 @@ class Object:
                 raise ShadelabError("expected 4 rows of 4 finite numbers", field="objects.matrix") from None
             if len(rows) != 4:
                 raise ShadelabError(f"expected 4 rows, got {len(rows)}", field="objects.matrix")
+            if _singular3(tuple(r[:3] for r in rows[:3])):
+                raise ShadelabError("the 3x3 part is singular (it flattens the object), so the model matrix "
+                                    "has no inverse and the normals no normal matrix", field="objects.matrix")
             _setv(self, "matrix", rows)
+        elif any(s == 0.0 for s in self.scale):
+            raise ShadelabError(f"a zero scale flattens the object, so the model matrix has no inverse and "
+                                f"the normals no normal matrix; got {list(self.scale)}", field="objects.scale")
         if not isinstance(self.weld, bool):
             raise ShadelabError(f"expected true or false, got {self.weld!r}", field="objects.weld")
         _setv(self, "params", tuple(sorted((str(k), _num(v, f"objects.{k}")) for k, v in dict(self.params).items())))
