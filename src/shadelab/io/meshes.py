@@ -7,28 +7,38 @@ faces sharing a position (OBJ ``v`` index, PLY/OFF vertex index, STL welded posi
 from __future__ import annotations
 
 import os
+from collections import OrderedDict
 
 import numpy as np
 
 from ..errors import ShadelabError
 from ..mesh import Mesh
 
-_cache: dict[tuple, Mesh] = {}
+#: how many meshes load_mesh keeps (least recently used first out): enough for the objects of a scene
+#: re-rendered frame after frame, without holding every file a long-lived process ever read
+CACHE_SIZE = 16
+_cache: "OrderedDict[tuple, Mesh]" = OrderedDict()
 
 
 def load_mesh(path: str) -> Mesh:
-    """Load (and cache by path, size and mtime) a mesh file."""
+    """Load a mesh file, cached by (absolute path, size, mtime): the CACHE_SIZE most recently used are
+    kept, so a file rewritten in place is read again and the cache stays bounded."""
     try:
         st = os.stat(path)
     except (OSError, ValueError) as e:       # ValueError: a path with a NUL byte
         raise ShadelabError(f"cannot read mesh: {getattr(e, 'strerror', None) or e}", file=path) from None
     key = (os.path.abspath(path), st.st_size, st.st_mtime_ns)
-    if key not in _cache:
+    mesh = _cache.get(key)
+    if mesh is None:
         from ..scene import check_positions
         mesh = _load_uncached(path)
         check_positions(mesh.positions, path, "vertices")
         _cache[key] = mesh
-    return _cache[key]
+        while len(_cache) > CACHE_SIZE:
+            _cache.popitem(last=False)
+    else:
+        _cache.move_to_end(key)
+    return mesh
 
 
 def _load_uncached(path: str) -> Mesh:
