@@ -138,19 +138,31 @@ def window_clip(clip: np.ndarray, width: int, height: int, viewport: tuple[int, 
     division by w, far under half a sub-pixel)."""
     x0, y0, vw, vh = viewport
     clip = np.asarray(clip, np.float64)
-    x, y, w = clip[:, 0], clip[:, 1], clip[:, 3]
-    out = clip.copy()
-    # GL: x_win = (x'/w + 1) vw / 2 + x0 must be x_s = (x/w + 1) W / 2; likewise y_win = y_s
-    out[:, 0] = ((x + w) * (0.5 * width) - (x0 + 0.5 * vw) * w) / (0.5 * vw)
-    out[:, 1] = ((w - y) * (0.5 * height) - (y0 + 0.5 * vh) * w) / (0.5 * vh)
+    w = np.ascontiguousarray(clip[:, 3])
+    out = np.empty((len(clip), 4))
+    out[:, 2:] = clip[:, 2:]
+    snap = w > 0
+    snapped = []
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        xs = np.floor((x / w + 1.0) * 0.5 * width * SUBPIXEL + 0.5) / SUBPIXEL
-        ys = np.floor((1.0 - y / w) * 0.5 * height * SUBPIXEL + 0.5) / SUBPIXEL
-        nx = (xs - x0 - 0.5 * vw) / (0.5 * vw)          # the snapped point in the viewport's NDC
-        ny = (ys - y0 - 0.5 * vh) / (0.5 * vh)
-    snap = (w > 0) & (np.abs(nx) <= 1.0) & (np.abs(ny) <= 1.0)
-    out[snap, 0] = nx[snap] * w[snap]
-    out[snap, 1] = ny[snap] * w[snap]
+        for axis, size, origin, extent, sign in ((0, width, x0, vw, 1.0), (1, height, y0, vh, -1.0)):
+            c = np.ascontiguousarray(clip[:, axis])
+            half = 0.5 * extent
+            # GL: window = (c'/w + 1) half + origin must be the contract's (sign c/w + 1) size / 2
+            out[:, axis] = ((sign * c + w) * (0.5 * size) - (origin + half) * w) / half
+            # the snapped point in sub-pixels, then in the viewport's NDC (exact: short binary fractions)
+            sub = c / w
+            sub *= sign
+            sub += 1.0
+            sub *= 0.5 * size * SUBPIXEL
+            sub += 0.5
+            np.floor(sub, out=sub)
+            sub -= (origin + half) * SUBPIXEL
+            sub /= half * SUBPIXEL
+            snap &= np.abs(sub) <= 1.0
+            snapped.append(sub)
+        for axis, sub in enumerate(snapped):
+            sub *= w
+            np.copyto(out[:, axis], sub, where=snap)
     return out
 
 
@@ -220,8 +232,9 @@ def _vertex_attributes(prep, viewport: tuple[int, int, int, int]) -> dict[str, t
     def per_face_int(a):
         return np.ascontiguousarray(np.repeat(a, 3), np.int32), "1i"
 
-    clip = window_clip(np.take(prep.clip, idx, axis=0), int(prep.width), int(prep.height), viewport)
-    return {"in_clip": (_f4(clip), "4f"), "in_p": (p, "3f"), "in_n": (n, "3f"),
+    # per vertex (each snapped once), then gathered per face corner as float32
+    clip = _f4(window_clip(prep.clip, int(prep.width), int(prep.height), viewport))
+    return {"in_clip": (np.take(clip, idx, axis=0), "4f"), "in_p": (p, "3f"), "in_n": (n, "3f"),
             "in_t": (t, "4f"), "in_uv": (uv, "2f"), "in_obj": per_face_int(prep.face_obj[prep.draw]),
             "in_mat": per_face_int(prep.face_mat[prep.draw]), "in_back": per_face_int(back)}
 
