@@ -245,6 +245,40 @@ def test_texel_centres_exact(gl, tmp_path):
     assert np.abs(cpu.astype(np.float64) - glim).max() < 1e-5
 
 
+# --------------------------------------------------------------------------- window positions
+
+@pytest.mark.parametrize("size", [(64, 64), (97, 33), (1024, 768)])
+def test_window_clip_lands_on_the_contracts_grid(size):
+    """What GL makes of window_clip's float32 positions (divide by w, the viewport transform, its 1/256
+    snapping, all in float32) is the contract's snapped screen position, y down; GL's window y is the
+    image's row."""
+    from shadelab.gl.backend import guard_viewport, window_clip
+    W, H = size
+    rng = np.random.default_rng(W)
+    w = rng.uniform(0.2, 30.0, 20000)
+    ndc = rng.uniform(-1.3, 1.3, (20000, 2))
+    clip = np.stack([ndc[:, 0] * w, ndc[:, 1] * w, rng.uniform(-1, 1, 20000) * w, w], 1)
+    vp = guard_viewport(W, H, (16384, 16384))
+    x0, y0, vw, vh = vp
+    assert vw == vh == 16384 and x0 == -((16384 - W) // 2) and y0 == -((16384 - H) // 2)
+    out = window_clip(clip, W, H, vp).astype(np.float32)
+    f = np.float32
+    gx = (out[:, 0] / out[:, 3] + f(1)) * f(vw / 2) + f(x0)
+    gy = (out[:, 1] / out[:, 3] + f(1)) * f(vh / 2) + f(y0)
+    X = np.floor((ndc[:, 0] + 1) * 0.5 * W * 256 + 0.5)
+    Y = np.floor((1 - ndc[:, 1]) * 0.5 * H * 256 + 0.5)
+    assert np.array_equal(np.round(gx.astype(np.float64) * 256), X)
+    assert np.array_equal(np.round(gy.astype(np.float64) * 256), Y)
+    assert np.abs(gx * 256 - X).max() < 0.1 and np.abs(gy * 256 - Y).max() < 0.1
+    assert np.array_equal(out[:, 2:], clip[:, 2:].astype(np.float32))     # depth and w untouched
+
+
+def test_guard_viewport_falls_back_to_the_raster():
+    from shadelab.gl.backend import guard_viewport
+    assert guard_viewport(20000, 100, (16384, 16384)) == (0, -((16384 - 100) // 2), 20000, 16384)
+    assert guard_viewport(100, 50, (10000, 9000)) == (-((8192 - 100) // 2), -((8192 - 50) // 2), 8192, 8192)
+
+
 # --------------------------------------------------------------------------- GLSL assembly
 
 def test_chunks_mirror_python_functions():
