@@ -97,19 +97,46 @@ GEOMETRY = {
 }
 
 
+#: what each input must give, in every shading, space and with or without two-sided lighting:
+#:   "refused": Scene construction raises a ShadelabError naming objects.mesh and the 1e30 bound;
+#:   "nothing": an image of the background only (degenerate, off-screen, clipped or sub-pixel);
+#:   "drawn": some pixels, not all, differ from the background;  "covers": every pixel does.
+HOSTILE_OUTCOME = {
+    "degenerate": "nothing", "zero_area": "nothing", "edge_on": "nothing", "empty": "nothing",
+    "tiny": "nothing", "subnormal": "nothing",                       # far under a pixel
+    "behind_eye": "nothing", "through_eye": "nothing", "beyond_far": "nothing",   # clipped away
+    "crosses_near": "nothing",            # what survives the near plane lies outside the field of view
+    "repeated_index": "drawn", "zero_normals": "drawn", "nan_normals": "drawn", "inf_normals": "drawn",
+    "duplicate_vertices": "drawn", "spans_eye": "drawn",
+    "million_times_viewport": "covers",
+    "near_float_limit": "refused", "max_float": "refused",
+}
+
+
+def test_every_hostile_input_has_an_outcome():
+    assert set(HOSTILE_OUTCOME) == set(GEOMETRY)
+
+
 @pytest.mark.parametrize("space", ["eye", "object", "tangent"])
 @pytest.mark.parametrize("shading", SHADINGS)
 @pytest.mark.parametrize("name", sorted(GEOMETRY))
 def test_hostile_geometry(name, shading, space):
     pos, faces, normals = GEOMETRY[name]
+    expected = HOSTILE_OUTCOME[name]
     mesh = Mesh(pos, np.array(faces), normals=normals, uvs=np.zeros((len(pos), 2)))
     for two_sided in (False, True):
-        try:
-            scene = scene_of(mesh, shading=shading, space=space, two_sided=two_sided)
-        except ShadelabError as e:
-            assert "at most" in str(e) and name in ("near_float_limit", "max_float"), e
+        if expected == "refused":
+            with pytest.raises(ShadelabError, match=r"^objects\.mesh: vertex coordinates reach .*at most 1e\+30"):
+                scene_of(mesh, shading=shading, space=space, two_sided=two_sided)
             continue
-        render_ok_or_refused(scene)
+        scene = scene_of(mesh, shading=shading, space=space, two_sided=two_sided)
+        img = shadelab.render(scene)         # no ShadelabError: these inputs are legal
+        assert img.dtype == np.float32 and img.shape == (scene.image.height, scene.image.width, 3)
+        assert np.all(np.isfinite(img)), "NaN or infinite pixels"
+        assert img.min() >= 0.0 and img.max() <= 1.0
+        drawn = np.any(img != np.asarray(scene.image.background, np.float32), axis=-1)
+        outcome = "nothing" if not drawn.any() else "covers" if drawn.all() else "drawn"
+        assert outcome == expected, (two_sided, f"{drawn.mean():.1%} of the pixels drawn")
 
 
 def test_coordinates_near_float_limits_are_refused_with_the_field():
