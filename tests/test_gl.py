@@ -273,6 +273,18 @@ def test_window_clip_lands_on_the_contracts_grid(size):
     assert np.array_equal(out[:, 2:], clip[:, 2:].astype(np.float32))     # depth and w untouched
 
 
+def test_raster_beyond_the_framebuffer_limit_is_a_clear_error(gl, tmp_path):
+    from shadelab import cli
+    ctx, _ = gl.get_context()
+    limit = min(int(ctx.info["GL_MAX_RENDERBUFFER_SIZE"]), int(ctx.info["GL_MAX_VIEWPORT_DIMS"][1]))
+    p = tmp_path / "tall.toml"
+    p.write_text(f'[image]\nwidth = 4\nheight = {limit // 2 + 1}\nsamples = 2\n[[objects]]\nprimitive = "cube"\n')
+    with pytest.raises(ShadelabError, match=rf"tall.toml: image.height: .* = {2 * (limit // 2 + 1)} pixels, more than"):
+        shadelab.render(str(p), backend="gl")
+    out = tmp_path / "o.png"
+    assert cli.main(["render", str(p), "-o", str(out), "--backend", "gl"]) == 2 and not out.exists()
+
+
 def test_guard_viewport_falls_back_to_the_raster():
     from shadelab.gl.backend import guard_viewport
     assert guard_viewport(20000, 100, (16384, 16384)) == (0, -((16384 - 100) // 2), 20000, 16384)

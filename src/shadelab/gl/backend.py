@@ -291,6 +291,21 @@ def _max_viewport(ctx) -> tuple[int, int]:
     return min(int(dims[0]), reach), min(int(dims[1]), reach)
 
 
+def check_raster(ctx, scene) -> None:
+    """Refuse (naming the file and field) a raster, image size times samples, wider or taller than this
+    OpenGL's framebuffers and viewports can be (GL_MAX_RENDERBUFFER_SIZE, GL_MAX_VIEWPORT_DIMS)."""
+    info = ctx.info
+    dims = info.get("GL_MAX_VIEWPORT_DIMS") or (4096, 4096)
+    rb = int(info.get("GL_MAX_RENDERBUFFER_SIZE") or 4096)
+    im = scene.image
+    for name, size, limit in (("width", im.width, min(rb, int(dims[0]))),
+                              ("height", im.height, min(rb, int(dims[1])))):
+        if size * im.samples > limit:
+            raise ShadelabError(f"{size} x {im.samples} samples = {size * im.samples} pixels, more than this OpenGL's "
+                                f"largest framebuffer ({limit}); use fewer samples, a smaller image or the CPU "
+                                "backend", file=scene.source, field=f"image.{name}")
+
+
 def _max_texture_size(ctx) -> int:
     return int(ctx.info.get("GL_MAX_TEXTURE_SIZE", 4096))
 
@@ -549,7 +564,8 @@ def render_gl(scene) -> np.ndarray:
     draws and reads back, and resolves the supersamples (with one sample per pixel the fragment shader
     clamps, the clear colour is the clamped background, and the read-back rgb is the image)."""
     from ..shading import resolve
-    get_context()               # fail early, before the CPU work, when there is no context
+    ctx, _ = get_context()      # fail early, before the CPU work, when there is no context
+    check_raster(ctx, scene)
     prep, resident = _resident_for(scene)
     try:
         raw = _draw(prep, resident)
