@@ -12,13 +12,13 @@ What runs where:
   its texel passed ``flat``) and Gouraud (per vertex: emission, ambient + diffuse and specular as
   three perspective-correct varyings), in the fragment shader for Phong (per pixel).  Also clipping,
   rasterization, the depth test, perspective-correct interpolation and the per-pixel texture
-  sampling (by hand, with texelFetch: sample_texture.glsl) for Gouraud and Phong.
+  sampling (by hand, with texelFetch: sample_texture.glsl) for Gouraud and Phong.  Two-sided
+  lighting picks the back side from ``prep.face_front`` (the CPU's facing), not ``gl_FrontFacing``.
 - Coverage is the contract's, not GL's default: positions are snapped on the CPU to the contract's
   1/256-pixel grid, GL draws the image upside down (its window y = the image's row, so its tie rule
   for pixel centres on an edge is the contract's top-left rule in the image's orientation) and its
   viewport is a guard band around the image, so GL does not clip triangles at the image's edges
-  (window_clip, guard_viewport).  Two-sided lighting picks the back
-  side from ``prep.face_front`` (the CPU's facing), not ``gl_FrontFacing``.
+  (window_clip, guard_viewport).
 - CPU again, with 2 x 2 or more samples per pixel: the resolve (``shading.resolve``: clamp each
   sample, box filter), straight from the raw float32 samples read back (alpha -1 = no face).  With one
   sample per pixel the fragment shader clamps and the target is cleared to the clamped background, so
@@ -294,12 +294,10 @@ def _max_viewport(ctx) -> tuple[int, int]:
 def check_raster(ctx, scene) -> None:
     """Refuse (naming the file and field) a raster, image size times samples, wider or taller than this
     OpenGL's framebuffers and viewports can be (GL_MAX_RENDERBUFFER_SIZE, GL_MAX_VIEWPORT_DIMS)."""
-    info = ctx.info
-    dims = info.get("GL_MAX_VIEWPORT_DIMS") or (4096, 4096)
-    rb = int(info.get("GL_MAX_RENDERBUFFER_SIZE") or 4096)
+    rb = int(ctx.info.get("GL_MAX_RENDERBUFFER_SIZE") or 4096)
     im = scene.image
-    for name, size, limit in (("width", im.width, min(rb, int(dims[0]))),
-                              ("height", im.height, min(rb, int(dims[1])))):
+    for name, size, dim in zip(("width", "height"), (im.width, im.height), _max_viewport(ctx)):
+        limit = min(rb, dim)
         if size * im.samples > limit:
             raise ShadelabError(f"{size} x {im.samples} samples = {size * im.samples} pixels, more than this OpenGL's "
                                 f"largest framebuffer ({limit}); use fewer samples, a smaller image or the CPU "
