@@ -11,9 +11,14 @@ What runs where:
   function for function, in float32): in the vertex shader for flat (once per face, the colour with
   its texel passed ``flat``) and Gouraud (per vertex: emission, ambient + diffuse and specular as
   three perspective-correct varyings), in the fragment shader for Phong (per pixel).  Also clipping,
-  rasterization (GL's own coverage rules), the depth test, perspective-correct interpolation and
-  the per-pixel diffuse-map sampling for Gouraud and Phong.  Two-sided lighting picks the back
-  side from ``prep.face_front`` (the CPU's facing), not ``gl_FrontFacing``.
+  rasterization, the depth test, perspective-correct interpolation and the per-pixel texture
+  sampling (by hand, with texelFetch: sample_texture.glsl) for Gouraud and Phong.  Two-sided
+  lighting picks the back side from ``prep.face_front`` (the CPU's facing), not ``gl_FrontFacing``.
+- Coverage is the contract's, not GL's default: positions are snapped on the CPU to the contract's
+  1/256-pixel grid, GL draws the image upside down (its window y = the image's row, so its tie rule
+  for pixel centres on an edge is the contract's top-left rule in the image's orientation) and its
+  viewport is a guard band around the image, so GL does not clip triangles at the image's edges
+  (window_clip, guard_viewport).
 - CPU again, with 2 x 2 or more samples per pixel: the resolve (``shading.resolve``: clamp each
   sample, box filter), straight from the raw float32 samples read back (alpha -1 = no face).  With one
   sample per pixel the fragment shader clamps and the target is cleared to the clamped background, so
@@ -40,6 +45,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..conventions import SUBPIXEL
 from ..errors import ShadelabError
 from .program import ProgramCache, ShadingKey
 
@@ -92,7 +98,84 @@ def _f4(a) -> np.ndarray:
     return np.ascontiguousarray(a, np.float32)
 
 
-def _vertex_attributes(prep) -> dict[str, tuple[np.ndarray, str]]:
+def guard_viewport(width: int, height: int, max_dims: tuple[int, int] = (16384, 16384)) -> tuple[int, int, int, int]:
+    """The GL viewport (x0, y0, w, h) for a width x height raster: a guard band around the image.
+
+    GL clips triangles against the viewport's edges, and a clipped triangle's new vertices land off the
+    sub-pixel grid, which moves its edges (and so which triangle owns a pixel centre on them).  The CPU
+    clips in x, y only far outside the image (its guard band), so here the viewport is as large as GL
+    allows (a power of two per axis, at most max_dims = GL_MAX_VIEWPORT_DIMS) with the image in its
+    middle: x0 = -((w - width) // 2) <= 0, and the framebuffer, width x height, still only holds the
+    image.  Where the raster is wider than the largest power of two, the viewport is the raster itself.
+    """
+    def axis(n: int, limit: int) -> tuple[int, int]:
+        size = 1 << (max(int(limit), 1).bit_length() - 1)       # the largest power of two <= limit
+        if size < n:
+            return 0, n
+        return -((size - n) // 2), size
+
+    x0, w = axis(width, max_dims[0])
+    y0, h = axis(height, max_dims[1])
+    return x0, y0, w, h
+
+
+def window_clip(clip: np.ndarray, width: int, height: int, viewport: tuple[int, int, int, int]) -> np.ndarray:
+    """prepare's clip-space positions (V, 4) -> the clip-space positions GL is given (V, 4), float64.
+
+    The contract's screen space (conventions.py): x_s = (x/w + 1) W / 2, y_s = (1 - y/w) H / 2, y down,
+    row 0 at the top, W x H = width x height (the raster, samples included); vertices snapped to
+    X = floor(x_s * SUBPIXEL + 0.5) / SUBPIXEL, Y likewise.  GL's window space is made the same as
+    that screen space: GL window y = y_s (the image is drawn upside down by GL's bottom-left-origin
+    rule, so the framebuffer's first row in memory is the image's row 0, and GL's own tie rule for
+    centres on an edge becomes the contract's top-left rule), and the viewport is ``viewport`` (see
+    guard_viewport), so GL window x = x_s too.
+
+    Every vertex goes through the linear map of clip space that does this (z and w unchanged, so GL's
+    near/far clipping, depth and perspective-correct interpolation are those of prepare's positions).
+    A vertex with w > 0 and a snapped position within the viewport is then moved onto the snapped
+    point at its own w.  With the viewport's size a power of two, each snapped position is a short
+    binary fraction in NDC, so GL's own 1/256 snapping gives back X, Y (up to the rounding of the
+    division by w, far under half a sub-pixel)."""
+    x0, y0, vw, vh = viewport
+    clip = np.asarray(clip, np.float64)
+    w = np.ascontiguousarray(clip[:, 3])
+    out = np.empty((len(clip), 4))
+    out[:, 2:] = clip[:, 2:]
+    snap = w > 0
+    snapped = []
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for axis, size, origin, extent, sign in ((0, width, x0, vw, 1.0), (1, height, y0, vh, -1.0)):
+            c = np.ascontiguousarray(clip[:, axis])
+            half = 0.5 * extent
+            # GL: window = (c'/w + 1) half + origin must be the contract's (sign c/w + 1) size / 2
+            out[:, axis] = ((sign * c + w) * (0.5 * size) - (origin + half) * w) / half
+            # the snapped point in sub-pixels, then in the viewport's NDC (exact: short binary fractions)
+            sub = c / w
+            sub *= sign
+            sub += 1.0
+            sub *= 0.5 * size * SUBPIXEL
+            sub += 0.5
+            np.floor(sub, out=sub)
+            sub -= (origin + half) * SUBPIXEL
+            sub /= half * SUBPIXEL
+            snap &= np.abs(sub) <= 1.0
+            snapped.append(sub)
+        for axis, sub in enumerate(snapped):
+            sub *= w
+            np.copyto(out[:, axis], sub, where=snap)
+    return out
+
+
+def _repeat_reduced(uv: np.ndarray) -> np.ndarray:
+    """Texture coordinates (D, k, 2) of D faces' k corners, less the whole part of each face's first
+    corner (float64 -> float32).  Maps repeat with period 1, so the contract's sample is the same;
+    the float32 the shaders interpolate and scale by the map's size then stays near 0, where it
+    holds a texel position to ~1e-6 of a texel however far the mesh's uvs run from 0."""
+    uv = np.asarray(uv, np.float64)
+    return _f4(uv - np.floor(uv[:, :1, :]))
+
+
+def _vertex_attributes(prep, viewport: tuple[int, int, int, int]) -> dict[str, tuple[np.ndarray, str]]:
     """Per-vertex data of the drawn faces, expanded to 3 vertices per face: name -> (array, format).
 
     Geometry only, no lighting: the surface point each vertex is lit at (in the lighting frame), in
@@ -100,17 +183,29 @@ def _vertex_attributes(prep) -> dict[str, tuple[np.ndarray, str]]:
     the tangent's w from the face's first vertex).  flat: the same point on all 3 vertices, as
     shading.light_faces picks it (the centroid with the geometric normal, the summed tangent and the
     centroid's uv; or the last vertex for `provoking`), w from the face's first vertex.
+    in_clip: window_clip's positions for viewport; in_uv: reduced per face (_repeat_reduced).
     """
+    from ..lighting import DIFFUSE_MAP, NORMAL_MAP
     from ..prepare import FLAT, PHONG
     faces = prep.faces[prep.draw]
     idx = faces.reshape(-1)
-    # rows the CPU kernels would not read are left unwritten by prepare: give the shaders defined ones
-    tangents = prep.tangents if prep.reads_tangents else np.tile(np.array([0.0, 0.0, 0.0, 1.0]), (len(prep.p), 1))
-    uv_all = prep.uv if prep.reads_uv else np.zeros((len(prep.p), 2))
+    D = len(faces)
+    mats = prep.materials
+    any_normal_map = bool(np.any(mats[:, NORMAL_MAP] >= 0))
+    uses_uv = any_normal_map or bool(np.any(mats[:, DIFFUSE_MAP] >= 0))
+    uses_tangents = bool(prep.tangent_space) or any_normal_map
+    # the shaders read uv only where a map is, tangents only for a normal map or tangent space; give
+    # them defined rows otherwise (prepare may leave rows nothing reads unwritten: reads_uv/_tangents)
+    if uses_tangents and getattr(prep, "reads_tangents", True):
+        tangents = prep.tangents
+    else:
+        tangents = np.tile(np.array([0.0, 0.0, 0.0, 1.0]), (len(prep.p), 1))
+    uv_all = prep.uv if uses_uv and getattr(prep, "reads_uv", True) else None
     if prep.shading == FLAT:
         i0, i1, i2 = faces[:, 0], faces[:, 1], faces[:, 2]
         if prep.provoking:
-            p, n, t, uv = prep.p[i2], prep.n[i2], np.array(tangents[i2], np.float64), uv_all[i2]
+            p, n, t = prep.p[i2], prep.n[i2], np.array(tangents[i2], np.float64)
+            uv = uv_all[i2] if uv_all is not None else None
         else:
             p0, p1, p2 = prep.p[i0], prep.p[i1], prep.p[i2]
             p = (p0 + p1 + p2) / 3.0
@@ -118,21 +213,28 @@ def _vertex_attributes(prep) -> dict[str, tuple[np.ndarray, str]]:
             length = np.linalg.norm(n, axis=1, keepdims=True)    # unit before float32: no underflow
             n = np.divide(n, length, out=np.zeros_like(n), where=length > 0)
             t = tangents[i0] + tangents[i1] + tangents[i2]
-            uv = (uv_all[i0] + uv_all[i1] + uv_all[i2]) / 3.0
+            uv = (uv_all[i0] + uv_all[i1] + uv_all[i2]) / 3.0 if uv_all is not None else None
         t[:, 3] = tangents[i0, 3]
+        uv = _repeat_reduced(uv[:, None, :])[:, 0] if uv is not None else np.zeros((D, 2), np.float32)
         p, n, t, uv = (np.repeat(_f4(a), 3, axis=0) for a in (p, n, t, uv))
     else:
         # rounded to float32 per vertex, then gathered per face corner (the same values, less work)
-        p, n, uv = (np.take(_f4(a), idx, axis=0) for a in (prep.p, prep.n, uv_all))
+        p, n = (np.take(_f4(a), idx, axis=0) for a in (prep.p, prep.n))
         t = np.take(_f4(tangents), idx, axis=0)
         if prep.shading == PHONG:
             t[:, 3] = np.repeat(_f4(tangents[faces[:, 0], 3]), 3)      # w from the face's first vertex
-    back = ~prep.face_front[prep.draw] if prep.two_sided else np.zeros(len(prep.draw), bool)
+        if uv_all is not None:
+            uv = _repeat_reduced(np.take(uv_all, faces, axis=0)).reshape(-1, 2)
+        else:
+            uv = np.zeros((3 * D, 2), np.float32)
+    back = ~prep.face_front[prep.draw] if prep.two_sided else np.zeros(D, bool)
 
     def per_face_int(a):
         return np.ascontiguousarray(np.repeat(a, 3), np.int32), "1i"
 
-    return {"in_clip": (np.take(_f4(prep.clip), idx, axis=0), "4f"), "in_p": (p, "3f"), "in_n": (n, "3f"),
+    # per vertex (each snapped once), then gathered per face corner as float32
+    clip = _f4(window_clip(prep.clip, int(prep.width), int(prep.height), viewport))
+    return {"in_clip": (np.take(clip, idx, axis=0), "4f"), "in_p": (p, "3f"), "in_n": (n, "3f"),
             "in_t": (t, "4f"), "in_uv": (uv, "2f"), "in_obj": per_face_int(prep.face_obj[prep.draw]),
             "in_mat": per_face_int(prep.face_mat[prep.draw]), "in_back": per_face_int(back)}
 
@@ -177,6 +279,29 @@ def _table_texture(ctx, rows: np.ndarray, components: int = 1, dtype: str = "f4"
 def _nearest():
     import moderngl
     return moderngl.NEAREST
+
+
+def _max_viewport(ctx) -> tuple[int, int]:
+    """GL_MAX_VIEWPORT_DIMS, kept within GL_VIEWPORT_BOUNDS_RANGE (a centred viewport of size s starts
+    at -s/2): what guard_viewport may use."""
+    info = ctx.info
+    dims = info.get("GL_MAX_VIEWPORT_DIMS") or (4096, 4096)
+    bounds = info.get("GL_VIEWPORT_BOUNDS_RANGE") or (-2 * dims[0], 2 * dims[0])
+    reach = 2 * int(min(-bounds[0], bounds[1]))
+    return min(int(dims[0]), reach), min(int(dims[1]), reach)
+
+
+def check_raster(ctx, scene) -> None:
+    """Refuse (naming the file and field) a raster, image size times samples, wider or taller than this
+    OpenGL's framebuffers and viewports can be (GL_MAX_RENDERBUFFER_SIZE, GL_MAX_VIEWPORT_DIMS)."""
+    rb = int(ctx.info.get("GL_MAX_RENDERBUFFER_SIZE") or 4096)
+    im = scene.image
+    for name, size, dim in zip(("width", "height"), (im.width, im.height), _max_viewport(ctx)):
+        limit = min(rb, dim)
+        if size * im.samples > limit:
+            raise ShadelabError(f"{size} x {im.samples} samples = {size * im.samples} pixels, more than this OpenGL's "
+                                f"largest framebuffer ({limit}); use fewer samples, a smaller image or the CPU "
+                                "backend", file=scene.source, field=f"image.{name}")
 
 
 def _max_texture_size(ctx) -> int:
@@ -255,6 +380,7 @@ class _Resident:
         self.owned = []
         self.vao = None
         self.n_vertices = 3 * len(prep.draw)
+        self.viewport = guard_viewport(int(prep.width), int(prep.height), _max_viewport(ctx))
         if not self.n_vertices:
             return
         self.prog = prog = programs.get(self.key)
@@ -285,7 +411,7 @@ class _Resident:
         # non-indexed, 3 vertices per face: on llvmpipe an indexed draw of the same triangles was slower
         # (1M-triangle sphere: ~1.5x the draw time), and flat / two-sided need per-face data anyway
         content = []
-        for name, (arr, fmt) in _vertex_attributes(prep).items():
+        for name, (arr, fmt) in _vertex_attributes(prep, self.viewport).items():
             if name in prog:
                 buf = ctx.buffer(arr)
                 self.owned.append(buf)
@@ -348,7 +474,7 @@ def _draw(prep, resident: _Resident) -> np.ndarray:
     W, H = int(prep.width), int(prep.height)
     fbo = _target(ctx, W, H)
     fbo.use()
-    ctx.viewport = (0, 0, W, H)
+    ctx.viewport = resident.viewport       # the guard band; GL window y = image row (window_clip)
     ctx.disable(moderngl.CULL_FACE | moderngl.BLEND)   # culling: only prep.draw faces are drawn
     ctx.enable(moderngl.DEPTH_TEST)
     ctx.depth_func = "<"            # at equal depth the earlier triangle stays
@@ -359,28 +485,10 @@ def _draw(prep, resident: _Resident) -> np.ndarray:
     if resident.key.clamp_output:       # the colour target is the image: rgb only
         raw = _state["target"][4]
         fbo.read_into(raw, components=3, dtype="f4")
-        return raw[::-1]
+        return raw
     raw = _state["target"][3]
     fbo.read_into(raw, components=4, dtype="f4")
-    return raw[::-1]
-
-
-def render_samples(prep, resident: _Resident | None = None):
-    """Rasterize and shade prep on the GPU: (colour (H, W, 3) float32 unclamped, coverage (H, W) bool),
-    row 0 at the top, H x W = prep.height x prep.width (the supersampled raster).
-
-    resident: prep's data already on the GPU (from an earlier frame); default: uploaded for this
-    frame and released after it."""
-    ctx, programs = get_context()
-    own = resident is None
-    if own:
-        resident = _Resident(ctx, programs, prep)
-    try:
-        raw = _draw(prep, resident)
-    finally:
-        if own:
-            resident.release()
-    return np.ascontiguousarray(raw[..., :3]), raw[..., 3] > 0
+    return raw
 
 
 # ---------------------------------------------------------------- the scene cache
@@ -454,7 +562,8 @@ def render_gl(scene) -> np.ndarray:
     draws and reads back, and resolves the supersamples (with one sample per pixel the fragment shader
     clamps, the clear colour is the clamped background, and the read-back rgb is the image)."""
     from ..shading import resolve
-    get_context()               # fail early, before the CPU work, when there is no context
+    ctx, _ = get_context()      # fail early, before the CPU work, when there is no context
+    check_raster(ctx, scene)
     prep, resident = _resident_for(scene)
     try:
         raw = _draw(prep, resident)
