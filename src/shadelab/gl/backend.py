@@ -561,7 +561,7 @@ def render_gl(scene) -> np.ndarray:
     for when it is reused), and so does the framebuffer of the last size; every frame still clears,
     draws and reads back, and resolves the supersamples (with one sample per pixel the fragment shader
     clamps, the clear colour is the clamped background, and the read-back rgb is the image)."""
-    from ..shading import resolve
+    from .. import kernels, threads
     ctx, _ = get_context()      # fail early, before the CPU work, when there is no context
     check_raster(ctx, scene)
     prep, resident = _resident_for(scene)
@@ -575,5 +575,9 @@ def render_gl(scene) -> np.ndarray:
         np.copyto(out, raw)             # one sample per pixel, clamped on the GPU: already the image
     else:
         # straight from the read-back samples: alpha < 0 marks the uncovered ones (resolve's face < 0)
-        resolve(raw[..., :3], raw[..., 3], prep.background, prep.samples, out)
+        # (as the CPU's arrays: resolve is compiled for those types once)
+        color = np.ascontiguousarray(raw[..., :3])
+        face = np.where(raw[..., 3] < 0, -1, 0).astype(np.int32)
+        threads.run(kernels.resolve, (color, face, prep.background, prep.samples, out),
+                    threads.workers_for(out.shape[0], 16))
     return out
