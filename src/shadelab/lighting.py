@@ -1,15 +1,13 @@
-"""The lighting equations of the contract live in kernels.py (shade_point and the functions it
-calls), beside the kernels that compile them in; this module names them for Python code and for
-the OpenGL backend, whose GLSL mirrors them.
+"""The lighting equations of the contract live in kernels.py (shade_points and the scalar functions
+it calls: incident, specular_factor, power), beside the kernels that compile them in; this module
+names them for Python code and for the OpenGL backend, whose GLSL mirrors them.
 
 Material rows (MAT_FIELDS floats): KA rgb, KD rgb, KS rgb, SHININESS (the exponent actually used:
 alpha, or 4 alpha for blinn_exponent = "matched"), KE rgb, DIFFUSE_MAP, NORMAL_MAP (texture ids,
 -1 = none).  Params (PARAM_FIELDS floats): see kernels.py.
-
-Every kernel function is callable from Python too (its ``.py_func`` runs it uncompiled).
 """
 from __future__ import annotations
 
 from .kernels import (ATT_AMBIENT, BLINN, DIFFUSE_MAP, GLOBAL_AMBIENT, KA, KD, KE, KS, LOCAL_VIEWER,  # noqa: F401
-                      MAT_FIELDS, NORMAL_MAP, PARAM_FIELDS, SHININESS, incident, lit_parts, power, shade_point,
-                      specular_factor, view_vector)
+                      MAT_FIELDS, NORMAL_MAP, PARAM_FIELDS, SHININESS, incident, power, shade_points,
+                      specular_factor)
