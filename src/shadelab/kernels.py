@@ -43,6 +43,7 @@ from numba.extending import intrinsic
 SUBPIXEL = 256         # vertices snap to 1/256 pixel, as GPUs and llvmpipe do: edge functions are exact
 HALF = SUBPIXEL // 2   # a pixel's centre, in sub-pixels from its corner
 TILE = 64              # tiles are TILE x TILE pixels (or samples)
+SPAN_PIXELS = 16       # rows of triangles wider than this are cut to their inside run first
 GUARD_PIXELS = 32768.0  # |x|, |y| on screen within this keep every edge-function product exact
 
 # light rows (LIGHT_FIELDS floats), in the frame the lighting is evaluated in
@@ -891,10 +892,13 @@ def _span(wr, d, inv_d, m, lo, hi, x0):
 def raster_triangle(sv, tv, t, box, rect, buffers):
     """Depth-test triangle t over the pixels of box (x0, x1, y0, y1, within the tile) into the
     tile's buffers = (depth (TILE * TILE,) float64, tri (TILE * TILE,) int32), row-major from the
-    tile's corner (rect = (x_lo, y_lo)); sv, tv: Screen's.  A pixel is covered when its centre is inside all three
-    edges, or on a top or left one; it keeps the nearer depth, and at equal depth the earlier
-    triangle (triangles come in increasing t, and the test is strict)."""
+    tile's corner; rect = (x_lo, y_lo, late); sv, tv: Screen's.  A pixel is covered when its centre
+    is inside all three edges, or on a top or left one.  It keeps the least (depth, t): the nearer
+    triangle, and at equal depth the earlier one.  Triangles come in increasing t within each of
+    raster_tile's two passes, so the first pass keeps the first on equal depth by a strict test;
+    the late pass compares t too."""
     depth, tri = buffers
+    x_lo, y_lo, late = rect
     i0, i1, i2 = tv[t, 0], tv[t, 1], tv[t, 2]
     ax, ay, za = sv[i0, 0], sv[i0, 1], sv[i0, 2]
     bx, by, zb = sv[i1, 0], sv[i1, 1], sv[i1, 2]
@@ -904,35 +908,44 @@ def raster_triangle(sv, tv, t, box, rect, buffers):
         return
     if area < 0.0:                               # orient positively
         bx, by, cx, cy, zb, zc, area = cx, cy, bx, by, zc, zb, -area
-    # inside: w > m, with m = -1 on a top-left edge (w is a whole number: w >= 0 there)
-    m0 = -1.0 if is_top_left(bx, by, cx, cy) else 0.0       # edge b -> c, opposite a
-    m1 = -1.0 if is_top_left(cx, cy, ax, ay) else 0.0       # edge c -> a, opposite b
-    m2 = -1.0 if is_top_left(ax, ay, bx, by) else 0.0       # edge a -> b, opposite c
-    inv_area = 1.0 / area
-    d0, d1, d2 = (by - cy) * SUBPIXEL, (cy - ay) * SUBPIXEL, (ay - by) * SUBPIXEL    # per pixel in x
-    e0, e1, e2 = (cx - bx) * SUBPIXEL, (ax - cx) * SUBPIXEL, (bx - ax) * SUBPIXEL    # per pixel in y
-    i_d0 = 1.0 / d0 if d0 != 0.0 else 0.0
-    i_d1 = 1.0 / d1 if d1 != 0.0 else 0.0
-    i_d2 = 1.0 / d2 if d2 != 0.0 else 0.0
     x0, x1, y0, y1 = box
-    x_lo, y_lo = rect
+    if late:            # skip it where all of its box is nearer already: its depths are no less
+        zmin, zmax = min(za, zb, zc) * (1.0 - 1e-12), 0.0      # than zmin (a convex combination)
+        for y in range(y0, y1 + 1):
+            row = np.uint64((y - y_lo) * TILE + (x0 - x_lo))
+            for i in range(np.uint64(x1 - x0 + 1)):
+                zmax = max(zmax, depth[row + i])
+        if zmin > zmax:
+            return
+    # Edge functions in whole units (int64: exact; the coordinates are whole sub-pixels).  Inside:
+    # w > m, with m = -1 on a top-left edge (w >= 0 there), else 0.
+    m0 = -1 if is_top_left(bx, by, cx, cy) else 0       # edge b -> c, opposite a
+    m1 = -1 if is_top_left(cx, cy, ax, ay) else 0       # edge c -> a, opposite b
+    m2 = -1 if is_top_left(ax, ay, bx, by) else 0       # edge a -> b, opposite c
+    inv_area = 1.0 / area
+    d0, d1, d2 = int((by - cy) * SUBPIXEL), int((cy - ay) * SUBPIXEL), int((ay - by) * SUBPIXEL)  # per pixel in x
+    e0, e1, e2 = int((cx - bx) * SUBPIXEL), int((ax - cx) * SUBPIXEL), int((bx - ax) * SUBPIXEL)  # per pixel in y
     px, py = x0 * SUBPIXEL + HALF, y0 * SUBPIXEL + HALF
-    w0 = edge(bx, by, cx, cy, px, py)
-    w1 = edge(cx, cy, ax, ay, px, py)
-    w2 = edge(ax, ay, bx, by, px, py)
+    w0, w1, w2 = int(edge(bx, by, cx, cy, px, py)), int(edge(cx, cy, ax, ay, px, py)), int(edge(ax, ay, bx, by, px, py))
     tt = np.int32(t)
+    wide = x1 - x0 >= SPAN_PIXELS
     for y in range(y0, y1 + 1):
-        lo, hi = _span(w0, d0, i_d0, m0, x0, x1, x0)
-        lo, hi = _span(w1, d1, i_d1, m1, lo, hi, x0)
-        lo, hi = _span(w2, d2, i_d2, m2, lo, hi, x0)
-        row = (y - y_lo) * TILE - x_lo
-        for x in range(lo, hi + 1):
-            k = row + x
-            s = x - x0
-            z = ((w0 + s * d0) * za + (w1 + s * d1) * zb + (w2 + s * d2) * zc) * inv_area
-            if z < depth[k]:
-                depth[k] = z
-                tri[k] = tt
+        lo, hi = x0, x1
+        if wide:                        # a wide row: first its run inside all three edges
+            lo, hi = _span(float(w0), float(d0), 1.0 / d0 if d0 != 0 else 0.0, float(m0), x0, x1, x0)
+            lo, hi = _span(float(w1), float(d1), 1.0 / d1 if d1 != 0 else 0.0, float(m1), lo, hi, x0)
+            lo, hi = _span(float(w2), float(d2), 1.0 / d2 if d2 != 0 else 0.0, float(m2), lo, hi, x0)
+        if lo <= hi:
+            k0 = np.uint64((y - y_lo) * TILE + (lo - x_lo))
+            v0, v1, v2 = w0 + (lo - x0) * d0, w1 + (lo - x0) * d1, w2 + (lo - x0) * d2
+            for i in range(np.uint64(hi - lo + 1)):     # each pixel tested without a branch
+                k = k0 + i
+                q0, q1, q2 = v0 + np.int64(i) * d0, v1 + np.int64(i) * d1, v2 + np.int64(i) * d2
+                z = (float(q0) * za + float(q1) * zb + float(q2) * zc) * inv_area
+                zk, tk = depth[k], tri[k]
+                hit = (q0 > m0) & (q1 > m1) & (q2 > m2) & ((z < zk) | (late & (z == zk) & (tt < tk)))
+                depth[k] = z if hit else zk
+                tri[k] = tt if hit else tk
         w0 += e0
         w1 += e1
         w2 += e2
@@ -947,17 +960,52 @@ def tile_rect(bins, k, width, height):
 
 @kernel
 def raster_tile(screen, bins, k, size, buffers):
-    """Every triangle of tile k's list into its buffers = (depth, tri), reset first."""
+    """Every triangle of tile k's list into its buffers = (depth, tri), reset first.
+
+    In two passes, one per sign of the triangles' area on the screen (the two sides of a closed
+    mesh: one faces the camera), the group nearer on average first: the far side then lies
+    behind pixels already drawn and is mostly skipped a triangle at a time (raster_triangle's late
+    test).  Each pixel keeps the least (depth, t), which the order does not change."""
     depth, tri = buffers
     x_lo, y_lo, x_hi, y_hi = tile_rect(bins, k, size[0], size[1])
-    depth[:] = np.inf
-    tri[:] = -1
+    for i in range(np.uint64(TILE * TILE)):
+        depth[i], tri[i] = np.inf, -1
     sv, tv, bounds, items = screen.sv, screen.tv, bins.bounds, bins.items
-    for it in range(bins.starts[k], bins.starts[k + 1]):
+    start, end = bins.starts[k], bins.starts[k + 1]
+    if start == end:
+        return
+    # split by sign, keeping increasing t in each: negative (or zero) areas from the front of
+    # `split`, positive ones from its back; and each group's summed depth
+    split = np.empty(end - start, np.int32)
+    n_neg, back = 0, end - start - 1
+    z_neg = z_pos = 0.0
+    for it in range(start, end):
         t = items[it]
-        box = (max(bounds[t, 0], x_lo), min(bounds[t, 1], x_hi), max(bounds[t, 2], y_lo), min(bounds[t, 3], y_hi))
-        if box[0] <= box[1] and box[2] <= box[3]:
-            raster_triangle(sv, tv, t, box, (x_lo, y_lo), buffers)
+        i0, i1, i2 = tv[t, 0], tv[t, 1], tv[t, 2]
+        positive = edge(sv[i0, 0], sv[i0, 1], sv[i1, 0], sv[i1, 1], sv[i2, 0], sv[i2, 1]) > 0.0
+        z = sv[i0, 2] + sv[i1, 2] + sv[i2, 2]
+        if positive:
+            z_pos += z
+        else:
+            split[n_neg] = t
+            n_neg += 1
+            z_neg += z
+    n_pos = end - start - n_neg
+    for it in range(end - 1, start - 1, -1):        # the positive ones, increasing t from n_neg on
+        t = items[it]
+        i0, i1, i2 = tv[t, 0], tv[t, 1], tv[t, 2]
+        if edge(sv[i0, 0], sv[i0, 1], sv[i1, 0], sv[i1, 1], sv[i2, 0], sv[i2, 1]) > 0.0:
+            split[back] = t
+            back -= 1
+    first_neg = z_neg * max(n_pos, 1) <= z_pos * max(n_neg, 1)
+    for p in range(2):
+        neg = first_neg if p == 0 else not first_neg
+        lo, hi = (0, n_neg) if neg else (n_neg, end - start)
+        for it in range(lo, hi):
+            t = split[it]
+            box = (max(bounds[t, 0], x_lo), min(bounds[t, 1], x_hi), max(bounds[t, 2], y_lo), min(bounds[t, 3], y_hi))
+            if box[0] <= box[1] and box[2] <= box[3]:
+                raster_triangle(sv, tv, t, box, (x_lo, y_lo, p == 1), buffers)
 
 
 # ------------------------------------------------------------------------------------------------
