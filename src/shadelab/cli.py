@@ -45,8 +45,10 @@ def _gib(text: str) -> int:
 
 
 def add_render_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scene", help="a .toml/.json scene or a mesh file (.obj .ply .stl .off .glb .gltf)")
-    p.add_argument("-o", "--output", help="output PNG (default: SCENE's base name with .png, here)")
+    p.add_argument("scene", nargs="+", help="a .toml/.json scene or a mesh file (.obj .ply .stl .off .glb .gltf); "
+                   "several, or a quoted glob, are rendered in one process, each to its own PNG")
+    p.add_argument("-o", "--output", help="output PNG (default: SCENE's base name with .png, here); with "
+                   "several scenes, a folder for them")
     p.add_argument("--shading", choices=("flat", "gouraud", "phong"))
     p.add_argument("--lighting", choices=("phong", "blinn-phong"))
     p.add_argument("--viewer", choices=("local", "infinite"))
@@ -59,13 +61,45 @@ def add_render_args(p: argparse.ArgumentParser) -> None:
                    help="refuse frames needing more memory than this (default 8)")
 
 
+def scene_paths(patterns: list[str]) -> list[str]:
+    """The scene arguments with quoted globs expanded (a path that exists is taken as it is; a glob
+    that matches nothing is kept, so that its error names it)."""
+    import glob
+    paths = []
+    for pattern in patterns:
+        matches = sorted(glob.glob(pattern)) if not os.path.exists(pattern) and glob.has_magic(pattern) else []
+        paths.extend(matches or [pattern])
+    return paths
+
+
 def run_render(a: argparse.Namespace) -> int:
+    """Render each scene to its PNG, in this one process (the kernels load once).  A scene that fails
+    prints its one-line error and the others still render; the status is then 2."""
+    paths = scene_paths(a.scene)
+    many = len(paths) > 1
+    if many and a.output and not os.path.isdir(a.output):
+        raise ShadelabError("with several scenes, -o names a folder for their PNGs; it is not one", file=a.output)
+    status = 0
+    for path in paths:
+        base = os.path.splitext(os.path.basename(path))[0] + ".png"
+        out = os.path.join(a.output, base) if many and a.output else (a.output or base)
+        try:
+            render_one(path, out, a)
+        except ShadelabError as e:
+            if not many:
+                raise
+            print(f"shadelab: error: {one_line(str(e))}", file=sys.stderr)
+            status = 2
+    return status
+
+
+def render_one(path: str, out: str, a: argparse.Namespace) -> None:
+    """One scene (or mesh) file to the PNG `out`, with the command line's overrides."""
     from .conventions import to_png_bytes
     from .io.images import write_png
     from .pipeline import render
     from .scene import Scene
-    out = a.output or os.path.splitext(os.path.basename(a.scene))[0] + ".png"
-    scene = Scene.load(a.scene)
+    scene = Scene.load(path)
     scene = scene.with_overrides(shading=a.shading, lighting=a.lighting, viewer=a.viewer, space=a.space,
                                  flat_normal=a.flat_normal, size=a.size, samples=a.samples)
     image = render(scene, backend=a.backend, max_memory=a.max_memory)
@@ -73,7 +107,6 @@ def run_render(a: argparse.Namespace) -> int:
         write_png(out, to_png_bytes(image, scene.image.transfer), fast=True)
     except (OSError, ValueError) as e:      # ValueError: a path with a NUL byte
         raise ShadelabError(f"cannot write image: {getattr(e, 'strerror', None) or e}", file=out) from None
-    return 0
 
 
 def run_demo(a: argparse.Namespace) -> int:

@@ -7,9 +7,9 @@ visible and controllable, with Numba's public API only:
 - ``ensure_compiled()`` (called by the first render of a process) compiles or loads every kernel
   the renderer calls, by ``Dispatcher.compile(signature)``, with the signatures of KERNELS; when that
   takes more than a moment it says so on stderr, with progress, so a first run is never silent.
-- ``compile_all(jobs)`` (``shadelab compile``) builds the whole set ahead, the kernels shared among
-  `jobs` processes (each writes its own kernels' cache files), and reports where the cache went:
-  for containers, CI images and cluster workers.
+- ``compile_all(jobs)`` (``shadelab compile``, and a first render that finds the cache cold) builds
+  the kernels in `jobs` child processes (each writes its own kernels' cache files), and
+  ``cache_location()`` says where the cache went: for containers, CI images and cluster workers.
 
 The signatures are those of the real calls: the example structures below have the same types as
 what pipeline.py passes (tests/test_compile.py checks that a render of every mode adds none).
@@ -84,8 +84,12 @@ def compile_kernel(name: str, examples: dict | None = None) -> float:
 
 
 def ensure_compiled(names=RENDER_KERNELS, out=None) -> None:
-    """Every kernel in `names` compiled or loaded in this process; if that takes longer than
-    ANNOUNCE_AFTER, what is happening and the progress are written to `out` (stderr)."""
+    """Every kernel in `names` compiled or loaded in this process.
+
+    The first one tells whether the cache is warm (a load takes milliseconds).  When it is cold, the
+    rest are compiled ahead in child processes, one per core (compile_all), which write the cache;
+    this process then loads them.  Whenever that takes longer than ANNOUNCE_AFTER, what is happening
+    and the progress go to `out` (stderr), with a line at least every HEARTBEAT seconds."""
     with _lock:
         todo = [n for n in names if n not in _ready]
         if not todo:
@@ -93,51 +97,104 @@ def ensure_compiled(names=RENDER_KERNELS, out=None) -> None:
         out = out or sys.stderr
         start = time.perf_counter()
         examples = _examples()
-        announced = False
-        for i, name in enumerate(todo):
-            if not announced and time.perf_counter() - start > ANNOUNCE_AFTER:
-                announced = True
-                print("shadelab: compiling the CPU kernels; this happens once, later runs load them from "
-                      f"the cache (`shadelab compile` builds them ahead)", file=out, flush=True)
-            if announced:
-                print(f"shadelab:   [{i + 1}/{len(todo)}] {name}", file=out, flush=True)
-            seconds = compile_kernel(name, examples)
-            if not announced and seconds > ANNOUNCE_AFTER:     # one slow kernel: say it now
-                announced = True
-                print("shadelab: compiling the CPU kernels; this happens once, later runs load them from "
-                      f"the cache (`shadelab compile` builds them ahead)", file=out, flush=True)
-                print(f"shadelab:   [{i + 1}/{len(todo)}] {name} ({seconds:.0f} s)", file=out, flush=True)
-            _ready.add(name)
-        if announced:
+        seconds = compile_kernel(todo[0], examples)
+        _ready.add(todo[0])
+        rest = todo[1:]
+        if not rest:
+            return
+        jobs = min(len(rest), _cores())
+        cold = seconds > ANNOUNCE_AFTER
+        if cold:
+            print("shadelab: compiling the CPU kernels; this happens once, later runs load them from "
+                  f"the cache (`shadelab compile` builds them ahead): {len(rest)} more on {jobs} "
+                  f"{'processes' if jobs > 1 else 'process'}", file=out, flush=True)
+            if jobs > 1:
+                try:
+                    compile_all(jobs, out, rest)
+                except (OSError, RuntimeError) as e:      # no child processes here: compile below
+                    print(f"shadelab:   (compiling in this process instead: {e})", file=out, flush=True)
+        with _heartbeat(out, start, cold):
+            for name in rest:
+                compile_kernel(name, examples)
+                _ready.add(name)
+        if cold:
             print(f"shadelab: kernels ready in {time.perf_counter() - start:.0f} s (cache: {cache_location()})",
                   file=out, flush=True)
 
 
-def _compile_in_child(name: str) -> tuple[str, float]:
-    return name, compile_kernel(name)
+#: while compiling, a line at least this often (seconds)
+HEARTBEAT = 3.0
 
 
-def compile_all(jobs: int | None = None, out=None) -> list[tuple[str, float]]:
-    """Build every kernel (KERNELS) into the on-disk cache, shared among `jobs` processes (default:
-    one per core).  Returns (kernel, seconds) in the order they finished; prints progress to `out`."""
-    import concurrent.futures as cf
-    import multiprocessing
+class _heartbeat:
+    """A thread that prints the elapsed time every HEARTBEAT seconds until the block ends, when `on`
+    (a cold cache): a long compile is never silent."""
+
+    def __init__(self, out, start: float, on: bool = True):
+        self.out, self.start, self.on, self.done = out, start, on, threading.Event()
+
+    def _run(self):
+        while not self.done.wait(HEARTBEAT):
+            print(f"shadelab:   ... {time.perf_counter() - self.start:.0f} s", file=self.out, flush=True)
+
+    def __enter__(self):
+        if self.on:
+            self.thread = threading.Thread(target=self._run, daemon=True)
+            self.thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self.done.set()
+        if self.on:
+            self.thread.join()
+
+
+def _cores() -> int:
+    from .threads import count
+    return count()
+
+
+#: rough compile seconds of the big kernels (bm_compile.py), to share them out evenly; others ~1
+_COST = {"render_tiles": 25.0, "emit_triangles": 11.0, "light_points": 10.0, "shade_fragments": 2.0}
+
+
+def compile_all(jobs: int | None = None, out=None, names=KERNELS) -> list[tuple[str, float]]:
+    """Build the kernels `names` into the on-disk cache, shared among `jobs` child processes (default:
+    one per core; each runs ``python -m shadelab.compile NAME...`` and writes its kernels' cache
+    files).  Returns (kernel, seconds), process by process; progress goes to `out`."""
+    import subprocess
     out = out or sys.stderr
-    jobs = max(1, min(jobs or os.cpu_count() or 1, len(KERNELS)))
-    # the biggest kernels first, so that the last to finish is a small one
-    order = sorted(KERNELS, key=lambda n: n not in ("render_tiles", "shade_fragments", "light_points"))
+    names = list(names)
+    jobs = max(1, min(jobs or _cores(), len(names)))
+    order = sorted(names, key=lambda n: -_COST.get(n, 1.0))
+    groups, load = [[] for _ in range(jobs)], [0.0] * jobs
+    for name in order:                  # the biggest first, each to the least loaded process
+        i = load.index(min(load))
+        groups[i].append(name)
+        load[i] += _COST.get(name, 1.0)
+    start = time.perf_counter()
+    procs = [subprocess.Popen([sys.executable, "-m", "shadelab.compile", *g], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for g in groups]
     done = []
-    if jobs == 1:
-        for name in order:
-            done.append((name, compile_kernel(name)))
-            print(f"shadelab: [{len(done)}/{len(order)}] {name} ({done[-1][1]:.1f} s)", file=out, flush=True)
-        return done
-    with cf.ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-        for fut in cf.as_completed([pool.submit(_compile_in_child, n) for n in order]):
-            done.append(fut.result())
-            print(f"shadelab: [{len(done)}/{len(order)}] {done[-1][0]} ({done[-1][1]:.1f} s)", file=out,
-                  flush=True)
+    with _heartbeat(out, start):
+        for group, proc in zip(groups, procs):
+            for line in proc.stdout:
+                name, seconds = line.split()
+                done.append((name, float(seconds)))
+                print(f"shadelab:   [{len(done)}/{len(order)}] {name} ({float(seconds):.1f} s)", file=out,
+                      flush=True)
+            if proc.wait() != 0:
+                tail = proc.stderr.read().strip().splitlines()[-1:]
+                raise RuntimeError(f"compiling {' '.join(group)} failed: {' '.join(tail)}")
     return done
+
+
+def _main(names: list[str]) -> int:
+    """``python -m shadelab.compile NAME...``: compile those kernels, a line each (name, seconds)."""
+    examples = _examples()
+    for name in names:
+        print(name, f"{compile_kernel(name, examples):.2f}", flush=True)
+    return 0
 
 
 def cache_location() -> str:
@@ -155,3 +212,7 @@ def cache_location() -> str:
         if hits:
             return os.path.dirname(max(hits, key=os.path.getmtime))
     return roots[0]
+
+
+if __name__ == "__main__":
+    sys.exit(_main(sys.argv[1:]))
