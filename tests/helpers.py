@@ -44,4 +44,23 @@ def render(sc, **kw) -> np.ndarray:
 
 
 __all__ = ["quad_mesh", "ortho_front", "scene", "centre", "matte", "render", "Light", "Object", "Material",
-           "Camera", "SHARED"]
+           "Camera", "SHARED", "raster_input", "rasterize"]
+
+
+def raster_input(clip, faces, width: int, height: int):
+    """What pipeline.rasterize (and set_up, raster.reference) read of a prepare.Prepared, for raw
+    clip-space triangles: clip (V, 4), faces (F, 3) indexing it, every face drawn, in order."""
+    from types import SimpleNamespace
+    from shadelab import kernels as K
+    faces = np.asarray(faces, np.int64).reshape(-1, 3)
+    fc = np.zeros((len(faces), K.FC_FIELDS), np.int64)
+    fc[:, :3] = faces
+    fc[:, K.FFRONT] = 1
+    return SimpleNamespace(clip=np.ascontiguousarray(clip, np.float64), geometry=SimpleNamespace(fc=fc),
+                           draw=np.arange(len(faces), dtype=np.int64), width=int(width), height=int(height))
+
+
+def rasterize(clip, faces, width: int, height: int, reference: bool = False):
+    """Fragments of raw clip-space triangles (raster_input) by the Numba rasterizer, or the NumPy one."""
+    from shadelab import pipeline
+    return pipeline.rasterize(raster_input(clip, faces, width, height), reference=reference)

@@ -1,9 +1,13 @@
-"""The Numba rasterizer against the NumPy reference, and the pixel conventions."""
+"""The Numba rasterizer (pipeline.rasterize) against the NumPy reference (raster.reference), the
+triangle set-up and binning (pipeline.set_up), and the pixel conventions."""
 import numpy as np
 import pytest
 
-from shadelab.raster.kernels import rasterize
-from shadelab.raster.reference import rasterize_reference
+from helpers import raster_input, rasterize
+
+
+def rasterize_reference(clip, faces, width, height):
+    return rasterize(clip, faces, width, height, reference=True)
 
 
 def _random_clip(rng, n_tris, spread=1.5, near_cross=False):
@@ -29,21 +33,23 @@ def test_fast_matches_reference_on_random_triangles(seed, size):
 
 
 def test_triangles_index_shared_screen_vertices_and_clipped_polygons_their_own_rows():
-    # raster.setup: an unclipped triangle's vertex rows are its face's vertices; a clipped face's
+    # pipeline.set_up: an unclipped triangle's vertex rows are its face's vertices; a clipped face's
     # polygon vertices get rows after the input vertices, and each such row is the snapped point its
     # clip barycentrics give (an independent check of the row bookkeeping, across chunks)
     from shadelab.conventions import SUBPIXEL
-    from shadelab.raster.setup import CLIP_VERTICES, MAX_PIECES, setup_triangles
+    from shadelab.kernels import CLIP_VERTICES, MAX_PIECES
+    from shadelab.pipeline import set_up
+    from shadelab.workspace import fresh
     rng = np.random.default_rng(3)
     clip, faces = _random_clip(rng, 400, near_cross=True)
     W, H = 90, 70
-    sv, tv, face, ci, cb = setup_triangles(clip, faces, W, H)
+    sv, tv, face, ci, cb = set_up(raster_input(clip, faces, W, H), fresh())[0]
     used = face >= 0
     plain, clipped = used & (ci < 0), used & (ci >= 0)
     assert plain.sum() > 100 and clipped.sum() > 30
     assert np.array_equal(tv[plain], faces[face[plain]])
     V = len(clip)
-    assert (tv[clipped] >= V).all() and len(sv) == V + ci[clipped].max() // MAX_PIECES * CLIP_VERTICES + \
+    assert (tv[clipped] >= V).all() and len(sv) >= V + ci[clipped].max() // MAX_PIECES * CLIP_VERTICES + \
         CLIP_VERTICES
     p = np.einsum("tqk,tkc->tqc", cb[ci[clipped]], clip[faces[face[clipped]]])     # (n, 3, 4) clip space
     x = np.floor((p[..., 0] / p[..., 3] + 1) * 0.5 * W * SUBPIXEL + 0.5)
@@ -54,42 +60,27 @@ def test_triangles_index_shared_screen_vertices_and_clipped_polygons_their_own_r
 
 
 def test_tile_lists_are_in_increasing_triangle_order():
-    # the first depth-test pass keeps a winner as max(tri, t) (kernels._raster_pass): exact only because
-    # every tile's list is strictly increasing in t, clipped faces' extra triangles included
-    from shadelab.raster.kernels import setup_and_bin
+    # the depth test keeps the earlier triangle at equal depth by a strict test (kernels.raster_triangle):
+    # right only because every tile's list is strictly increasing in t, clipped faces' extra triangles
+    # included
+    from shadelab.pipeline import set_up
     from shadelab.workspace import fresh
     rng = np.random.default_rng(7)
     clip, faces = _random_clip(rng, 300, near_cross=True)
-    sv, tv, face, ci, cb, bounds, starts, items, tiles_x, order = setup_and_bin(clip, faces, 100, 70, fresh())
-    assert (ci >= 0).any()
-    for k in range(len(starts) - 1):
-        lst = items[starts[k]:starts[k + 1]]
+    screen, bins = set_up(raster_input(clip, faces, 100, 70), fresh())
+    assert (screen.clip_index[screen.face >= 0] >= 0).any()
+    for k in range(len(bins.starts) - 1):
+        lst = bins.items[bins.starts[k]:bins.starts[k + 1]]
         assert np.all(np.diff(lst) > 0)
 
 
-def test_depth_keys_bound_the_depths_and_carry_the_facing():
-    # the raster sorts a tile's triangles by facing and skips them by depth from their keys alone,
-    # without reading their vertices (kernels.depth_key): ZLO just below every vertex depth (so below
-    # every depth a pixel gets), FACING's sign that of the screen area, |FACING| - 1 the first depth
-    from shadelab.raster.kernels import DEPTH_STEPS, FACING, ZLO, setup_and_bin
-    from shadelab.workspace import fresh
-    clip, faces = _random_clip(np.random.default_rng(5), 400, near_cross=True)
-    sv, tv, face, ci, cb, bounds, *_ = setup_and_bin(clip, faces, 90, 60, fresh())
-    live = face >= 0
-    assert (ci[live] >= 0).any() and (ci[live] < 0).any()
-    x, y, z = (sv[tv[live], c] for c in range(3))        # (T, 3) per vertex
-    area = (x[:, 1] - x[:, 0]) * (y[:, 2] - y[:, 0]) - (y[:, 1] - y[:, 0]) * (x[:, 2] - x[:, 0])
-    zlo = bounds[live, ZLO] / DEPTH_STEPS
-    assert np.all(zlo < z.min(1)) and np.all(zlo >= z.min(1) - 2.0 / DEPTH_STEPS)
-    assert np.array_equal(bounds[live, FACING] > 0, area > 0) and (area > 0).any() and (area < 0).any()
-    assert np.array_equal(np.abs(bounds[live, FACING]) - 1, np.floor(z[:, 0] * DEPTH_STEPS))
-
-
 def test_tile_lists_hold_exactly_the_triangles_whose_box_meets_the_tile():
-    # binning counts runs of consecutive single-tile triangles in a register (kernels.bin_box,
-    # bin_fill): against every (tile, triangle) pair worked out from the boxes in NumPy, for runs of
-    # small triangles in one tile, runs broken by large ones across tiles, and clipped faces
-    from shadelab.raster.kernels import TILE, setup_and_bin
+    # binning (kernels.count_bins, fill_bins, in chunks): against every (tile, triangle) pair worked
+    # out from the boxes in NumPy, for runs of small triangles in one tile, runs broken by large ones
+    # across tiles, and clipped faces; and every box is the pixel centres' range of its triangle
+    from shadelab.conventions import HALF, SUBPIXEL
+    from shadelab.kernels import TILE
+    from shadelab.pipeline import set_up
     from shadelab.workspace import fresh
     rng = np.random.default_rng(11)
     W, H = 5 * TILE - 7, 3 * TILE + 5
@@ -102,10 +93,17 @@ def test_tile_lists_hold_exactly_the_triangles_whose_box_meets_the_tile():
     z = rng.uniform(-0.8, 0.8, (len(tris), 3, 1))
     clip = np.concatenate([tris * w, z * np.abs(w), w], 2).reshape(-1, 4)
     faces = np.arange(len(clip)).reshape(-1, 3)
-    sv, tv, face, ci, cb, bounds, starts, items, tiles_x, order = setup_and_bin(clip, faces, W, H, fresh())
-    assert (ci >= 0).any()
+    screen, bins = set_up(raster_input(clip, faces, W, H), fresh())
+    face, ci, bounds, starts, items, tiles_x = screen.face, screen.clip_index, bins.bounds, bins.starts, \
+        bins.items, bins.tiles_x
+    assert (ci[face >= 0] >= 0).any()
     tiles_y = (H + TILE - 1) // TILE
+    assert (bins.tiles_x, bins.tiles_y) == ((W + TILE - 1) // TILE, tiles_y)
     live = (face >= 0) & (bounds[:, 0] <= bounds[:, 1]) & (bounds[:, 2] <= bounds[:, 3])
+    xy = screen.sv[screen.tv[live], :2]                                     # (n, 3, 2) sub-pixels
+    lo = np.maximum(np.ceil((xy.min(1) - HALF) / SUBPIXEL), 0)
+    hi = np.minimum(np.floor((xy.max(1) - HALF) / SUBPIXEL), [W - 1, H - 1])
+    assert np.array_equal(bounds[live][:, [0, 2]], lo) and np.array_equal(bounds[live][:, [1, 3]], hi)
     single = live & (bounds[:, 0] // TILE == bounds[:, 1] // TILE) & (bounds[:, 2] // TILE == bounds[:, 3] // TILE)
     assert single.sum() > 400 and (live & ~single).sum() > 30
     for k in range(tiles_x * tiles_y):
@@ -191,9 +189,8 @@ def test_depth_ties_keep_the_earlier_triangle():
 @pytest.mark.parametrize("first_facing", ["front", "back"])
 @pytest.mark.parametrize("back_nearer", [False, True])
 def test_depth_ties_keep_the_earlier_triangle_whichever_way_it_faces(first_facing, back_nearer):
-    # the raster tests a tile's triangles of one area sign, then the other (kernels._raster_tile),
-    # the group nearer on average first: an equal-depth tie must still go to the earlier triangle,
-    # whichever pass it comes in
+    # triangles of either winding, the clockwise ones sometimes nearer: an equal-depth tie goes to the
+    # earlier triangle, whichever way either faces
     tri = [[-1, -1, 0.3, 1], [1, -1, 0.3, 1], [0, 1, 0.3, 1.0]]      # counter-clockwise in NDC: front
     corner = [[-1, -1, -0.9, 1], [-1, -0.4, -0.9, 1], [-0.4, -1, -0.9, 1]]    # clockwise, nearer, no tie
     front, back = [[0, 1, 2]], [[0, 2, 1]]
@@ -209,7 +206,7 @@ def test_depth_ties_keep_the_earlier_triangle_whichever_way_it_faces(first_facin
 @pytest.mark.parametrize("seed", range(4))
 def test_mixed_facing_with_many_exact_ties_matches_reference(seed):
     # flat triangles on a few depth levels, wound either way at random, large ones and small ones
-    # (the pixel-by-pixel path): winners decided by (depth, order) whatever pass each comes in
+    # : winners decided by (depth, order) whichever way each is wound
     rng = np.random.default_rng(200 + seed)
     n = 300
     centre = rng.uniform(-1.1, 1.1, (n, 1, 2))
@@ -227,11 +224,10 @@ def test_mixed_facing_with_many_exact_ties_matches_reference(seed):
     assert (area[won] > 0).any() and (area[won] < 0).any()      # both groups win pixels
 
 
-def test_a_tile_over_one_pass_items_matches_reference():
-    # over ONE_PASS_ITEMS triangles in a tile are depth-tested in one pass, not two (kernels._raster_tile)
-    from shadelab.raster.kernels import ONE_PASS_ITEMS
+def test_thousands_of_small_triangles_in_a_few_tiles_match_reference():
+    # long tile lists of small triangles on a few depth levels, some tilted: exact ties and near ties
     rng = np.random.default_rng(9)
-    n = ONE_PASS_ITEMS + 500
+    n = 3000
     centre = rng.uniform(-1.0, 1.0, (n, 1, 2))
     xy = centre + 0.05 * rng.uniform(-1, 1, (n, 3, 2))
     zs = rng.integers(0, 3, (n, 1, 1)) * 0.25 + rng.uniform(-0.1, 0.1, (n, 3, 1)) * (rng.random((n, 1, 1)) < 0.5)
@@ -245,9 +241,8 @@ def test_a_tile_over_one_pass_items_matches_reference():
 
 @pytest.mark.parametrize("behind", [True, False])
 def test_small_clockwise_triangles_behind_or_before_a_wall(behind):
-    # small clockwise triangles: behind a counter-clockwise wall they are the farther group, tested
-    # second and skipped by whole boxes; in front of it they are the nearer group, tested first and
-    # drawn; the same winners as the reference either way
+    # small clockwise triangles behind a counter-clockwise wall (hidden) or in front of it (drawn):
+    # the same winners and depths as the reference either way
     rng = np.random.default_rng(5)
     wall = [[-1.2, -1.2, 0.0, 1], [1.2, -1.2, 0.0, 1], [1.2, 1.2, 0.0, 1], [-1.2, 1.2, 0.0, 1]]
     c = rng.uniform(-0.9, 0.9, (400, 1, 2))
@@ -263,10 +258,9 @@ def test_small_clockwise_triangles_behind_or_before_a_wall(behind):
 
 
 @pytest.mark.parametrize("gap", [1e-15, 1e-9, 1e-3])
-def test_covered_blocks_behind_are_skipped_with_the_same_winners(gap):
-    # full-frame quads, slightly tilted, a gap apart in depth, drawn in shuffled order: the raster skips
-    # a block when all of it is nearer than a quad's nearest vertex; near-ties (1e-15) must still be
-    # decided lane by lane, exactly as the reference decides them
+def test_stacked_layers_near_ties_give_the_same_winners(gap):
+    # full-frame quads, slightly tilted, a gap apart in depth, drawn in shuffled order: near-ties
+    # (1e-15) must be decided pixel by pixel, exactly as the reference decides them
     rng = np.random.default_rng(3)
     layers = rng.permutation(12)
     verts = []
@@ -288,9 +282,9 @@ def test_covered_blocks_behind_are_skipped_with_the_same_winners(gap):
 @pytest.mark.parametrize("tiles_x, tiles_y", [(1, 1), (3, 5), (32, 32), (7, 2)])
 @pytest.mark.parametrize("threads", [1, 2, 3, 16])
 def test_tile_order_interleaves_rows_and_covers_every_tile_once(tiles_x, tiles_y, threads):
-    from shadelab.raster.kernels import tile_order
+    from shadelab.pipeline import tile_order
     order = tile_order(tiles_x, tiles_y, threads)
-    assert order.shape[0] == threads and not order.flags.writeable
+    assert order.shape[0] == threads and order.dtype == np.int64
     tiles = order[order >= 0]                   # the runs, in order, without their padding
     assert sorted(tiles.tolist()) == list(range(tiles_x * tiles_y))
     for first, run in enumerate(order):
