@@ -214,12 +214,14 @@ def ortho_scene(mesh: Mesh, w: int, h: int) -> Scene:
 
 def per_triangle_coverage(scene: Scene) -> np.ndarray:
     """(F, H, W) bool: each face rasterized alone by the NumPy reference rasterizer."""
+    import dataclasses
     from shadelab.prepare import prepare
     from shadelab.raster.reference import rasterize_reference
     prep = prepare(scene)
     out = np.zeros((len(prep.faces),) + (prep.height, prep.width), bool)
     for f in range(len(prep.faces)):
-        out[f] = rasterize_reference(prep.clip, prep.faces[f:f + 1], prep.width, prep.height).face >= 0
+        alone = dataclasses.replace(prep, draw=np.array([f], np.int64))
+        out[f] = rasterize_reference(alone).face == f
     return out
 
 
@@ -353,23 +355,31 @@ def test_face_order_of_a_shared_edge_mesh_does_not_change_coverage(grid, data):
     assert np.array_equal(order[b], a)
 
 
-def test_same_image_every_run_and_thread_count():
-    import numba
+def test_same_image_every_run_and_thread_count(monkeypatch):
+    # SHADELAB_THREADS (threads.count, read at every call) sets the threads; the grains made small so
+    # that every stage (vertices, faces, set-up, binning, lighting, tiles, resolve) runs on all of them
+    from shadelab import pipeline, prepare, threads as th
+    from shadelab.compile import RENDER_KERNELS
     from shadelab.mesh import torus
+    monkeypatch.setattr(pipeline, "PARALLEL_FACES", 64)
+    monkeypatch.setattr(prepare, "PARALLEL_VERTICES", 64)
+    ran, run = {}, th.run
+
+    def spy(kernel, args, workers):
+        ran[kernel.__name__] = max(ran.get(kernel.__name__, 0), workers)
+        return run(kernel, args, workers)
+    monkeypatch.setattr(th, "run", spy)
     scene = Scene(objects=(Object(mesh=torus(0.7, 0.3, 24, 48), rotate=(30, 20, 0), material=SHINY),),
                   lights=LIGHTS, image=ImageSettings(width=96, height=80, samples=2))
-    before = numba.get_num_threads()
-    try:
-        images = {}
-        for threads in (1, 2, 1, 2):
-            numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
-            for shading in SHADINGS:
-                img = shadelab.render(scene, shading=shading)
-                if shading in images:
-                    assert np.array_equal(images[shading], img), f"{shading}: {threads} thread(s) differ"
-                images[shading] = img
-    finally:
-        numba.set_num_threads(before)
+    images = {}
+    for threads in (1, 2, 1, 3, 2):
+        monkeypatch.setenv("SHADELAB_THREADS", str(threads))
+        for shading in SHADINGS:
+            img = shadelab.render(scene, shading=shading)
+            if shading in images:
+                assert np.array_equal(images[shading], img), f"{shading}: {threads} thread(s) differ"
+            images[shading] = img
+    assert {k: ran.get(k, 0) for k in RENDER_KERNELS} == dict.fromkeys(RENDER_KERNELS, 3)     # all of them, threaded
 
 
 # --- memory limits ---------------------------------------------------------------------------------
