@@ -217,14 +217,16 @@ def test_flat_gouraud_two_sided_parity(gl, maps, render, textured):
 
 @pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
 def test_gl_lights_nothing_on_the_cpu(gl, maps, monkeypatch, shading):
-    """With backend = "gl" no lighting kernel of shading.py runs: every evaluation is in GLSL."""
-    from shadelab import shading as sh
+    """With backend = "gl" no lighting or pixel kernel of kernels.py runs: every evaluation is in GLSL
+    (the CPU's vertex stage and resolve are shared)."""
+    from shadelab import kernels as K
 
     def forbidden(*args, **kwargs):
         raise AssertionError("a CPU lighting kernel ran for the GL backend")
 
-    for name in ("light_faces", "light_vertices", "shade_flat", "shade_gouraud", "shade_phong", "shade_surface"):
-        monkeypatch.setattr(sh, name, forbidden)
+    for name in ("shade_points", "light_points", "color_samples", "render_tiles", "shade_fragments",
+                 "raster_fragments"):
+        monkeypatch.setattr(K, name, forbidden)
     sc = _both_sides_scene(*maps, shading=shading, two_sided=True, space="tangent")
     img = shadelab.render(sc, backend="gl")
     assert np.any(np.any(to_bytes(img) != to_bytes(np.asarray(BACKGROUND)), axis=2))

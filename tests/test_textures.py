@@ -6,7 +6,7 @@ import pytest
 from PIL import Image
 
 from shadelab import Camera, ImageSettings, Light, Material, Mesh, Object, RenderSettings, Scene, render
-from shadelab.shading import sample_texture
+from shadelab.kernels import sample_texture
 from helpers import SHARED, quad_mesh
 
 
