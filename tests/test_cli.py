@@ -143,3 +143,20 @@ def test_bad_command_line_values_exit_2(tmp_path, capsys):
     assert main(["render", str(p), "--shading", "toon"]) == 2
     assert main(["render", str(tmp_path / "missing.toml")]) == 2
     assert main(["render", str(tmp_path / "scene.txt")]) == 2
+
+
+def test_the_console_script_in_a_fresh_process_writes_the_python_apis_pixels(tmp_path):
+    # the real entry point (cli.entry, which ends in os._exit) in a new interpreter: exit status 0 and
+    # the very bytes of shadelab.render, its kernels loaded from the cache this process filled
+    import subprocess
+    import sys
+    p = _write(tmp_path)
+    want = shadelab.render(str(p))
+    src = os.path.dirname(os.path.dirname(os.path.abspath(shadelab.__file__)))
+    env = dict(os.environ, PYTHONPATH=src + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    r = subprocess.run([sys.executable, "-c", "import sys; sys.argv[0] = 'shadelab'; from shadelab.cli import entry; "
+                        "entry()", "render", str(p), "-o", str(tmp_path / "out.png")],
+                       cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    expect = np.floor(np.clip(want, 0, 1) * 255 + 0.5).astype(np.uint8)
+    assert np.array_equal(np.asarray(Image.open(tmp_path / "out.png")), expect)
