@@ -451,7 +451,7 @@ def to_frame(tbn, x, y, z):
 # length), tangent xyz and handedness w, uv, object, material row, 1 = lit from behind (two-sided)
 PP, PN, PT, PW, PUV, POBJ, PMAT, PBACK = 0, 3, 6, 9, 10, 12, 13, 14
 POINT_FIELDS = 15
-BATCH = 256            # points per shade_points call from the pixel loops
+BATCH = 64             # points per shade_points call from the pixel loops (their rows stay in L1)
 
 
 @kernel
@@ -468,7 +468,9 @@ def shade_points(pts, count, look, out):
     ambient_i = k_a L_a (times A s when attenuate_ambient), diffuse_i = A s k_d L_d max(n.l, 0),
     specular_i = A s k_s L_s S (specular_factor).  The colour is emission + k_a global_ambient +
     the sum of the three terms over the lights."""
-    mats, lt, objs, params, tex, info = look
+    mats, lights, objs, params, tex, info = look
+    L = lights.shape[1]
+    lt = lights.reshape(lights.shape[0] * L, LIGHT_FIELDS)   # row o * L + i: light i in object o's frame
     mistakes = int(params[MISTAKES])
     local, blinn = params[LOCAL_VIEWER] != 0.0, params[BLINN] != 0.0
     att_amb, tangent_space = params[ATT_AMBIENT] != 0.0, params[TANGENT_SPACE] != 0.0
@@ -476,7 +478,8 @@ def shade_points(pts, count, look, out):
     we, wg, wa = params[TERMS + EMISSION_TERM], params[TERMS + GLOBAL_TERM], params[TERMS + AMBIENT_TERM]
     wd, ws = params[TERMS + DIFFUSE_TERM], params[TERMS + SPECULAR_TERM]
     for j in range(count):
-        obj, mat, back = int(pts[j, POBJ]), int(pts[j, PMAT]), pts[j, PBACK] != 0.0
+        # (unsigned row numbers: no test for Python's negative indices at each read)
+        obj, mat, back = np.uint64(pts[j, POBJ]), np.uint64(pts[j, PMAT]), pts[j, PBACK] != 0.0
         p = (pts[j, PP], pts[j, PP + 1], pts[j, PP + 2])
         n = (pts[j, PN], pts[j, PN + 1], pts[j, PN + 2])
         eye = (objs[obj, OV], objs[obj, OV + 1], objs[obj, OV + 2])
@@ -517,30 +520,30 @@ def shade_points(pts, count, look, out):
         at = (0.0, 0.0, 0.0) if rotate else p
         alpha = mats[mat, SHININESS]
         ar = ag = ab = dr = dg = db = sr = sg = sb = 0.0
-        for i in range(lt.shape[1]):
+        for i in range(L):
             if only >= 0 and i != only:
                 continue
-            pos = (lt[obj, i, POS], lt[obj, i, POS + 1], lt[obj, i, POS + 2])
-            dirn = (lt[obj, i, DIR], lt[obj, i, DIR + 1], lt[obj, i, DIR + 2])
+            r = np.uint64(obj * np.uint64(L) + np.uint64(i))
+            pos = (lt[r, POS], lt[r, POS + 1], lt[r, POS + 2])
+            dirn = (lt[r, DIR], lt[r, DIR + 1], lt[r, DIR + 2])
             if rotate:
                 pos = to_frame(tbn, pos[0] - p[0], pos[1] - p[1], pos[2] - p[2])
                 dirn = to_frame(tbn, dirn[0], dirn[1], dirn[2])
-            l, att, sp = incident(lt[obj, i, TYPE], pos, dirn, (lt[obj, i, ATT], lt[obj, i, ATT + 1],
-                                  lt[obj, i, ATT + 2], lt[obj, i, COS_CUTOFF], lt[obj, i, SPOT_EXP]), at, dscale,
-                                  mistakes)
+            l, att, sp = incident(lt[r, TYPE], pos, dirn, (lt[r, ATT], lt[r, ATT + 1], lt[r, ATT + 2],
+                                  lt[r, COS_CUTOFF], lt[r, SPOT_EXP]), at, dscale, mistakes)
             dot_nl = s[0] * l[0] + s[1] * l[1] + s[2] * l[2]
             fa = att * sp if att_amb else 1.0
             fd = att * sp * (dot_nl if mistakes & UNCLAMPED_DIFFUSE else max(dot_nl, 0.0))
             fs = att * sp * specular_factor(s, l, v, dot_nl, alpha, blinn, mistakes)
-            ar += lt[obj, i, AMB] * fa
-            ag += lt[obj, i, AMB + 1] * fa
-            ab += lt[obj, i, AMB + 2] * fa
-            dr += lt[obj, i, DIF] * fd
-            dg += lt[obj, i, DIF + 1] * fd
-            db += lt[obj, i, DIF + 2] * fd
-            sr += lt[obj, i, SPE] * fs
-            sg += lt[obj, i, SPE + 1] * fs
-            sb += lt[obj, i, SPE + 2] * fs
+            ar += lt[r, AMB] * fa
+            ag += lt[r, AMB + 1] * fa
+            ab += lt[r, AMB + 2] * fa
+            dr += lt[r, DIF] * fd
+            dg += lt[r, DIF + 1] * fd
+            db += lt[r, DIF + 2] * fd
+            sr += lt[r, SPE] * fs
+            sg += lt[r, SPE + 1] * fs
+            sb += lt[r, SPE + 2] * fs
         # untextured: emission + specular; textured: global ambient + ambient + diffuse
         out[j, 0] = we * mats[mat, KE] + ws * mats[mat, KS] * sr
         out[j, 1] = we * mats[mat, KE + 1] + ws * mats[mat, KS + 1] * sg
@@ -1087,13 +1090,13 @@ def color_samples(samples, count, frame, pts, out):
     tex = (look.tex_data, look.tex_info)
     mode, two_sided = params[SHADING], params[TWO_SIDED] != 0.0
     for j in range(count):
-        f = int(samples[j, 0])
+        f = np.uint64(samples[j, 0])                 # (unsigned: no negative-index tests)
         if mode == FLAT:
             out[j, 0], out[j, 1], out[j, 2] = lit[f, 0, 0], lit[f, 0, 1], lit[f, 0, 2]
             continue
         b = (samples[j, 1], samples[j, 2], samples[j, 3])
-        corners = (fc[f, I0], fc[f, I1], fc[f, I2])
-        mat, back = fc[f, FMAT], two_sided and fc[f, FFRONT] == 0
+        corners = (np.uint64(fc[f, I0]), np.uint64(fc[f, I1]), np.uint64(fc[f, I2]))
+        mat, back = np.uint64(fc[f, FMAT]), two_sided and fc[f, FFRONT] == 0
         uv = (0.0, 0.0)
         if mats[mat, DIFFUSE_MAP] >= 0 or mats[mat, NORMAL_MAP] >= 0:
             i0, i1, i2 = corners
@@ -1101,8 +1104,8 @@ def color_samples(samples, count, frame, pts, out):
                   b[0] * vtx[i0, VUV + 1] + b[1] * vtx[i1, VUV + 1] + b[2] * vtx[i2, VUV + 1])
         if mode == GOURAUD:
             texel = texel_factor(mats, mat, tex, uv[0], uv[1])
-            out[j, 0], out[j, 1], out[j, 2] = gouraud_color(lit, corners, 1 if back and lit.shape[1] == 2 else 0,
-                                                            b, texel)
+            side = np.uint64(1 if back and lit.shape[1] == 2 else 0)
+            out[j, 0], out[j, 1], out[j, 2] = gouraud_color(lit, corners, side, b, texel)
         else:
             put_point(pts, j, (mix3(vtx, VP, corners, b), mix3(vtx, VN, corners, b), mix3(vtx, VT, corners, b),
                                vtx[corners[0], VW], uv), (fc[f, FOBJ], mat, back))
