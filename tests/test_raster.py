@@ -2,6 +2,8 @@
 triangle set-up and binning (pipeline.set_up), and the pixel conventions."""
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from helpers import raster_input, rasterize
 
@@ -295,3 +297,25 @@ def test_tile_order_interleaves_rows_and_covers_every_tile_once(tiles_x, tiles_y
         assert run[~pad].tolist() == [r * tiles_x + x for r in rows for x in range(tiles_x)]
     if threads == 1:
         assert np.array_equal(order[0], np.arange(tiles_x * tiles_y))
+
+@given(data=st.data())
+def test_property_fast_equals_reference_on_any_triangles(data):
+    # hypothesis: any frame size, triangle count, spread (off-screen, guard band), w of either sign
+    # (near/far clipping), depth levels with exact ties, and faces sharing vertices
+    W = data.draw(st.integers(1, 140), label="width")
+    H = data.draw(st.integers(1, 100), label="height")
+    n = data.draw(st.integers(1, 60), label="triangles")
+    seed = data.draw(st.integers(0, 2 ** 32 - 1), label="seed")
+    spread = data.draw(st.sampled_from([0.5, 1.5, 40.0]), label="spread")
+    rng = np.random.default_rng(seed)
+    V = data.draw(st.integers(3, 3 * n), label="vertices")
+    p = rng.uniform(-spread, spread, (V, 2))
+    w = rng.uniform(-0.5, 2.0, (V, 1)) if data.draw(st.booleans(), label="clip") else rng.uniform(0.5, 2.0, (V, 1))
+    z = np.round(rng.uniform(-1.2, 1.2, (V, 1)), 1)                     # few depth levels: ties
+    clip = np.concatenate([p * w, z * np.abs(w), w], 1)
+    faces = rng.integers(0, V, (n, 3))
+    a = rasterize(clip, faces, W, H)
+    b = rasterize_reference(clip, faces, W, H)
+    assert np.array_equal(a.face, b.face)
+    np.testing.assert_allclose(a.bary, b.bary, atol=1e-6)
+    np.testing.assert_allclose(a.depth, b.depth, atol=1e-6)
