@@ -310,11 +310,6 @@ def normalize3(x, y, z):
 
 
 @inlined
-def dot3(a, b):
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-@inlined
 def power(x, alpha):
     """x ** alpha for x >= 0 with 0 ** 0 = 1; by repeated squaring for small whole exponents."""
     if alpha == 0.0:
@@ -333,7 +328,7 @@ def power(x, alpha):
     return x ** alpha
 
 
-@inlined
+@kernel
 def signed_power(x, alpha):
     """The mistake clamp-after-pow: x ** alpha for any x, the real power where one exists (a whole
     exponent keeps or flips the sign), 0 where none does."""
@@ -419,7 +414,7 @@ def texel_factor(mats, mat, tex, u, v):
     return sample_texture(tex[0], tex[1], tid, u, v)
 
 
-@inlined
+@kernel
 def tangent_frame(n, t, w):
     """Orthonormal (T, B, N) from a normal and a tangent: N = normalize(n), T re-orthogonalized
     against N, B = w (N x T).  ok False where T vanishes (any perpendicular T is used then)."""
@@ -439,7 +434,7 @@ def tangent_frame(n, t, w):
     return (tx, ty, tz), b, (nx, ny, nz), ok
 
 
-@inlined
+@kernel
 def to_frame(tbn, x, y, z):
     """(x, y, z) in the basis tbn = (T, B, N): the rotation into tangent space."""
     tf, bf, nf = tbn
@@ -652,7 +647,7 @@ def outcode(x, y, z, w, gx, gy):
 @inlined
 def _plane_dist(k, q, gx, gy):
     """Signed distance of clip-space point q = (x, y, z, w) inside plane k of outcode."""
-    x, y, z, w = q[0], q[1], q[2], q[3]
+    x, y, z, w = q
     if k == 0:
         return z + w
     if k == 1:
@@ -714,9 +709,11 @@ def _clip_face(clip, corners, planes, size, screen, slots):
         m = 0
         for i in range(n):
             j = (i + 1) % n
-            di, dj = _plane_dist(plane, P[i], gx, gy), _plane_dist(plane, P[j], gx, gy)
+            di = _plane_dist(plane, (P[i, 0], P[i, 1], P[i, 2], P[i, 3]), gx, gy)
+            dj = _plane_dist(plane, (P[j, 0], P[j, 1], P[j, 2], P[j, 3]), gx, gy)
             if di >= 0.0:
-                Q[m, :] = P[i, :]
+                for c in range(7):
+                    Q[m, c] = P[i, c]
                 m += 1
             if (di >= 0.0) != (dj >= 0.0):
                 s = di / (di - dj)
@@ -724,7 +721,9 @@ def _clip_face(clip, corners, planes, size, screen, slots):
                     Q[m, c] = P[i, c] + s * (P[j, c] - P[i, c])
                 m += 1
         n = m
-        P[:n, :] = Q[:n, :]
+        for i in range(n):
+            for c in range(7):
+                P[i, c] = Q[i, c]
     pieces = max(n - 2, 0)
     sv = screen.sv
     for i in range(n if pieces > 0 else 0):
@@ -1148,7 +1147,8 @@ def _render_tile(k, frame, grid, target, buffers):
     height, width = color.shape[0], color.shape[1]
     x_lo, y_lo, x_hi, y_hi = tile_rect(bins, k, width, height)
     if bins.starts[k] == bins.starts[k + 1]:
-        tri[:] = -1
+        for i in range(np.uint64(TILE * TILE)):
+            tri[i] = -1
     else:
         raster_tile(screen, bins, k, (width, height), (depth, tri))
     last, pl = -1, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
