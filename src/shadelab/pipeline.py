@@ -23,15 +23,21 @@ from .scene import Scene
 #: refuse frames whose buffers would need more than this many bytes (override with max_memory=)
 DEFAULT_MAX_MEMORY = int(os.environ.get("SHADELAB_MAX_MEMORY", 8 * 1024 ** 3))
 _BYTES_PER_SAMPLE = 4 + 12 + 4 + 12  # face id, barycentrics, depth, colour
+#: buffers that grow with the mesh (prepare's packed rows, set-up, binning, lighting), bytes each
+_BYTES_PER_VERTEX = 32 + 96 + 8 + 32 + 4 + 48 * 2      # clip, vtx, obj/mat, screen, code, lit
+_BYTES_PER_FACE = 48 + 12 + 12 + 16 + 8 + 48          # fc, tv, face/clip, bounds, items, lit (flat)
 #: faces are set up and binned in this many chunks (the order of the triangles does not depend on it)
 SETUP_CHUNKS = 16
 #: per-vertex and per-face work goes on several threads from this many items a thread
 PARALLEL_FACES = 20000
 
 
-def check_memory(scene: Scene, max_memory: int | None = None) -> None:
+def check_memory(scene: Scene, max_memory: int | None = None, vertices: int = 0, faces: int = 0) -> None:
+    """Refuse a frame whose buffers would need more than max_memory bytes: the per-sample ones, and
+    (once the meshes are known) those that grow with their vertices and faces."""
     im = scene.image
-    need = im.width * im.height * im.samples ** 2 * _BYTES_PER_SAMPLE + im.width * im.height * 12
+    need = (im.width * im.height * im.samples ** 2 * _BYTES_PER_SAMPLE + im.width * im.height * 12
+            + vertices * _BYTES_PER_VERTEX + faces * _BYTES_PER_FACE)
     limit = DEFAULT_MAX_MEMORY if max_memory is None else max_memory
     if need > limit:
         raise ShadelabError(f"{im.width}x{im.height} with {im.samples}x{im.samples} samples needs about "
@@ -56,19 +62,20 @@ def render(scene: Scene | str | os.PathLike, backend: str = "cpu", max_memory: i
         return render_gl(scene)
     if backend != "cpu":
         raise ShadelabError(f"unknown backend {backend!r}; expected cpu or gl", field="backend")
-    return render_cpu(scene)
+    return render_cpu(scene, max_memory)
 
 
-def render_cpu(scene: Scene) -> np.ndarray:
+def render_cpu(scene: Scene, max_memory: int | None = None) -> np.ndarray:
     """The CPU pipeline: see the module docstring."""
     from . import kernels as K
     from . import threads
     from .compile import ensure_compiled
     from .prepare import prepare
-    from .workspace import default
+    from .workspace import KEEP_BYTES, default
     ensure_compiled()
     ws = default()
     prep = prepare(scene, ws)
+    check_memory(scene, max_memory, len(prep.clip), len(prep.draw))
     screen, bins = set_up(prep, ws)
     lit = light(prep, ws)
     H, W = prep.height, prep.width
@@ -81,6 +88,7 @@ def render_cpu(scene: Scene) -> np.ndarray:
     if not final:
         threads.run(K.resolve, (target.color, target.face, prep.background, prep.samples, out),
                     threads.workers_for(out.shape[0], 16))
+    ws.trim(KEEP_BYTES)
     return out
 
 

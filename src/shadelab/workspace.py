@@ -40,8 +40,20 @@ class Workspace:
         self._buffers.clear()
         self._last.clear()
 
+    @property
+    def nbytes(self) -> int:
+        return sum(b.nbytes for b in self._buffers.values())
+
+    def trim(self, keep: int) -> None:
+        """Let the buffers go when they hold more than `keep` bytes (after one huge frame a
+        long-lived process would otherwise keep them for good); the next frame allocates anew."""
+        if self.nbytes > keep:
+            self.clear()
+
 
 _local = threading.local()
+#: a thread's workspace keeps at most this much between frames (SHADELAB_KEEP_BUFFERS bytes)
+KEEP_BYTES = int(__import__("os").environ.get("SHADELAB_KEEP_BUFFERS", 512 * 1024 ** 2))
 
 
 def default() -> Workspace:

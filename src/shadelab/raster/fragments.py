@@ -5,8 +5,9 @@
                            respect to that triangle's three vertices (in face order)
   depth (H, W) float32  window depth z_win in [0, 1] (smaller = nearer), 1 where empty
 
-A backend (the NumPy reference, the Numba kernels, OpenGL) must produce the same
-face ids and barycentrics within float32 precision.
+The Numba rasterizer (pipeline.rasterize) and the NumPy reference (raster/reference.py) produce
+the same face ids and barycentrics within float32 precision; the OpenGL backend shades on the GPU
+and produces none.
 """
 from __future__ import annotations
 
@@ -24,7 +25,3 @@ class Fragments:
     @property
     def shape(self) -> tuple[int, int]:
         return self.face.shape
-
-    @property
-    def covered(self) -> np.ndarray:
-        return self.face >= 0
