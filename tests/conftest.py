@@ -10,3 +10,8 @@ _HEALTH = [HealthCheck.too_slow, HealthCheck.function_scoped_fixture, HealthChec
 settings.register_profile("ci", max_examples=15, deadline=None, derandomize=True, suppress_health_check=_HEALTH)
 settings.register_profile("long", max_examples=1500, deadline=None, suppress_health_check=_HEALTH)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "slow: compiles the kernels from nothing in a fresh process (tens of seconds); "
+                                       "-m 'not slow' leaves them out")
