@@ -40,11 +40,8 @@ def test_fused_equals_fragments_equals_reference(shading, samples, cull, two_sid
 # kernels._render_tile writes the background unclamped where a frame has one sample per pixel
 # (render(Scene(image=ImageSettings(width=4, height=4, background=(0.2, 1.5, -0.5)))) has 1.5 and -0.5);
 # strict, so the fix shows as an XPASS to drop this mark
-_UNCLAMPED_BACKGROUND = pytest.mark.xfail(strict=True, reason="kernels: background not clamped when samples == 1")
-
-
 @pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
-@pytest.mark.parametrize("samples", [pytest.param(1, marks=_UNCLAMPED_BACKGROUND), 2])
+@pytest.mark.parametrize("samples", [1, 2])
 def test_tiles_without_triangles_get_the_background(shading, samples):
     # a small, finely divided sphere in one corner of a wide frame: most tiles meet no triangle (their
     # lists are empty) and get the background, clamped like every other pixel

@@ -83,7 +83,7 @@ def render_cpu(scene: Scene, max_memory: int | None = None) -> np.ndarray:
     final = prep.samples == 1
     target = K.Target(color=out if final else ws.get("color", (H, W, 3), np.float32),
                       face=ws.get("frag.face", (H, W) if not final else (1, 1), np.int32),
-                      background=prep.background, final=final)
+                      background=np.clip(prep.background, 0.0, 1.0), final=final)   # a sample, clamped
     threads.run(K.render_tiles, ((prep.geometry, prep.look, lit), screen, bins, target), len(bins.order))
     if not final:
         threads.run(K.resolve, (target.color, target.face, prep.background, prep.samples, out),
