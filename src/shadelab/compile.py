@@ -6,7 +6,7 @@ visible and controllable, with Numba's public API only:
 
 - ``ensure_compiled()`` (called by the first render of a process) compiles or loads every kernel
   the renderer calls, by ``Dispatcher.compile(signature)``, with the signatures of KERNELS; when that
-  takes more than a moment it says so on stderr, with progress, so a first run is never silent.
+  finds the cache cold it says so on stderr, with progress, so a first run is never silent.
 - ``compile_all(jobs)`` (``shadelab compile``, and a first render that finds the cache cold) builds
   the kernels in `jobs` child processes (each writes its own kernels' cache files), and
   ``cache_location()`` says where the cache went: for containers, CI images and cluster workers.
@@ -29,8 +29,6 @@ RENDER_KERNELS = ("transform_vertices", "prepare_faces", "snap_vertices", "count
                   "count_bins", "fill_bins", "light_points", "render_tiles", "resolve")
 FRAGMENT_KERNELS = ("raster_fragments", "shade_fragments")
 KERNELS = RENDER_KERNELS + FRAGMENT_KERNELS
-#: say so on stderr when getting the kernels ready takes longer than this (seconds)
-ANNOUNCE_AFTER = 1.0
 
 _ready: set[str] = set()
 _lock = threading.Lock()
@@ -86,10 +84,11 @@ def compile_kernel(name: str, examples: dict | None = None) -> float:
 def ensure_compiled(names=RENDER_KERNELS, out=None) -> None:
     """Every kernel in `names` compiled or loaded in this process.
 
-    The first one tells whether the cache is warm (a load takes milliseconds).  When it is cold, the
+    The first one tells whether the cache is warm (its dispatcher's cache_misses; Numba's public
+    ``Dispatcher.stats``).  When it is cold, the
     rest are compiled ahead in child processes, one per core (compile_all), which write the cache;
-    this process then loads them.  Whenever that takes longer than ANNOUNCE_AFTER, what is happening
-    and the progress go to `out` (stderr), with a line at least every HEARTBEAT seconds."""
+    this process then loads them.  With a cold cache, what is happening and the progress go to `out`
+    (stderr), with a line at least every HEARTBEAT seconds; a warm one says nothing."""
     with _lock:
         todo = [n for n in names if n not in _ready]
         if not todo:
@@ -97,13 +96,14 @@ def ensure_compiled(names=RENDER_KERNELS, out=None) -> None:
         out = out or sys.stderr
         start = time.perf_counter()
         examples = _examples()
-        seconds = compile_kernel(todo[0], examples)
+        from . import kernels as K
+        compile_kernel(todo[0], examples)
         _ready.add(todo[0])
         rest = todo[1:]
         if not rest:
             return
         jobs = min(len(rest), _cores())
-        cold = seconds > ANNOUNCE_AFTER
+        cold = sum(getattr(K, todo[0]).stats.cache_misses.values()) > 0
         if cold:
             print("shadelab: compiling the CPU kernels; this happens once, later runs load them from "
                   f"the cache (`shadelab compile` builds them ahead): {len(rest)} more on {jobs} "
@@ -155,7 +155,7 @@ def _cores() -> int:
 
 
 #: rough compile seconds of the big kernels (bm_compile.py), to share them out evenly; others ~1
-_COST = {"render_tiles": 25.0, "emit_triangles": 11.0, "light_points": 10.0, "shade_fragments": 2.0}
+_COST = {"render_tiles": 22.0, "light_points": 8.0, "emit_triangles": 2.5, "shade_fragments": 2.0}
 
 
 def compile_all(jobs: int | None = None, out=None, names=KERNELS) -> list[tuple[str, float]]:
@@ -198,21 +198,10 @@ def _main(names: list[str]) -> int:
 
 
 def cache_location() -> str:
-    """Where Numba keeps shadelab's compiled kernels: the folder holding kernels' index files
-    (NUMBA_CACHE_DIR when set, else the package's __pycache__ when writable, else a per-user
-    folder), found by looking for them."""
-    import glob
-    from numba import config
+    """The folder where Numba keeps shadelab's compiled kernels (NUMBA_CACHE_DIR when set, else the
+    package's __pycache__ when writable, else a per-user folder): Numba's own ``Dispatcher.stats``."""
     from . import kernels as K
-    src = os.path.dirname(os.path.abspath(K.__file__))
-    roots = [config.CACHE_DIR] if config.CACHE_DIR else [os.path.join(src, "__pycache__"),
-                                                          os.path.expanduser("~/.cache")]
-    for root in roots:
-        hits = glob.glob(os.path.join(root, "**", "kernels.*.nbi"), recursive=True)
-        if hits:
-            return os.path.dirname(max(hits, key=os.path.getmtime))
-    return roots[0]
-
+    return K.transform_vertices.stats.cache_path
 
 if __name__ == "__main__":
     sys.exit(_main(sys.argv[1:]))
