@@ -20,9 +20,9 @@ cache; tests/test_kernel_cache.py checks both halves of that.
 Data travels in a few named tuples of arrays (Geometry, Look, Screen, Bins, Target): Numba
 types a NamedTuple by its fields.  A kernel takes them apart once per call (per tile, per
 chunk): a field read inside a pixel loop would cost a reference count at every pixel, so the
-per-pixel functions take arrays.  The shading mode, the
-lighting model, the classic mistakes and the terms summed into the colour are numbers in
-``look.params``, not different kernels: one compile covers every combination.
+per-pixel functions take arrays.  The shading mode, the lighting model, the classic mistakes and
+the terms summed into the colour are numbers in ``look.params``, not different kernels: one
+compile covers every combination.
 
 Frames: positions, normals and lights are in the lighting frame (object, world or eye space; for
 space = "tangent", eye space, with tangent space entered per point in shade_points).  Screen
@@ -93,12 +93,11 @@ _MAX_INT_EXPONENT = 4096   # whole exponents up to this are raised by repeated s
 #: every kernel and helper: cached on disk; no Python error checks on division (NumPy's rules);
 #: the GIL released, so that Python threads run the parallel ones side by side (threads.py)
 kernel = njit(cache=True, error_model="numpy", nogil=True)
-inlined = njit(cache=True, error_model="numpy", nogil=True, inline="always")
-# No function is inlined at Numba's level (inline="always"): an inlined function's array arguments
-# become variables of its caller, reference-counted at every call (two atomic operations and a call
-# per array, at every pixel); a plain function borrows them, and LLVM still inlines the small ones.
-# For the same reason the per-pixel and per-point functions take arrays, not the structures: a
-# structure's field read there would be counted too.
+#: small helpers inlined at Numba's level: those of scalars only, and a few branch-free ones that
+#: read arrays.  An inlined function's array arguments become variables of its caller, which Numba
+#: reference-counts at every call where its pruning cannot pair them (an atomic operation and a call
+#: per array, at every pixel); a plain function borrows them.  For the same reason the per-pixel and
+#: per-point functions take arrays, not the structures, whose field reads are counted too.
 
 
 # ------------------------------------------------------------------------------------------------
