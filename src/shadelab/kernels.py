@@ -98,6 +98,7 @@ kernel = njit(cache=True, error_model="numpy", nogil=True)
 #: reference-counts at every call where its pruning cannot pair them (an atomic operation and a call
 #: per array, at every pixel); a plain function borrows them.  For the same reason the per-pixel and
 #: per-point functions take arrays, not the structures, whose field reads are counted too.
+inlined = njit(cache=True, error_model="numpy", nogil=True, inline="always")
 
 
 # ------------------------------------------------------------------------------------------------
