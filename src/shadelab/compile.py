@@ -16,7 +16,6 @@ what pipeline.py passes (tests/test_compile.py checks that a render of every mod
 """
 from __future__ import annotations
 
-import os
 import sys
 import threading
 import time

@@ -8,9 +8,7 @@ the global vertex arrays and know their object and material.
 """
 from __future__ import annotations
 
-import dataclasses
 import functools
-import math
 from dataclasses import dataclass
 from types import SimpleNamespace
 
