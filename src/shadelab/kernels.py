@@ -931,12 +931,13 @@ def raster_triangle(sv, tv, t, box, rect, buffers):
     w0, w1, w2 = int(edge(bx, by, cx, cy, px, py)), int(edge(cx, cy, ax, ay, px, py)), int(edge(ax, ay, bx, by, px, py))
     tt = np.int32(t)
     wide = x1 - x0 >= SPAN_PIXELS
+    inv = (1.0 / d0 if d0 != 0 else 0.0, 1.0 / d1 if d1 != 0 else 0.0, 1.0 / d2 if d2 != 0 else 0.0)
     for y in range(y0, y1 + 1):
         lo, hi = x0, x1
         if wide:                        # a wide row: first its run inside all three edges
-            lo, hi = _span(float(w0), float(d0), 1.0 / d0 if d0 != 0 else 0.0, float(m0), x0, x1, x0)
-            lo, hi = _span(float(w1), float(d1), 1.0 / d1 if d1 != 0 else 0.0, float(m1), lo, hi, x0)
-            lo, hi = _span(float(w2), float(d2), 1.0 / d2 if d2 != 0 else 0.0, float(m2), lo, hi, x0)
+            lo, hi = _span(float(w0), float(d0), inv[0], float(m0), x0, x1, x0)
+            lo, hi = _span(float(w1), float(d1), inv[1], float(m1), lo, hi, x0)
+            lo, hi = _span(float(w2), float(d2), inv[2], float(m2), lo, hi, x0)
         if lo <= hi:
             k0 = np.uint64((y - y_lo) * TILE + (lo - x_lo))
             v0, v1, v2 = w0 + (lo - x0) * d0, w1 + (lo - x0) * d1, w2 + (lo - x0) * d2
@@ -976,34 +977,29 @@ def raster_tile(screen, bins, k, size, buffers):
     start, end = bins.starts[k], bins.starts[k + 1]
     if start == end:
         return
-    # split by sign, keeping increasing t in each: negative (or zero) areas from the front of
-    # `split`, positive ones from its back; and each group's summed depth
-    split = np.empty(end - start, np.int32)
-    n_neg, back = 0, end - start - 1
+    # split by sign in one pass: negative (or zero) areas from the front of `split` (increasing t),
+    # positive ones from its back (so increasing t read backwards); and each group's summed depth
+    n = end - start
+    split = np.empty(n, np.int32)
+    n_neg, back = 0, n - 1
     z_neg = z_pos = 0.0
     for it in range(start, end):
         t = items[it]
         i0, i1, i2 = tv[t, 0], tv[t, 1], tv[t, 2]
-        positive = edge(sv[i0, 0], sv[i0, 1], sv[i1, 0], sv[i1, 1], sv[i2, 0], sv[i2, 1]) > 0.0
         z = sv[i0, 2] + sv[i1, 2] + sv[i2, 2]
-        if positive:
+        if edge(sv[i0, 0], sv[i0, 1], sv[i1, 0], sv[i1, 1], sv[i2, 0], sv[i2, 1]) > 0.0:
+            split[back] = t
+            back -= 1
             z_pos += z
         else:
             split[n_neg] = t
             n_neg += 1
             z_neg += z
-    n_pos = end - start - n_neg
-    for it in range(end - 1, start - 1, -1):        # the positive ones, increasing t from n_neg on
-        t = items[it]
-        i0, i1, i2 = tv[t, 0], tv[t, 1], tv[t, 2]
-        if edge(sv[i0, 0], sv[i0, 1], sv[i1, 0], sv[i1, 1], sv[i2, 0], sv[i2, 1]) > 0.0:
-            split[back] = t
-            back -= 1
-    first_neg = z_neg * max(n_pos, 1) <= z_pos * max(n_neg, 1)
+    first_neg = z_neg * max(n - n_neg, 1) <= z_pos * max(n_neg, 1)
     for p in range(2):
         neg = first_neg if p == 0 else not first_neg
-        lo, hi = (0, n_neg) if neg else (n_neg, end - start)
-        for it in range(lo, hi):
+        first, stop, step = (0, n_neg, 1) if neg else (n - 1, n_neg - 1, -1)
+        for it in range(first, stop, step):
             t = split[it]
             box = (max(bounds[t, 0], x_lo), min(bounds[t, 1], x_hi), max(bounds[t, 2], y_lo), min(bounds[t, 3], y_hi))
             if box[0] <= box[1] and box[2] <= box[3]:
