@@ -32,6 +32,8 @@ from importlib import metadata
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 SRC = os.path.normpath(os.path.join(HERE, "..", "src"))
+sys.path.insert(0, HERE)
+from _common import source_state  # noqa: E402  (NumPy only: shadelab is imported in the children)
 
 
 # ------------------------------------------------------------------------------------------- child
@@ -92,20 +94,6 @@ def folder_size(path: str) -> tuple[int, int]:
             files += 1
             size += os.path.getsize(os.path.join(root, n))
     return files, size
-
-
-def source_state() -> str:
-    root = os.path.dirname(HERE)
-    try:
-        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True,
-                             text=True, timeout=10).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--", "src"], cwd=root, capture_output=True,
-                               text=True, timeout=10).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return "source: unknown"
-    if not rev:
-        return "source: not a git checkout"
-    return f"source {rev}" + (f" + uncommitted edits in {len(dirty.splitlines())} file(s) under src/" if dirty else "")
 
 
 def version(dist: str) -> str:
