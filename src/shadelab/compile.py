@@ -52,7 +52,7 @@ def _examples() -> dict:
     frags = (face, z((1, 1, 3), np.float32), z((1, 1), np.float32))
     return {
         "transform_vertices": (src, z((4, 4, 4)), 0, 0, (z((1, 4)), geom, z((1, 3))), share),
-        "prepare_faces": (z((1, 3), i8), z(1, i4), 0, (0, 0), (True, True, z((1, 3))), geom.fc, share),
+        "prepare_faces": (z((1, 3), i8), z(1, i4), 0, (0, 0), (True, True, z((1, 3))), geom, share),
         "snap_vertices": (z((1, 4)), (1, 1), code, z((1, 4)), share),
         "count_slots": (z((1, 3), i8), z(1, i8), code, pairs, share),
         "emit_triangles": (z((1, 4)), z((1, 3), i8), z(1, i8), code, (1, 1), pairs, screen, share),

@@ -269,13 +269,16 @@ def transform_vertices(src, matrices, obj, offset, out, share):
 
 
 @kernel
-def prepare_faces(faces, fmat, obj, offsets, facing, fc, share):
-    """One object's faces into fc at rows f_offset + f (offsets = (v_offset, f_offset)): faces +
-    v_offset, the object, the material row (fmat (F,), or (1,): one row for all) and FFRONT.
-    facing = (test, perspective, view_p (., 3) view-space positions): with test, FFRONT is 1 when
-    the face is counter-clockwise as seen by the camera, which sits at the origin (perspective) or
-    looks along -Z (orthographic): ((p1 - p0) x (p2 - p0)) . (eye - p0) > 0; else 1."""
+def prepare_faces(faces, fmat, obj, offsets, facing, geom, share):
+    """One object's faces into geom.fc at rows f_offset + f (offsets = (v_offset, f_offset)): faces
+    + v_offset, the object, the material row (fmat (F,), or (1,): one row for all) and FFRONT.
+    facing = (test, perspective, view_p (., 3) view-space positions, or no rows when the lighting
+    frame is view space: then geom.vtx's positions are): with test, FFRONT is 1 when the face is
+    counter-clockwise as seen by the camera, which sits at the origin (perspective) or looks along -Z
+    (orthographic): ((p1 - p0) x (p2 - p0)) . (eye - p0) > 0; else 1."""
     test, perspective, view_p = facing
+    fc = geom.fc
+    pos, c = (view_p, 0) if view_p.shape[0] > 0 else (geom.vtx, VP)
     v_offset, f_offset = offsets
     lo, hi = claim_range(share, faces.shape[0], CHUNK)
     while lo < hi:
@@ -287,9 +290,9 @@ def prepare_faces(faces, fmat, obj, offsets, facing, fc, share):
             fc[o, FMAT] = fmat[0] if fmat.shape[0] == 1 else fmat[f]
             front = True
             if test:
-                ax, ay, az = view_p[i0, 0], view_p[i0, 1], view_p[i0, 2]
-                e1x, e1y, e1z = view_p[i1, 0] - ax, view_p[i1, 1] - ay, view_p[i1, 2] - az
-                e2x, e2y, e2z = view_p[i2, 0] - ax, view_p[i2, 1] - ay, view_p[i2, 2] - az
+                ax, ay, az = pos[i0, c], pos[i0, c + 1], pos[i0, c + 2]
+                e1x, e1y, e1z = pos[i1, c] - ax, pos[i1, c + 1] - ay, pos[i1, c + 2] - az
+                e2x, e2y, e2z = pos[i2, c] - ax, pos[i2, c + 1] - ay, pos[i2, c + 2] - az
                 nx, ny, nz = e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
                 front = (-(nx * ax + ny * ay + nz * az) > 0.0) if perspective else (nz > 0.0)
             fc[o, FFRONT] = 1 if front else 0

@@ -287,10 +287,8 @@ def prepare(scene: Scene, ws=None) -> Prepared:
         matrices[2, :3, :3] = normals_to_frame
         threads.run(K.transform_vertices, (src, matrices, oi, vo, (clip, geom, view_p)),
                     threads.workers_for(len(positions), PARALLEL_VERTICES))
-        view_positions = view_p if len(view_p) or not facing else geom.vtx[:, K.VP:K.VP + 3]
         threads.run(K.prepare_faces, (np.ascontiguousarray(faces, np.int64), np.ascontiguousarray(fmat, np.int32),
-                                      oi, (vo, fo), (facing, cam.projection == "perspective",
-                                                     np.ascontiguousarray(view_positions)), geom.fc),
+                                      oi, (vo, fo), (facing, cam.projection == "perspective", view_p), geom),
                     threads.workers_for(len(faces), PARALLEL_VERTICES))
         vo, fo = vo + len(positions), fo + len(faces)
     vtx, fc = geom.vtx, geom.fc
