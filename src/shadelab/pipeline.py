@@ -47,16 +47,28 @@ def check_memory(scene: Scene, max_memory: int | None = None, vertices: int = 0,
 
 
 def render(scene: Scene | str | os.PathLike, backend: str = "cpu", max_memory: int | None = None,
-           **overrides: Any) -> np.ndarray:
+           aovs: Any = None, **overrides: Any) -> Any:
     """Render a Scene (or a scene/mesh file) to a float32 (height, width, 3) linear image in [0, 1].
 
     overrides: any [render] or [image] field (shading="flat", samples=2, size=(w, h), ...).
+    aovs: names of per-term images (terms.py; ../shared/spec/teaching.md): then a dict
+    {name: float32 (height, width, C)} instead of the image.
     """
     if not isinstance(scene, Scene):
         scene = Scene.load(os.fspath(scene))
     if overrides:
         scene = scene.with_overrides(**overrides)
     check_memory(scene, max_memory)
+    if aovs is not None:
+        from .terms import check_aovs
+        names = check_aovs(aovs, len(scene.lights))
+        if backend == "gl":
+            from .gl.backend import render_gl_aovs
+            return render_gl_aovs(scene, names)
+        if backend != "cpu":
+            raise ShadelabError(f"unknown backend {backend!r}; expected cpu or gl", field="backend")
+        from .aov import render_cpu_aovs
+        return render_cpu_aovs(scene, names, max_memory)
     if backend == "gl":
         from .gl.backend import render_gl
         return render_gl(scene)

@@ -27,6 +27,10 @@ TRANSFERS = ("linear", "srgb")
 PROJECTIONS = ("perspective", "orthographic")
 LIGHT_TYPES = ("directional", "point", "spot")
 PRIMITIVES = ("sphere", "cube", "plane", "torus")
+#: the classic mistakes of ../shared/spec/teaching.md, in its table's order ([render] mistakes)
+MISTAKES = ("normals-by-model-matrix", "no-renormalize", "no-specular-guard", "unclamped-diffuse",
+            "reflect-sign", "unnormalized-half", "clamp-after-pow", "light-in-world", "no-attenuation",
+            "viewer-at-origin", "gl-vertex-clamp", "no-srgb")
 
 
 #: the largest magnitude a number in a scene may have: beyond it, squares and products in the
@@ -123,6 +127,8 @@ class RenderSettings:
     blinn_exponent: str = "same"
     two_sided: bool = False
     cull: str = "none"
+    #: deliberate classic mistakes (names of MISTAKES), sorted and without repeats
+    mistakes: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         _choice(self.shading, "render.shading", SHADINGS)
@@ -136,6 +142,18 @@ class RenderSettings:
         for name in ("attenuate_ambient", "two_sided"):
             if not isinstance(getattr(self, name), bool):
                 raise ShadelabError(f"expected true or false, got {getattr(self, name)!r}", field=f"render.{name}")
+        mistakes = self.mistakes
+        if isinstance(mistakes, str):
+            mistakes = (mistakes,)
+        if not isinstance(mistakes, (list, tuple)):
+            raise ShadelabError(f"expected a list of mistake names, got {_short(mistakes)}", field="render.mistakes")
+        for name in mistakes:
+            if name not in MISTAKES:
+                import difflib
+                near = difflib.get_close_matches(str(name), MISTAKES, n=1)
+                hint = f"did you mean {near[0]!r}?" if near else f"known: {', '.join(MISTAKES)}"
+                raise ShadelabError(f"unknown mistake {name!r}; {hint}", field="render.mistakes")
+        _setv(self, "mistakes", tuple(sorted(set(mistakes), key=MISTAKES.index)))
 
 
 @dataclass(frozen=True)

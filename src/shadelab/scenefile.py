@@ -19,7 +19,7 @@ SCENE_EXTENSIONS = (".toml", ".json")
 _TOP = ("image", "render", "camera", "lights", "objects")
 _IMAGE = ("width", "height", "background", "samples", "transfer")
 _RENDER = ("shading", "lighting", "viewer", "space", "flat_normal", "global_ambient",
-           "attenuate_ambient", "blinn_exponent", "two_sided", "cull")
+           "attenuate_ambient", "blinn_exponent", "two_sided", "cull", "mistakes")
 _CAMERA = ("eye", "target", "up", "projection", "fov_y", "height", "near", "far")
 _LIGHT = ("type", "position", "direction", "ambient", "diffuse", "specular", "attenuation",
           "spot_cutoff", "spot_exponent")
