@@ -241,6 +241,72 @@ def _vertex_attributes(prep, viewport: tuple[int, int, int, int]) -> dict[str, t
 
 # RGBA texel layouts of a material / light row (the chunks material.glsl and light.glsl read them):
 # each texel is 4 fields of the packed row, -1 = a zero pad.
+def _world_from_frame(scene) -> list[np.ndarray]:
+    """Per object, the (4, 4) matrix from its lighting frame (prepare's: render.space; eye space for
+    "tangent") to world space."""
+    from .. import transforms as tf
+    space = scene.render.space
+    if space == "world":
+        return [np.eye(4)] * len(scene.objects)
+    if space == "object":
+        return [tf.world_from_object(obj) for obj in scene.objects]
+    world_from_view = np.linalg.inv(tf.view_from_world(scene.camera))
+    return [world_from_view] * len(scene.objects)
+
+
+def _unit_rows(a: np.ndarray) -> np.ndarray:
+    length = np.linalg.norm(a, axis=1, keepdims=True)
+    return np.divide(a, length, out=np.zeros_like(a), where=length > 0)
+
+
+def _geometry_attributes(scene, prep) -> dict[str, tuple[np.ndarray, str]]:
+    """Per-vertex data of the geometry AOVs' program, expanded to 3 vertices per drawn face (the
+    order of _vertex_attributes; its in_clip buffer is shared): name -> (array, format).
+
+    Each vertex's own data, whatever the shading mode, carried from prepare's lighting frame into
+    world space (_world_from_frame: positions by the matrix, normals by its inverse transpose,
+    tangents by its 3x3, both renormalized, in float64): in_p, in_n, in_t (w of the face's first
+    vertex), in_depth = -z_eye; in_uv (reduced per face, for the normal map) and in_uv_aov (as given);
+    per face in_face (its index in its object, as float), in_obj, in_mat, in_back."""
+    from .. import transforms as tf
+    faces = prep.faces[prep.draw]
+    idx = faces.reshape(-1)
+    V, O = len(prep.p), len(scene.objects)
+    normal_maps = prep.shading == 2 and bool(np.any(prep.materials[:, 14] >= 0))   # PHONG, NORMAL_MAP
+    p, n = np.empty((V, 3)), np.empty((V, 3))
+    t = np.tile(np.array([0.0, 0.0, 0.0, 1.0]), (V, 1))
+    mats = _world_from_frame(scene)
+    same = all(m is mats[0] for m in mats)
+    bounds = [(0, V)] if same else [tuple(np.searchsorted(prep.vert_obj, (o, o + 1))) for o in range(O)]
+    for o, (lo, hi) in enumerate(bounds):
+        m = mats[o]
+        m3 = m[:3, :3]
+        p[lo:hi] = prep.p[lo:hi] @ m3.T + m[:3, 3]
+        n[lo:hi] = _unit_rows(prep.n[lo:hi] @ tf.normal_matrix(m).T)
+        if normal_maps:
+            t[lo:hi, :3] = _unit_rows(prep.tangents[lo:hi, :3] @ m3.T)
+            t[lo:hi, 3] = prep.tangents[lo:hi, 3]
+    view = tf.view_from_world(scene.camera)
+    depth = -(p @ view[2, :3] + view[2, 3])
+    tc = np.take(_f4(t), idx, axis=0)
+    tc[:, 3] = np.repeat(_f4(t[faces[:, 0], 3]), 3)             # w from the face's first vertex
+    uv_faces = np.take(prep.uv, faces, axis=0)
+    uv = _repeat_reduced(uv_faces).reshape(-1, 2) if normal_maps else np.zeros((3 * len(faces), 2), np.float32)
+    face_obj = prep.face_obj[prep.draw]
+    first = np.searchsorted(prep.face_obj, np.arange(O))          # each object's first face row
+    local = (prep.draw - first[face_obj]).astype(np.float32)
+    back = ~prep.face_front[prep.draw] if prep.two_sided else np.zeros(len(faces), bool)
+
+    def per_face_int(a):
+        return np.ascontiguousarray(np.repeat(a, 3), np.int32), "1i"
+
+    return {"in_p": (np.take(_f4(p), idx, axis=0), "3f"), "in_n": (np.take(_f4(n), idx, axis=0), "3f"),
+            "in_t": (tc, "4f"), "in_uv": (uv, "2f"), "in_uv_aov": (_f4(uv_faces.reshape(-1, 2)), "2f"),
+            "in_depth": (np.take(_f4(depth), idx), "1f"), "in_face": (np.repeat(local, 3), "1f"),
+            "in_obj": per_face_int(face_obj), "in_mat": per_face_int(prep.face_mat[prep.draw]),
+            "in_back": per_face_int(back)}
+
+
 def _texel_layout():
     from ..lighting import DIFFUSE_MAP, KA, KD, KE, KS, NORMAL_MAP, SHININESS
     from ..lights import AMB, ATT, COS_CUTOFF, DIF, DIR, POS, SPE, SPOT_EXP, TYPE
@@ -345,6 +411,7 @@ def _tables(prep) -> dict[str, np.ndarray]:
 
 def shading_key(prep, uniform_budget: int = 0) -> ShadingKey:
     """The program for prep.  uniform_budget: vec4s the tables may take as uniform arrays (0: textures)."""
+    from ..kernels import MISTAKES
     from ..lighting import ATT_AMBIENT, BLINN, DIFFUSE_MAP, LOCAL_VIEWER, NORMAL_MAP, SHININESS
     from ..lights import TYPE
     from ..prepare import PHONG
@@ -363,81 +430,144 @@ def shading_key(prep, uniform_budget: int = 0) -> ShadingKey:
         light_rows=light_rows if uniform else 0, mat_rows=mat_rows if uniform else 0,
         view_rows=view_rows if uniform else 0, one_object=n_obj == 1, one_material=len(mats) == 1,
         light_types=tuple(int(t) for t in prep.lights[0, :, TYPE]) if n_obj else (0,) * n_lights,
-        int_shininess=bool(np.all((shin >= 0) & (shin <= 4096) & (shin == np.floor(shin)))))
+        int_shininess=bool(np.all((shin >= 0) & (shin <= 4096) & (shin == np.floor(shin)))),
+        mistakes=int(prep.params[MISTAKES]) != 0)
 
 
 class _Resident:
     """What one prepared scene leaves on the GPU: its program, the vertex buffers and their vertex
     array, and the lookup tables (as textures, or as arrays written into the program's uniforms).
-    Built once per prepared scene and reused for its later frames; release() frees it."""
+    Built once per prepared scene and reused for its later frames; release() frees it.  The geometry
+    AOVs' program and vertex array (geometry_vao) are made on first use and kept with it."""
 
     UNITS = ("u_lights", "u_materials", "u_views", "u_tex_info", "u_tex_data")
+    ARRAYS = {"u_light_rows": "lights", "u_material_rows": "materials", "u_view_rows": "views"}
 
-    def __init__(self, ctx, programs, prep, clamp_output: bool = False):
-        import dataclasses
+    def __init__(self, ctx, programs, prep):
+        self.ctx, self.programs = ctx, programs
         self.prep = prep
-        self.key = dataclasses.replace(shading_key(prep, _uniform_budget(ctx)), clamp_output=clamp_output)
+        self.key = shading_key(prep, _uniform_budget(ctx))
         self.owned = []
         self.vao = None
+        self.geo = None             # (program, vertex array) of the geometry AOVs, made on first use
+        self.units = {}             # sampler name -> (unit, texture), made for the first program that reads it
         self.n_vertices = 3 * len(prep.draw)
         self.viewport = guard_viewport(int(prep.width), int(prep.height), _max_viewport(ctx))
         if not self.n_vertices:
             return
         self.prog = prog = programs.get(self.key)
-        tables = _tables(prep)
-        self.uniforms = {}          # uniform array name -> float32 bytes (rewritten every frame: programs are shared)
-        self.textures = []          # (unit, texture, sampler name)
-        if self.key.uniform_tables:
-            for name, table in (("u_light_rows", tables["lights"]), ("u_material_rows", tables["materials"]),
-                                ("u_view_rows", tables["views"])):
-                if name in prog:
-                    n = prog[name].array_length          # the active length (the compiler may trim unused tail)
-                    data = np.zeros((n, 4), np.float32)
-                    flat = table.reshape(-1, 4)[:n]
-                    data[:len(flat)] = flat
-                    self.uniforms[name] = data.tobytes()
-        units = {"u_lights": (tables["lights"], 4, "f4"), "u_materials": (tables["materials"], 4, "f4"),
-                 "u_views": (tables["views"], 4, "f4"),
-                 "u_tex_info": (np.concatenate([prep.tex_info, np.zeros((len(prep.tex_info), 1))], 1)
-                                .astype(np.int32), 4, "i4")}
-        for unit, name in enumerate(self.UNITS):
-            if name not in prog:
-                continue
-            tex = _atlas_texture(ctx, prep.tex_data) if name == "u_tex_data" else _table_texture(ctx, *units[name])
-            self.owned.append(tex)
-            self.textures.append((unit, tex, name))
+        self.tables = _tables(prep)
+        from ..kernels import MISTAKES
         from ..lighting import GLOBAL_AMBIENT
         self.global_ambient = tuple(float(x) for x in prep.params[GLOBAL_AMBIENT:GLOBAL_AMBIENT + 3])
+        self.mistakes = int(prep.params[MISTAKES])
         # non-indexed, 3 vertices per face: on llvmpipe an indexed draw of the same triangles was slower
         # (1M-triangle sphere: ~1.5x the draw time), and flat / two-sided need per-face data anyway
+        self.clip_buffer = None
         content = []
         for name, (arr, fmt) in _vertex_attributes(prep, self.viewport).items():
             if name in prog:
                 buf = ctx.buffer(arr)
                 self.owned.append(buf)
                 content.append((buf, fmt, name))
+                if name == "in_clip":
+                    self.clip_buffer = buf
         self.vao = ctx.vertex_array(prog, content)
         self.owned.append(self.vao)
+        self.uniforms = self._uniform_arrays(prog)
 
-    def draw(self):
+    def _uniform_arrays(self, prog) -> dict[str, bytes]:
+        """The small tables as prog's uniform arrays: name -> float32 bytes (rewritten at every draw:
+        programs are shared between scenes)."""
+        out = {}
+        if not self.key.uniform_tables:
+            return out
+        for name, table in self.ARRAYS.items():
+            if name in prog:
+                n = prog[name].array_length          # the active length (the compiler may trim unused tail)
+                data = np.zeros((n, 4), np.float32)
+                flat = self.tables[table].reshape(-1, 4)[:n]
+                data[:len(flat)] = flat
+                out[name] = data.tobytes()
+        return out
+
+    def _texture(self, name: str):
+        """(unit, texture) of the table or atlas sampler `name`, made on first use."""
+        if name not in self.units:
+            prep = self.prep
+            if name == "u_tex_data":
+                tex = _atlas_texture(self.ctx, prep.tex_data)
+            elif name == "u_tex_info":
+                info = np.concatenate([prep.tex_info, np.zeros((len(prep.tex_info), 1))], 1).astype(np.int32)
+                tex = _table_texture(self.ctx, info, 4, "i4")
+            else:
+                tex = _table_texture(self.ctx, self.tables[name[2:]], 4, "f4")
+            self.owned.append(tex)
+            self.units[name] = (self.UNITS.index(name), tex)
+        return self.units[name]
+
+    def _bind(self, prog, uniforms: dict[str, bytes]) -> None:
+        for name in self.UNITS:
+            if name in prog:
+                unit, tex = self._texture(name)
+                tex.use(location=unit)
+                prog[name].value = unit
+        for name, data in uniforms.items():
+            prog[name].write(data)
+
+    def draw(self, terms=(1.0, 1.0, 1.0, 1.0, 1.0), only_light: int = -1, clamp: bool = False):
+        """Draw the image's program.  terms: the weights of emission, global ambient, ambient, diffuse
+        and specular (kernels' params[TERMS:]); only_light: -1 every light, else that one alone (a
+        light<i> image); clamp: the fragment shader clamps the colour to [0, 1] (one sample per pixel)."""
         import moderngl
         if self.vao is None:
             return
         prog = self.prog
-        for unit, tex, name in self.textures:
-            tex.use(location=unit)
-            prog[name].value = unit
-        for name, data in self.uniforms.items():
-            prog[name].write(data)
+        self._bind(prog, self.uniforms)
         if "u_global_ambient" in prog:
             prog["u_global_ambient"].value = self.global_ambient
+        if "u_terms" in prog:
+            n = prog["u_terms"].array_length
+            prog["u_terms"].value = tuple(float(w) for w in terms)[:n]
+        if "u_only_light" in prog:
+            prog["u_only_light"].value = int(only_light)
+        if "u_mistakes" in prog:
+            prog["u_mistakes"].value = self.mistakes
+        if "u_clamp_output" in prog:
+            prog["u_clamp_output"].value = 1 if clamp else 0
         self.vao.render(moderngl.TRIANGLES, vertices=self.n_vertices)
+
+    def geometry_vao(self, scene):
+        """(program, vertex array) of the geometry AOVs for this prepared scene (made on first use)."""
+        if self.geo is None:
+            import dataclasses
+            prog = self.programs.get(dataclasses.replace(self.key, geometry=True))
+            content = [(self.clip_buffer, "4f", "in_clip")]
+            for name, (arr, fmt) in _geometry_attributes(scene, self.prep).items():
+                if name in prog:
+                    buf = self.ctx.buffer(arr)
+                    self.owned.append(buf)
+                    content.append((buf, fmt, name))
+            vao = self.ctx.vertex_array(prog, content)
+            self.owned.append(vao)
+            self.geo = (prog, vao, self._uniform_arrays(prog))
+        return self.geo[0], self.geo[1]
+
+    def draw_geometry(self, scene):
+        import moderngl
+        if self.vao is None:
+            return
+        prog, vao = self.geometry_vao(scene)
+        self._bind(prog, self.geo[2])
+        vao.render(moderngl.TRIANGLES, vertices=self.n_vertices)
 
     def release(self):
         for obj in reversed(self.owned):
             obj.release()
         self.owned = []
+        self.units = {}
         self.vao = None
+        self.geo = None
 
 
 def _target(ctx, W: int, H: int):
@@ -462,27 +592,33 @@ def _release_target():
             obj.release()
 
 
-def _draw(prep, resident: _Resident) -> np.ndarray:
-    """Clear, draw and read back: the raw samples (H, W, 4) float32, a view with row 0 at the top;
-    rgb = the unclamped linear colour, alpha = 1 where a face covers the sample and -1 where none does
-    (the sign test shading.resolve makes on its face array).  With a clamp_output program (one sample
-    per pixel) only (H, W, 3) rgb: the colour clamped to [0, 1], the clamped background where no face
-    is, which is what shading.resolve makes of one sample.  The returned view lives until the next
-    frame of this size (it is the framebuffer's reused read-back buffer)."""
+def _begin(ctx, fbo, resident: _Resident, clear) -> None:
+    """Bind fbo with the contract's raster state (the guard band viewport, no culling or blending, the
+    depth test keeping the earlier triangle at equal depth) and clear it to `clear` (rgba) and depth 1."""
     import moderngl
-    ctx, _ = get_context()
-    W, H = int(prep.width), int(prep.height)
-    fbo = _target(ctx, W, H)
     fbo.use()
     ctx.viewport = resident.viewport       # the guard band; GL window y = image row (window_clip)
     ctx.disable(moderngl.CULL_FACE | moderngl.BLEND)   # culling: only prep.draw faces are drawn
     ctx.enable(moderngl.DEPTH_TEST)
     ctx.depth_func = "<"            # at equal depth the earlier triangle stays
     ctx.front_face = "ccw"
+    fbo.clear(*(float(c) for c in clear), depth=1.0)
+
+
+def _draw(prep, resident: _Resident, clamp: bool) -> np.ndarray:
+    """Clear, draw and read back: the raw samples (H, W, 4) float32, a view with row 0 at the top;
+    rgb = the unclamped linear colour, alpha = 1 where a face covers the sample and -1 where none does
+    (the sign test kernels.resolve makes on its face array).  With clamp (one sample per pixel) only
+    (H, W, 3) rgb: the colour clamped to [0, 1], the clamped background where no face is, which is
+    what kernels.resolve makes of one sample.  The returned view lives until the next frame of this
+    size (it is the framebuffer's reused read-back buffer)."""
+    ctx, _ = get_context()
+    W, H = int(prep.width), int(prep.height)
+    fbo = _target(ctx, W, H)
     bg = np.clip(prep.background, 0.0, 1.0).astype(np.float32)     # resolve's clamped background
-    fbo.clear(float(bg[0]), float(bg[1]), float(bg[2]), -1.0, depth=1.0)
-    resident.draw()
-    if resident.key.clamp_output:       # the colour target is the image: rgb only
+    _begin(ctx, fbo, resident, (bg[0], bg[1], bg[2], -1.0))
+    resident.draw(clamp=clamp)
+    if clamp:       # the colour target is the image: rgb only
         raw = _state["target"][4]
         fbo.read_into(raw, components=3, dtype="f4")
         return raw
@@ -541,7 +677,7 @@ def _resident_for(scene):
         return cached[1].prep, cached[1]
     _drop_scene()
     prep = prepare(scene)
-    resident = _Resident(ctx, programs, prep, clamp_output=prep.samples == 1)
+    resident = _Resident(ctx, programs, prep)
     if token is None:
         return prep, resident
     _state["scene"] = (token, resident)
@@ -565,13 +701,14 @@ def render_gl(scene) -> np.ndarray:
     ctx, _ = get_context()      # fail early, before the CPU work, when there is no context
     check_raster(ctx, scene)
     prep, resident = _resident_for(scene)
+    clamp = prep.samples == 1
     try:
-        raw = _draw(prep, resident)
+        raw = _draw(prep, resident, clamp)
     finally:
         if _state.get("scene", (None, None))[1] is not resident:
             resident.release()
     out = np.empty((scene.image.height, scene.image.width, 3), np.float32)
-    if resident.key.clamp_output:
+    if clamp:
         np.copyto(out, raw)             # one sample per pixel, clamped on the GPU: already the image
     else:
         # straight from the read-back samples: alpha < 0 marks the uncovered ones (resolve's face < 0)
@@ -581,3 +718,100 @@ def render_gl(scene) -> np.ndarray:
         threads.run(kernels.resolve, (color, face, prep.background, prep.samples, out),
                     threads.workers_for(out.shape[0], 16))
     return out
+
+
+# ---------------------------------------------------------------- per-term images (AOVs)
+#: the colour terms' weights of emission, global ambient, ambient, diffuse, specular (kernels' params[TERMS:])
+TERM_WEIGHTS = {"emission": (1, 0, 0, 0, 0), "global_ambient": (0, 1, 0, 0, 0), "ambient": (0, 0, 1, 0, 0),
+                "diffuse": (0, 0, 0, 1, 0), "specular": (0, 0, 0, 0, 1), "color": (1, 1, 1, 1, 1)}
+LIGHT_WEIGHTS = (0, 0, 1, 1, 1)
+
+
+def _box_mean(a: np.ndarray, n: int) -> np.ndarray:
+    """(H n, W n, C) samples -> (H, W, C) float32: the plain mean of each n x n block."""
+    if n == 1:
+        return np.array(a, np.float32)
+    H, W, C = a.shape[0] // n, a.shape[1] // n, a.shape[2]
+    return a.reshape(H, n, W, n, C).mean(axis=(1, 3), dtype=np.float64).astype(np.float32)
+
+
+def _first_covered(values: np.ndarray, covered: np.ndarray, n: int) -> np.ndarray:
+    """(H n, W n) values, covered -> (H, W, 1) float32: each pixel's first covered sample in row order,
+    -1 where none is."""
+    H, W = values.shape[0] // n, values.shape[1] // n
+    v = values.reshape(H, n, W, n).transpose(0, 2, 1, 3).reshape(H, W, n * n)
+    c = covered.reshape(H, n, W, n).transpose(0, 2, 1, 3).reshape(H, W, n * n)
+    first = np.take_along_axis(v, c.argmax(axis=2)[..., None], axis=2)[..., 0]
+    return np.where(c.any(axis=2), first, -1.0).astype(np.float32)[..., None]
+
+
+def _geometry_target(ctx, W: int, H: int):
+    """A framebuffer of three RGBA32F colour targets and depth, W x H, and what to release."""
+    rbs = [ctx.renderbuffer((W, H), components=4, dtype="f4") for _ in range(3)]
+    depth = ctx.depth_renderbuffer((W, H))
+    fbo = ctx.framebuffer(color_attachments=rbs, depth_attachment=depth)
+    return fbo, [fbo, depth] + rbs
+
+
+def render_gl_aovs(scene, names) -> dict[str, np.ndarray]:
+    """The per-term images (AOVs) of ../shared/spec/teaching.md on the GPU: {name: float32 (height,
+    width, C)} for the checked names (terms.check_aovs).
+
+    Colour terms (C = 3, linear, unclamped): each a frame of the image's own program with the term
+    weights and the one light of light<i> set as uniforms (u_terms, u_only_light), so each term is
+    lit, held or interpolated exactly as the colour is in the scene's shading mode; into an RGBA32F
+    target cleared to 0 (the background is not a term), without the output clamp.  `color` (all
+    weights 1) is the image's own fragments unclamped, so with one sample per pixel clamping it gives
+    render_gl's image bit for bit where covered.  Geometry terms (normal, position, depth, uv, face,
+    object, coverage): one frame of the geometry program (fragment_geometry.glsl) into three targets,
+    world space, per sample at its surface point.  With samples = N the raster is N times the image
+    per axis and every AOV is the plain mean of its N x N samples (uncovered ones 0); face and object
+    take the first covered sample in row order (-1 where none is)."""
+    from ..terms import is_color_term, light_index
+    ctx, _ = get_context()
+    check_raster(ctx, scene)
+    names = tuple(names)
+    prep, resident = _resident_for(scene)
+    n = int(prep.samples)
+    W, H = int(prep.width), int(prep.height)
+    out: dict[str, np.ndarray] = {}
+    geo_target = None
+    try:
+        for name in names:
+            if not is_color_term(name):
+                continue
+            i = light_index(name)
+            terms, only = (LIGHT_WEIGHTS, i) if i is not None else (TERM_WEIGHTS[name], -1)
+            fbo = _target(ctx, W, H)
+            _begin(ctx, fbo, resident, (0.0, 0.0, 0.0, 0.0))
+            resident.draw(terms, only, clamp=False)
+            raw = _state["target"][3]
+            fbo.read_into(raw, components=4, dtype="f4")
+            out[name] = _box_mean(raw[..., :3], n)
+        geometry = [name for name in names if not is_color_term(name)]
+        if geometry:
+            fbo, geo_target = _geometry_target(ctx, W, H)
+            _begin(ctx, fbo, resident, (0.0, 0.0, 0.0, 0.0))
+            resident.draw_geometry(scene)
+            t = [np.empty((H, W, 4), np.float32) for _ in range(3)]
+            for k in range(3):
+                fbo.read_into(t[k], components=4, attachment=k, dtype="f4")
+            covered = t[0][..., 3] > 0.0
+            parts = {"normal": (t[0], 0, 3), "position": (t[1], 0, 3), "depth": (t[1], 3, 4), "uv": (t[2], 0, 2)}
+            for name in geometry:
+                if name in parts:
+                    a, lo, hi = parts[name]
+                    out[name] = _box_mean(a[..., lo:hi], n)
+                elif name == "face":
+                    out[name] = _first_covered(t[2][..., 2], covered, n)
+                elif name == "object":
+                    out[name] = _first_covered(t[2][..., 3], covered, n)
+                else:               # coverage
+                    out[name] = _box_mean(covered.astype(np.float32)[..., None], n)
+    finally:
+        if geo_target is not None:
+            for obj in geo_target:
+                obj.release()
+        if _state.get("scene", (None, None))[1] is not resident:
+            resident.release()
+    return {name: out[name] for name in names}

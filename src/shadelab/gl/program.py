@@ -26,7 +26,9 @@ class ChunkError(LookupError):
 
 @dataclass(frozen=True)
 class ShadingKey:
-    """Everything that changes the GLSL text.  Values that only change numbers are uniforms/textures."""
+    """Everything that changes the GLSL text.  Values that only change numbers are uniforms/textures
+    (among them which mistakes are made, the term weights, the one light of a light<i> image and the
+    output clamp: u_mistakes, u_terms, u_only_light, u_clamp_output)."""
 
     shading: int                 # SHADING_FLAT / SHADING_GOURAUD / SHADING_PHONG
     blinn: bool = True           # lighting = "blinn-phong"
@@ -46,7 +48,8 @@ class ShadingKey:
     one_material: bool = False   # one material row: fetched at a constant index
     light_types: tuple = ()      # each light's type (lights.DIRECTIONAL/POINT/SPOT), compiled in
     int_shininess: bool = False  # every material's exponent is a whole number in [0, 4096]
-    clamp_output: bool = False   # the fragment shader clamps the colour to [0, 1] (1 sample per pixel)
+    mistakes: bool = False       # some classic mistake of the kernels' mask is on (u_mistakes says which)
+    geometry: bool = False       # the geometry AOVs' program (normal, position, depth, uv, face, object)
 
     def _padded_types(self) -> tuple:
         types = tuple(self.light_types)[:max(1, self.n_lights)]
@@ -64,7 +67,7 @@ class ShadingKey:
             "MAT_ROWS": max(1, self.mat_rows), "VIEW_ROWS": max(1, self.view_rows),
             "ONE_OBJECT": int(self.one_object), "ONE_MATERIAL": int(self.one_material),
             "LIGHT_TYPES": "int[](" + ", ".join(str(int(t)) for t in self._padded_types()) + ")",
-            "INT_SHININESS": int(self.int_shininess), "CLAMP_OUTPUT": int(self.clamp_output),
+            "INT_SHININESS": int(self.int_shininess), "MISTAKES": int(self.mistakes),
         }
 
 
@@ -105,7 +108,10 @@ def assemble(main_chunk: str, defines: dict[str, int | str] | None = None) -> st
 
 
 def sources(key: ShadingKey) -> tuple[str, str]:
+    """(vertex, fragment) shader text: the image's program, or with key.geometry the geometry AOVs'."""
     d = key.defines()
+    if key.geometry:
+        return assemble("vertex_geometry", d), assemble("fragment_geometry", d)
     return assemble("vertex_main", d), assemble("fragment_main", d)
 
 

@@ -1,4 +1,4 @@
-// The fragment shader: writes the linear colour (unclamped, or clamped with CLAMP_OUTPUT) and alpha = 1
+// The fragment shader: writes the linear colour (unclamped, or clamped with u_clamp_output) and alpha = 1
 // (coverage) to a float32 target.
 // flat: the face's colour, lit in the vertex shader; gouraud: e + t * ad + s from the parts lit per
 // vertex in the vertex shader and interpolated (the texel t sampled here, per pixel);
@@ -8,14 +8,15 @@
 #include <texel_factor>
 layout(location = 0) out vec4 frag;
 
-// CLAMP_OUTPUT (one sample per pixel): the colour is clamped to [0, 1] here, as shading.resolve would
-// clamp it, so the read-back target already is the image.
+// u_clamp_output (one sample per pixel): the colour is clamped to [0, 1] here, as kernels.resolve would
+// clamp it, so the read-back target already is the image.  A uniform, not a #define: the unclamped
+// `color` AOV comes from the very program that draws the image, so clamping it gives the same bits.
+uniform int u_clamp_output;
 vec4 output_color(vec3 c) {
-#if CLAMP_OUTPUT
-    return vec4(clamp(c, 0.0, 1.0), 1.0);
-#else
+    if (u_clamp_output != 0) {
+        return vec4(clamp(c, 0.0, 1.0), 1.0);
+    }
     return vec4(c, 1.0);
-#endif
 }
 #if SHADING == SHADING_FLAT
 flat in vec3 v_color;

@@ -1,10 +1,10 @@
 // lighting.light_terms: one light's (ambient, diffuse, specular) factors at p, before the material colours:
 // ambient_i = k_a * L_a * fa, diffuse_i = k_d * fd, specular_i = k_s * fs.
-// BLINN and ATT_AMBIENT are compile-time switches (the ShadingKey).
+// BLINN and ATT_AMBIENT are compile-time switches (the ShadingKey); the mistakes (mistakes.glsl) are
+// kernels.shade_points': unclamped-diffuse (n.l for max(n.l, 0)), and specular_factor's.
 #include <incident>
 #include <lambert>
-#include <phong_spec>
-#include <blinn_phong_spec>
+#include <specular_factor>
 struct Terms {
     float fa;
     vec3 fd;
@@ -23,14 +23,8 @@ Terms light_terms(Light light, vec3 p, vec3 n, vec3 v, float alpha, float dist_s
     t.fa = 1.0;
 #endif
     float dot_nl = n.x * l.x + n.y * l.y + n.z * l.z;
-#if BLINN
-    vec3 h = normalize3(l + v);
-    float spec = blinn_phong_spec(dot_nl, n.x * h.x + n.y * h.y + n.z * h.z, alpha);
-#else
-    vec3 r = 2.0 * dot_nl * n - l;
-    float spec = phong_spec(dot_nl, r.x * v.x + r.y * v.y + r.z * v.z, alpha);
-#endif
-    float kd = a * s * lambert(dot_nl);
+    float spec = specular_factor(n, l, v, dot_nl, alpha);
+    float kd = a * s * (mistake(UNCLAMPED_DIFFUSE) ? dot_nl : lambert(dot_nl));
     float ks = a * s * spec;
     t.fd = kd * light.dif;
     t.fs = ks * light.spe;

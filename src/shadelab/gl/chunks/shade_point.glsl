@@ -1,5 +1,7 @@
-// lighting.shade_point: the whole local illumination model at one point, split for texturing:
-// colour = e + ad + s, and a diffuse map's texel t gives e + t * ad + s.
+// kernels.shade_points' body: the whole local illumination model at one point, split for texturing:
+// colour = e + ad + s, and a diffuse map's texel t gives e + t * ad + s.  The terms are weighted as the
+// kernel's params[TERMS:] weight them (u_terms: emission, global ambient, ambient, diffuse, specular;
+// 1 each for the image, a per-term image keeps some), and u_only_light >= 0 sums that light alone.
 #include <light_terms>
 #include <view_vector>
 #include <material>
@@ -10,22 +12,27 @@ struct Shade {
 };
 
 uniform vec3 u_global_ambient;
+uniform float u_terms[5];
+uniform int u_only_light;
 
 Shade shade_point(vec3 p, vec3 n, vec3 view, Light lights[LIGHT_ARRAY], Material mat, float dist_scale) {
     vec3 v = view_vector(p, view);
     float alpha = mat.shininess;
-    vec3 amb = u_global_ambient;
+    vec3 amb = vec3(0.0);
     vec3 dif = vec3(0.0);
     vec3 spe = vec3(0.0);
     for (int i = 0; i < N_LIGHTS; ++i) {
+        if (u_only_light >= 0 && i != u_only_light) {
+            continue;
+        }
         Terms t = light_terms(lights[i], p, n, v, alpha, dist_scale);
         amb += lights[i].amb * t.fa;
         dif += t.fd;
         spe += t.fs;
     }
     Shade sh;
-    sh.e = mat.ke;
-    sh.ad = mat.ka * amb + mat.kd * dif;
-    sh.s = mat.ks * spe;
+    sh.e = u_terms[0] * mat.ke;
+    sh.ad = (u_terms[1] * mat.ka) * u_global_ambient + (u_terms[2] * mat.ka) * amb + (u_terms[3] * mat.kd) * dif;
+    sh.s = (u_terms[4] * mat.ks) * spe;
     return sh;
 }

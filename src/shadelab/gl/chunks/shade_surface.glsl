@@ -1,10 +1,13 @@
 // shading.shade_surface: light one surface point (the lighting frame; eye space when TANGENT_SPACE).
 // n need not be unit; back = lit from the back (two-sided): the (perturbed) normal is negated.
+// Mistakes (kernels.shade_points): no-renormalize (n as given where there is no normal map and no
+// tangent space), viewer-at-origin (a local viewer at the frame's origin).
 // u_views (RGBA32F, one texel per object; u_view_rows with UNIFORM_TABLES): (view xyz, dist_scale);
 // view = the eye (local) or unit v.
 #include <shade_point>
 #include <tangent_frame>
 #include <sample_texture>
+#include <mistakes>
 #if UNIFORM_TABLES
 uniform vec4 u_view_rows[VIEW_ROWS];
 vec4 view_row(int obj) {
@@ -24,6 +27,11 @@ vec4 view_row(int obj) {
 Shade shade_surface(vec3 p, vec3 n, vec3 t, float tw, vec2 uv, int obj, Material mat, bool back) {
     vec4 vw = view_row(obj);
     float dist_scale = vw.w;
+#if LOCAL_VIEWER
+    if (mistake(VIEWER_AT_ORIGIN)) {
+        vw.xyz = vec3(0.0);
+    }
+#endif
     Light lights[LIGHT_ARRAY];
     for (int i = 0; i < N_LIGHTS; ++i) {
         lights[i] = fetch_light(obj, i);
@@ -32,7 +40,9 @@ Shade shade_surface(vec3 p, vec3 n, vec3 t, float tw, vec2 uv, int obj, Material
 #if !TANGENT_SPACE && !NORMAL_MAPS
     // no material has a normal map (the ShadingKey), so nmap < 0 everywhere: only that path is compiled
     // (llvmpipe would otherwise run the tangent-frame path under a mask as well)
-    n = normalize3(n);
+    if (!mistake(NO_RENORMALIZE)) {
+        n = normalize3(n);
+    }
     if (back) {
         n = -n;
     }
@@ -40,7 +50,9 @@ Shade shade_surface(vec3 p, vec3 n, vec3 t, float tw, vec2 uv, int obj, Material
 #endif
 #if !TANGENT_SPACE
     if (nmap < 0) {
-        n = normalize3(n);
+        if (!mistake(NO_RENORMALIZE)) {
+            n = normalize3(n);
+        }
         if (back) {
             n = -n;
         }

@@ -10,10 +10,13 @@
 //            the geometric normal (p1 - p0) x (p2 - p0), the summed tangent and the centroid's uv
 //            (`face`), or the last vertex's position, normal, tangent and uv (`provoking`); w of the
 //            face's first vertex.  Lit here with the texel applied; the colour is passed `flat`.
+// The mistake gl-vertex-clamp (Gouraud): each vertex's colour clamped to [0, 1] and interpolated
+// whole (as kernels.light_points: the texel then multiplies nothing).
 // in_back = 1 where two_sided and the face is a back face (prep.face_front, as the CPU decides).
 // (Chunks are included unconditionally: an include emits a chunk once, so it must not sit in an #if.)
 #include <shade_surface>
 #include <texel_factor>
+#include <mistakes>
 in vec4 in_clip;
 in vec3 in_p;
 in vec3 in_n;
@@ -68,6 +71,11 @@ void main() {
     v_e = sh.e;
     v_ad = sh.ad;
     v_s = sh.s;
+    if (mistake(VERTEX_CLAMP)) {      // OpenGL's per-vertex clamp (kernels.light_points)
+        v_e = clamp(sh.e + sh.s + sh.ad, 0.0, 1.0);
+        v_ad = vec3(0.0);
+        v_s = vec3(0.0);
+    }
 #if DIFFUSE_MAPS
     v_uv = in_uv;
     v_mat = in_mat;
