@@ -107,6 +107,13 @@ def assemble(main_chunk: str, defines: dict[str, int | str] | None = None) -> st
     return "\n".join(head) + "\n" + resolve_includes(main_chunk)
 
 
+def geometry_source(key: ShadingKey) -> str | None:
+    """The geometry shader's text, or None: Gouraud's image program has one (gouraud_geometry.glsl)."""
+    if key.shading == SHADING_GOURAUD and not key.geometry:
+        return assemble("gouraud_geometry", key.defines())
+    return None
+
+
 def sources(key: ShadingKey) -> tuple[str, str]:
     """(vertex, fragment) shader text: the image's program, or with key.geometry the geometry AOVs'."""
     d = key.defines()
@@ -126,6 +133,6 @@ class ProgramCache:
         prog = self.programs.get(key)
         if prog is None:
             vs, fs = sources(key)
-            prog = self.ctx.program(vertex_shader=vs, fragment_shader=fs)
+            prog = self.ctx.program(vertex_shader=vs, fragment_shader=fs, geometry_shader=geometry_source(key))
             self.programs[key] = prog
         return prog

@@ -1,7 +1,8 @@
 // The fragment shader: writes the linear colour (unclamped, or clamped with u_clamp_output) and alpha = 1
 // (coverage) to a float32 target.
-// flat: the face's colour, lit in the vertex shader; gouraud: e + t * ad + s from the parts lit per
-// vertex in the vertex shader and interpolated (the texel t sampled here, per pixel);
+// flat: the face's colour, lit in the vertex shader; gouraud: u + t * x from the parts lit per vertex
+// in the vertex shader, interpolated here by the barycentrics of gouraud_geometry.glsl (the texel t
+// sampled here, per pixel);
 // phong: shading.shade_phong's body, the lighting evaluated here per pixel.
 // (Chunks are included unconditionally: an include emits a chunk once, so it must not sit in an #if.)
 #include <shade_surface>
@@ -21,12 +22,16 @@ vec4 output_color(vec3 c) {
 #if SHADING == SHADING_FLAT
 flat in vec3 v_color;
 #elif SHADING == SHADING_GOURAUD
-in vec3 v_e;
-in vec3 v_ad;
-in vec3 v_s;
+in vec3 g_b;                     // gouraud_geometry.glsl: barycentrics and the three lit vertices
+flat in vec3 g_u0;
+flat in vec3 g_u1;
+flat in vec3 g_u2;
+flat in vec3 g_x0;
+flat in vec3 g_x1;
+flat in vec3 g_x2;
 #if DIFFUSE_MAPS
-in vec2 v_uv;
-flat in int v_mat;
+in vec2 g_uv;
+flat in int g_mat;
 #endif
 #else
 in vec3 v_p;
@@ -45,9 +50,11 @@ void main() {
 #elif SHADING == SHADING_GOURAUD
     vec3 t = vec3(1.0);
 #if DIFFUSE_MAPS
-    t = texel_factor(fetch_material(v_mat), v_uv);
+    t = texel_factor(fetch_material(g_mat), g_uv);
 #endif
-    frag = output_color(v_e + t * v_ad + v_s);
+    vec3 u = g_b.x * g_u0 + g_b.y * g_u1 + g_b.z * g_u2;
+    vec3 x = g_b.x * g_x0 + g_b.y * g_x1 + g_b.z * g_x2;
+    frag = output_color(u + t * x);
 #else
     Material mat = fetch_material(v_mat);
     bool back = false;
