@@ -95,7 +95,7 @@ def run_render(a: argparse.Namespace) -> int:
 
 def render_one(path: str, out: str, a: argparse.Namespace) -> None:
     """One scene (or mesh) file to the PNG `out`, with the command line's overrides."""
-    from .conventions import to_png_bytes
+    from .conventions import output_transfer, to_png_bytes
     from .io.images import write_png
     from .pipeline import render
     from .scene import Scene
@@ -104,7 +104,7 @@ def render_one(path: str, out: str, a: argparse.Namespace) -> None:
                                  flat_normal=a.flat_normal, size=a.size, samples=a.samples)
     image = render(scene, backend=a.backend, max_memory=a.max_memory)
     try:
-        write_png(out, to_png_bytes(image, scene.image.transfer), fast=True)
+        write_png(out, to_png_bytes(image, output_transfer(scene)), fast=True)
     except (OSError, ValueError) as e:      # ValueError: a path with a NUL byte
         raise ShadelabError(f"cannot write image: {getattr(e, 'strerror', None) or e}", file=out) from None
 

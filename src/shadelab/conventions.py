@@ -25,6 +25,14 @@ def srgb_encode(c: np.ndarray) -> np.ndarray:
     return np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(np.maximum(c, 0.0031308), 1 / 2.4) - 0.055)
 
 
+def output_transfer(scene) -> str:
+    """The transfer curve a scene's image is written with: [image].transfer, or "linear" under the
+    classic mistake no-srgb (../shared/spec/teaching.md), which skips the curve at the output only."""
+    if "no-srgb" in scene.render.mistakes:
+        return "linear"
+    return scene.image.transfer
+
+
 def srgb_decode(t: np.ndarray) -> np.ndarray:
     """sRGB-encoded [0, 1] -> linear [0, 1] (the inverse curve, used on texels)."""
     t = np.asarray(t, np.float64)

@@ -25,6 +25,14 @@ from .mesh import Mesh
 from .scene import Material, Scene
 
 _SHADING = {"flat": FLAT, "gouraud": GOURAUD, "phong": PHONG}
+#: the classic mistakes (../shared/spec/teaching.md) that the kernels make, as params[MISTAKES] bits
+_KERNEL_MISTAKES = {"no-renormalize": K.NO_RENORMALIZE, "no-specular-guard": K.NO_SPECULAR_GUARD,
+                    "unclamped-diffuse": K.UNCLAMPED_DIFFUSE, "reflect-sign": K.REFLECT_SIGN,
+                    "unnormalized-half": K.UNNORMALIZED_HALF, "clamp-after-pow": K.CLAMP_AFTER_POW,
+                    "no-attenuation": K.NO_ATTENUATION, "viewer-at-origin": K.VIEWER_AT_ORIGIN,
+                    "gl-vertex-clamp": K.GL_VERTEX_CLAMP}
+#: those made here, on the data (_object_frames); no-srgb is made at the output (output_transfer)
+_DATA_MISTAKES = frozenset(("normals-by-model-matrix", "light-in-world"))
 #: vertices and faces are transformed on several threads from this many a thread
 PARALLEL_VERTICES = 20000
 
@@ -182,10 +190,13 @@ def _lights_world(lights: tuple) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=256)
-def _object_frames(translate, rotate, scale, matrix, cam, aspect: float, space: str, viewer: str, lights: tuple):
+def _object_frames(translate, rotate, scale, matrix, cam, aspect: float, space: str, viewer: str, lights: tuple,
+                   mistakes: tuple = ()):
     """An object's matrices and what is carried into its lighting frame, from the frozen scene parts
     they depend on (the object's transform fields, the camera, render.space and render.viewer, the
-    lights): (view_from_object, frame_from_object, normals_to_frame (the inverse transpose),
+    lights, the data-side mistakes: normals-by-model-matrix carries normals by frame_from_object's
+    3x3 itself; light-in-world takes the lights' world rows as the frame's): (view_from_object,
+    frame_from_object, normals_to_frame (the inverse transpose),
     clip_from_object, each (4, 4) but normals_to_frame (3, 3); the lights' rows in the frame
     (L, LIGHT_FIELDS); the viewer (its position, or the unit direction towards an infinite one);
     dist_scale), read-only; None when space is "object" and the model transform is singular.
@@ -209,8 +220,11 @@ def _object_frames(translate, rotate, scale, matrix, cam, aspect: float, space: 
         view = v / np.linalg.norm(v)
     det = abs(np.linalg.det(frame_from_world[:3, :3]))
     scale_ = 1.0 / det ** (1.0 / 3.0) if det > 0 else 1.0
-    return _read_only(view_from_object, np.array(frame_from_object), tf.normal_matrix(frame_from_object),
-                      clip_from_view @ view_from_object, lights_to_frame(_lights_world(lights), frame_from_world),
+    normals_to_frame = (np.array(frame_from_object[:3, :3]) if "normals-by-model-matrix" in mistakes
+                        else tf.normal_matrix(frame_from_object))
+    lights_from_world = np.eye(4) if "light-in-world" in mistakes else frame_from_world
+    return _read_only(view_from_object, np.array(frame_from_object), normals_to_frame,
+                      clip_from_view @ view_from_object, lights_to_frame(_lights_world(lights), lights_from_world),
                       view) + (scale_,)
 
 
@@ -252,7 +266,7 @@ def prepare(scene: Scene, ws=None) -> Prepared:
         tangents = mesh.vertex_tangents() if (need_tangents or uses_normal_map) else None
         positions, faces, normals, uvs, tangents, vmat = _split_by_material(mesh, fmat, used, tangents)
         frames = _object_frames(obj.translate, obj.rotate, obj.scale, obj.matrix, cam, im.width / im.height,
-                                rs.space, rs.viewer, scene.lights)
+                                rs.space, rs.viewer, scene.lights, _DATA_MISTAKES.intersection(rs.mistakes))
         if frames is None:
             raise ShadelabError("the model transform is singular, so object-space lighting is undefined",
                                 file=scene.source, field=f"objects[{oi}].scale")
@@ -336,7 +350,7 @@ def render_params(scene: Scene) -> np.ndarray:
     params[K.TWO_SIDED] = rs.two_sided
     params[K.TANGENT_SPACE] = rs.space == "tangent"
     params[K.PROVOKING] = rs.flat_normal == "provoking"
-    params[K.MISTAKES] = 0
+    params[K.MISTAKES] = sum(_KERNEL_MISTAKES.get(name, 0) for name in rs.mistakes)
     params[K.TERMS:K.TERMS + 5] = 1.0
     params[K.ONLY_LIGHT] = -1
     return params
