@@ -33,6 +33,10 @@ _ready: set[str] = set()
 _lock = threading.Lock()
 
 
+#: Target.terms of a plain render: no columns
+NO_TERMS = np.zeros((1, 1, 0), np.float32)
+
+
 def _examples() -> dict:
     """Example arguments of every kernel, of the very types pipeline.py passes (tiny arrays)."""
     from . import kernels as K
@@ -46,7 +50,7 @@ def _examples() -> dict:
     lit = z((1, 1, K.LIT_FIELDS))
     frame = (geom, look, lit)
     color, face = z((1, 1, 3), np.float32), z((1, 1), i4)
-    target = K.Target(color=color, face=face, background=z(3), final=True)
+    target = K.Target(color=color, face=face, background=z(3), final=True, terms=NO_TERMS)
     src = (z((1, 3)), z((1, 3)), z((1, 4)), z((1, 2)), z(1, i4))
     code, pairs, share = z(1, i4), z((1, 2), i8), (z(3, i8), 0, 1)
     frags = (face, z((1, 1, 3), np.float32), z((1, 1), np.float32))

@@ -85,6 +85,21 @@ OBJ_FIELDS = 4
 # map's texel multiplies).  Phong: no rows.
 LIT_FIELDS = 6
 
+# per-term images (../shared/spec/teaching.md): a wide `out` of shade_points (and a wide `lit`,
+# color_samples' out, Target.terms) carries, after its first LIT_FIELDS columns, TERM columns from
+# TERM_E: emission k_e, then TERM_G: k_a global ambient, then per light i at TERM_LIGHTS +
+# TERM_PER_LIGHT i: ambient_i, diffuse_i, specular_i (TL_A, TL_D, TL_S), then the unit shading
+# normal (in the lighting frame; eye space for tangent space): term_columns(L) in all.  The
+# textured ones (global ambient, each ambient_i and diffuse_i) carry the diffuse map's texel once
+# the pixel path applies it.  A plain render's are LIT_FIELDS wide: the terms are not written.
+TERM_E, TERM_G, TERM_LIGHTS, TERM_PER_LIGHT = 0, 3, 6, 9
+TL_A, TL_D, TL_S = 0, 3, 6
+
+
+def term_columns(n_lights: int) -> int:
+    """How many TERM columns a frame of n_lights lights has (Python only)."""
+    return TERM_LIGHTS + TERM_PER_LIGHT * n_lights + 3
+
 MAX_PIECES = 7         # a triangle clipped by 6 planes has at most 9 vertices: 7 fan triangles
 CLIP_VERTICES = MAX_PIECES + 2
 CHUNK = 1024           # items per task of the parallel loops over vertices, faces and triangles
@@ -161,11 +176,13 @@ class Bins(NamedTuple):
 class Target(NamedTuple):
     """Where render_tiles writes: color (H, W, 3) float32; face (H, W) int32 (-1: empty); background
     (3,); final: one sample per pixel, so colours are clamped and the background written, and face
-    is not written; else raw sample colours and face ids for resolve."""
+    is not written; else raw sample colours and face ids for resolve.  terms (H, W, term_columns(L))
+    float32: every covered sample's terms (TERM_E...), unclamped; (1, 1, 0) for none."""
     color: np.ndarray
     face: np.ndarray
     background: np.ndarray
     final: bool
+    terms: np.ndarray
 
 
 # ------------------------------------------------------------------------------------------------
@@ -457,7 +474,8 @@ def shade_points(pts, count, look, out):
     """The lighting of the contract at the surface points pts[:count] (POINT_FIELDS rows, in each
     object's lighting frame; eye space for tangent space), written once for every path (per face,
     per vertex, per pixel).  out[j] (LIT_FIELDS): the untextured and textured parts, the terms
-    weighted by params[TERMS:] (kernels' params; ONLY_LIGHT >= 0 sums that light alone).
+    weighted by params[TERMS:] (kernels' params; ONLY_LIGHT >= 0 sums that light alone); a wider
+    out also gets each term and the shading normal (TERM_E...), untextured.
 
     Per point: the shading normal is n renormalized (not with the mistake no-renormalize), or the
     normal map's normalize(n_t.x T + n_t.y B + n_t.z N) with n_t = normalize(2 t - 1); negated
@@ -475,6 +493,7 @@ def shade_points(pts, count, look, out):
     only = int(params[ONLY_LIGHT])
     we, wg, wa = params[TERMS + EMISSION_TERM], params[TERMS + GLOBAL_TERM], params[TERMS + AMBIENT_TERM]
     wd, ws = params[TERMS + DIFFUSE_TERM], params[TERMS + SPECULAR_TERM]
+    wide = out.shape[1] > LIT_FIELDS
     for j in range(count):
         # (unsigned row numbers: no test for Python's negative indices at each read)
         obj, mat, back = np.uint64(pts[j, POBJ]), np.uint64(pts[j, PMAT]), pts[j, PBACK] != 0.0
@@ -520,6 +539,9 @@ def shade_points(pts, count, look, out):
         ar = ag = ab = dr = dg = db = sr = sg = sb = 0.0
         for i in range(L):
             if only >= 0 and i != only:
+                if wide:
+                    for c in range(TERM_PER_LIGHT):
+                        out[j, LIT_FIELDS + TERM_LIGHTS + TERM_PER_LIGHT * i + c] = 0.0
                 continue
             r = np.uint64(obj * np.uint64(L) + np.uint64(i))
             pos = (lt[r, POS], lt[r, POS + 1], lt[r, POS + 2])
@@ -542,6 +564,22 @@ def shade_points(pts, count, look, out):
             sr += lt[r, SPE] * fs
             sg += lt[r, SPE + 1] * fs
             sb += lt[r, SPE + 2] * fs
+            if wide:
+                c = LIT_FIELDS + TERM_LIGHTS + TERM_PER_LIGHT * i
+                for k in range(3):
+                    out[j, c + TL_A + k] = mats[mat, KA + k] * lt[r, AMB + k] * fa
+                    out[j, c + TL_D + k] = mats[mat, KD + k] * lt[r, DIF + k] * fd
+                    out[j, c + TL_S + k] = mats[mat, KS + k] * lt[r, SPE + k] * fs
+        if wide:
+            for k in range(3):
+                out[j, LIT_FIELDS + TERM_E + k] = mats[mat, KE + k]
+                out[j, LIT_FIELDS + TERM_G + k] = mats[mat, KA + k] * params[GLOBAL_AMBIENT + k]
+            if rotate:                   # the normal back from T, B, N to eye space
+                tf, bf, nf = tbn
+                s = normalize3(s[0] * tf[0] + s[1] * bf[0] + s[2] * nf[0], s[0] * tf[1] + s[1] * bf[1] + s[2] * nf[1],
+                               s[0] * tf[2] + s[1] * bf[2] + s[2] * nf[2])
+            c = LIT_FIELDS + TERM_LIGHTS + TERM_PER_LIGHT * L
+            out[j, c], out[j, c + 1], out[j, c + 2] = s[0], s[1], s[2]
         # untextured: emission + specular; textured: global ambient + ambient + diffuse
         out[j, 0] = we * mats[mat, KE] + ws * mats[mat, KS] * sr
         out[j, 1] = we * mats[mat, KE + 1] + ws * mats[mat, KS + 1] * sg
@@ -552,6 +590,19 @@ def shade_points(pts, count, look, out):
                      + wd * mats[mat, KD + 1] * dg)
         out[j, 5] = (wg * mats[mat, KA + 2] * params[GLOBAL_AMBIENT + 2] + wa * mats[mat, KA + 2] * ab
                      + wd * mats[mat, KD + 2] * db)
+
+
+@kernel
+def texture_terms(out, j, texel):
+    """A wide row j of out (TERM_E...): the texel factor multiplies its textured terms (the global
+    ambient and every light's ambient and diffuse), as it multiplies the textured part."""
+    L = (out.shape[1] - LIT_FIELDS - TERM_LIGHTS - 3) // TERM_PER_LIGHT
+    for k in range(3):
+        out[j, LIT_FIELDS + TERM_G + k] *= texel[k]
+        for i in range(L):
+            c = LIT_FIELDS + TERM_LIGHTS + TERM_PER_LIGHT * i
+            out[j, c + TL_A + k] *= texel[k]
+            out[j, c + TL_D + k] *= texel[k]
 
 
 # ------------------------------------------------------------------------------------------------
@@ -607,7 +658,8 @@ def light_points(geom, look, side, lit, share):
     provoking, two_sided = params[PROVOKING] != 0.0, params[TWO_SIDED] != 0.0
     clamp = int(params[MISTAKES]) & GL_VERTEX_CLAMP
     n = fc.shape[0] if per_face else vtx.shape[0]
-    pts, out = np.empty((CHUNK, POINT_FIELDS)), np.empty((CHUNK, LIT_FIELDS))
+    width = lit.shape[2]             # LIT_FIELDS, or wide: the terms too (TERM_E...)
+    pts, out = np.empty((CHUNK, POINT_FIELDS)), np.empty((CHUNK, width))
     lo, hi = claim_range(share, n, CHUNK)
     while lo < hi:
         for i in range(lo, hi):
@@ -623,11 +675,15 @@ def light_points(geom, look, side, lit, share):
             if per_face:                 # the face's texel is known: bake it in
                 tr, tg, tb = texel_factor(mats, int(pts[j, PMAT]), tex, pts[j, PUV], pts[j, PUV + 1])
                 ur, ug, ub, xr, xg, xb = ur + tr * xr, ug + tg * xg, ub + tb * xb, 0.0, 0.0, 0.0
+                if width > LIT_FIELDS:
+                    texture_terms(out, j, (tr, tg, tb))
             elif clamp:                  # the mistake gl-vertex-clamp: OpenGL's per-vertex clamp
                 ur, ug, ub = min(max(ur + xr, 0.0), 1.0), min(max(ug + xg, 0.0), 1.0), min(max(ub + xb, 0.0), 1.0)
                 xr = xg = xb = 0.0
             lit[i, side, 0], lit[i, side, 1], lit[i, side, 2] = ur, ug, ub
             lit[i, side, 3], lit[i, side, 4], lit[i, side, 5] = xr, xg, xb
+            for c in range(LIT_FIELDS, width):
+                lit[i, side, c] = out[j, c]
         lo, hi = claim_range(share, n, CHUNK)
 
 
@@ -1081,16 +1137,20 @@ def color_samples(samples, count, frame, pts, out):
 
     flat: the face's lit colour.  Gouraud: its vertices' lit parts interpolated, the texel at the
     interpolated uv multiplying the textured part.  Phong: position, normal, tangent and uv
-    interpolated and lit (shade_points); the texel multiplies the textured part."""
+    interpolated and lit (shade_points); the texel multiplies the textured part.  A wide out gets
+    the terms too (TERM_E...), held, interpolated or lit the same way, the texel applied."""
     geom, look, lit = frame
     vtx, fc = geom.vtx, geom.fc
     mats, params = look.materials, look.params
     tex = (look.tex_data, look.tex_info)
     mode, two_sided = params[SHADING], params[TWO_SIDED] != 0.0
+    width = out.shape[1]
     for j in range(count):
         f = np.uint64(samples[j, 0])                 # (unsigned: no negative-index tests)
         if mode == FLAT:
             out[j, 0], out[j, 1], out[j, 2] = lit[f, 0, 0], lit[f, 0, 1], lit[f, 0, 2]
+            for c in range(LIT_FIELDS, width):
+                out[j, c] = lit[f, 0, c]
             continue
         b = (samples[j, 1], samples[j, 2], samples[j, 3])
         corners = (np.uint64(fc[f, I0]), np.uint64(fc[f, I1]), np.uint64(fc[f, I2]))
@@ -1104,6 +1164,11 @@ def color_samples(samples, count, frame, pts, out):
             texel = texel_factor(mats, mat, tex, uv[0], uv[1])
             side = np.uint64(1 if back and lit.shape[1] == 2 else 0)
             out[j, 0], out[j, 1], out[j, 2] = gouraud_color(lit, corners, side, b, texel)
+            if width > LIT_FIELDS:
+                i0, i1, i2 = corners
+                for c in range(LIT_FIELDS, width):
+                    out[j, c] = b[0] * lit[i0, side, c] + b[1] * lit[i1, side, c] + b[2] * lit[i2, side, c]
+                texture_terms(out, j, texel)
         else:
             put_point(pts, j, (mix3(vtx, VP, corners, b), mix3(vtx, VN, corners, b), mix3(vtx, VT, corners, b),
                                vtx[corners[0], VW], uv), (fc[f, FOBJ], mat, back))
@@ -1113,6 +1178,8 @@ def color_samples(samples, count, frame, pts, out):
     for j in range(count):
         tr, tg, tb = texel_factor(mats, int(pts[j, PMAT]), tex, pts[j, PUV], pts[j, PUV + 1])
         out[j, 0], out[j, 1], out[j, 2] = out[j, 0] + tr * out[j, 3], out[j, 1] + tg * out[j, 4], out[j, 2] + tb * out[j, 5]
+        if width > LIT_FIELDS:
+            texture_terms(out, j, (tr, tg, tb))
 
 
 # ------------------------------------------------------------------------------------------------
@@ -1122,8 +1189,13 @@ def color_samples(samples, count, frame, pts, out):
 def _flush(batch, count, frame, target):
     """Colour the batch's samples (color_samples) and write them into target at their pixels."""
     samples, pts, out = batch
-    color, face_out, bg, final = target
+    color, face_out, bg, final, terms = target
     color_samples(samples, count, frame, pts, out)
+    if terms.shape[2] > 0:
+        for j in range(count):
+            y, x = int(samples[j, 4]), int(samples[j, 5])
+            for c in range(terms.shape[2]):
+                terms[y, x, c] = out[j, LIT_FIELDS + c]
     for j in range(count):
         y, x = int(samples[j, 4]), int(samples[j, 5])
         r, g, b = out[j, 0], out[j, 1], out[j, 2]
@@ -1140,7 +1212,7 @@ def _render_tile(k, frame, grid, target, buffers):
     grid = (screen, bins); buffers = (depth, tri, samples, pts, out)."""
     screen, bins = grid
     depth, tri, samples, pts, out = buffers
-    color, face_out, bg, final = target
+    color, face_out, bg, final, terms = target
     sv, tv, sface, clip = screen.sv, screen.tv, screen.face, (screen.clip_index, screen.clip_bary)
     flat = frame[1].params[SHADING] == FLAT
     height, width = color.shape[0], color.shape[1]
@@ -1180,7 +1252,7 @@ def render_tiles(frame, screen, bins, target, share):
     """Every tile: raster, then colour (frame = (geom, look, lit)), the tiles of bins.order shared
     by the workers (claim); each tile writes only its own pixels."""
     buffers = (np.empty(TILE * TILE), np.empty(TILE * TILE, np.int32), np.empty((BATCH, 6)),
-               np.empty((BATCH, POINT_FIELDS)), np.empty((BATCH, LIT_FIELDS)))
+               np.empty((BATCH, POINT_FIELDS)), np.empty((BATCH, LIT_FIELDS + target.terms.shape[2])))
     tiles = bins.order.reshape(-1)
     i = claim(share, tiles.shape[0])
     while i >= 0:

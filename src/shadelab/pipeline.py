@@ -32,12 +32,14 @@ SETUP_CHUNKS = 16
 PARALLEL_FACES = 20000
 
 
-def check_memory(scene: Scene, max_memory: int | None = None, vertices: int = 0, faces: int = 0) -> None:
+def check_memory(scene: Scene, max_memory: int | None = None, vertices: int = 0, faces: int = 0,
+                 term_columns: int = 0) -> None:
     """Refuse a frame whose buffers would need more than max_memory bytes: the per-sample ones, and
-    (once the meshes are known) those that grow with their vertices and faces."""
+    (once the meshes are known) those that grow with their vertices and faces (and, for per-term
+    images, term_columns floats per sample and per vertex)."""
     im = scene.image
-    need = (im.width * im.height * im.samples ** 2 * _BYTES_PER_SAMPLE + im.width * im.height * 12
-            + vertices * _BYTES_PER_VERTEX + faces * _BYTES_PER_FACE)
+    need = (im.width * im.height * im.samples ** 2 * (_BYTES_PER_SAMPLE + 4 * term_columns) + im.width * im.height * 12
+            + vertices * (_BYTES_PER_VERTEX + 16 * term_columns) + faces * (_BYTES_PER_FACE + 8 * term_columns))
     limit = DEFAULT_MAX_MEMORY if max_memory is None else max_memory
     if need > limit:
         raise ShadelabError(f"{im.width}x{im.height} with {im.samples}x{im.samples} samples needs about "
@@ -79,29 +81,42 @@ def render(scene: Scene | str | os.PathLike, backend: str = "cpu", max_memory: i
 
 def render_cpu(scene: Scene, max_memory: int | None = None) -> np.ndarray:
     """The CPU pipeline: see the module docstring."""
+    from .workspace import KEEP_BYTES, default
+    ws = default()
+    out = render_frame(scene, ws, max_memory)[0]
+    ws.trim(KEEP_BYTES)
+    return out
+
+
+def render_frame(scene: Scene, ws, max_memory: int | None = None, terms: bool = False, raw: bool = False):
+    """The stages of render_cpu: (the image (height, width, 3) float32, prep, target).
+
+    terms: also every covered sample's terms (kernels.Target.terms: (H, W, term_columns(L))
+    float32 at the raster size, 0 where uncovered, for aov.py).  raw (implied by terms): the
+    target keeps the raw sample colours and face ids (its color and face, at the raster size)
+    whatever the sample count."""
     from . import kernels as K
     from . import threads
-    from .compile import ensure_compiled
+    from .compile import NO_TERMS, ensure_compiled
     from .prepare import prepare
-    from .workspace import KEEP_BYTES, default
     ensure_compiled()
-    ws = default()
     prep = prepare(scene, ws)
-    check_memory(scene, max_memory, len(prep.clip), len(prep.draw))
+    columns = K.term_columns(len(scene.lights)) if terms else 0
+    check_memory(scene, max_memory, len(prep.clip), len(prep.draw), columns)
     screen, bins = set_up(prep, ws)
-    lit = light(prep, ws)
+    lit = light(prep, ws, K.LIT_FIELDS + columns)
     H, W = prep.height, prep.width
     out = np.empty((scene.image.height, scene.image.width, 3), np.float32)
-    final = prep.samples == 1
+    final = prep.samples == 1 and not (terms or raw)
     target = K.Target(color=out if final else ws.get("color", (H, W, 3), np.float32),
                       face=ws.get("frag.face", (H, W) if not final else (1, 1), np.int32),
-                      background=np.clip(prep.background, 0.0, 1.0), final=final)   # a sample, clamped
+                      background=np.clip(prep.background, 0.0, 1.0), final=final,   # a sample, clamped
+                      terms=np.zeros((H, W, columns), np.float32) if terms else NO_TERMS)
     threads.run(K.render_tiles, ((prep.geometry, prep.look, lit), screen, bins, target), len(bins.order))
     if not final:
         threads.run(K.resolve, (target.color, target.face, prep.background, prep.samples, out),
                     threads.workers_for(out.shape[0], 16))
-    ws.trim(KEEP_BYTES)
-    return out
+    return out, prep, target
 
 
 def set_up(prep, ws):
@@ -154,19 +169,21 @@ def tile_order(tiles_x: int, tiles_y: int, threads: int) -> np.ndarray:
     return order
 
 
-def light(prep, ws=None) -> np.ndarray:
-    """The lighting done before the pixels: (N, sides, LIT_FIELDS) (kernels.py: lit) of each face's
-    colour (flat) or each vertex's parts (Gouraud; sides 2 when two-sided); no rows for Phong."""
+def light(prep, ws=None, width: int | None = None) -> np.ndarray:
+    """The lighting done before the pixels: (N, sides, width) (kernels.py: lit; width LIT_FIELDS,
+    or more for the terms) of each face's colour (flat) or each vertex's parts (Gouraud; sides 2
+    when two-sided); no rows for Phong."""
     from . import kernels as K
     from . import threads
     from .prepare import FLAT, GOURAUD
     from .workspace import fresh
     ws = ws or fresh()
+    width = width or K.LIT_FIELDS
     if prep.shading not in (FLAT, GOURAUD):
-        return np.zeros((0, 1, K.LIT_FIELDS))
+        return np.zeros((0, 1, width))
     n = len(prep.faces) if prep.shading == FLAT else len(prep.p)
     sides = 2 if prep.two_sided and prep.shading == GOURAUD else 1
-    lit = ws.get("light.lit", (n, sides, K.LIT_FIELDS), np.float64)
+    lit = ws.get("light.lit", (n, sides, width), np.float64)
     workers = threads.workers_for(n, PARALLEL_FACES // 4)
     for side in range(sides):
         threads.run(K.light_points, (prep.geometry, prep.look, side, lit), workers)
