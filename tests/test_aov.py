@@ -144,3 +144,34 @@ def test_bad_names_are_one_line_errors():
         shadelab.render(sc, aovs=["difuse"])
     with pytest.raises(ShadelabError, match="1 light"):
         shadelab.render(sc, aovs=["light3"])
+
+
+def test_cli_writes_each_aov_and_previews(tmp_path):
+    from shadelab.cli import main
+    from shadelab.io.aovs import read_exr
+    sc_path = tmp_path / "s.toml"
+    sc_path.write_text('''
+[image]
+width = 24
+height = 20
+[[lights]]
+type = "point"
+position = [1, 2, 3]
+[[objects]]
+primitive = "sphere"
+[objects.material]
+specular = [0.5, 0.5, 0.5]
+shininess = 16
+''')
+    out = tmp_path / "o.png"
+    assert main(["render", str(sc_path), "-o", str(out), "--aov", "diffuse,specular", "--aov", "depth,light0"]) == 0
+    want = shadelab.render(Scene.load(str(sc_path)), aovs=["diffuse", "specular", "depth", "light0"])
+    for name in ("diffuse", "specular", "depth", "light0"):
+        assert np.array_equal(read_exr(str(tmp_path / f"o.{name}.exr")), want[name])
+    assert (tmp_path / "o.diffuse.png").exists() and not (tmp_path / "o.depth.png").exists()
+    assert main(["render", str(sc_path), "-o", str(out), "--aov", "uv", "--aov-format", "npy"]) == 0
+    assert np.load(tmp_path / "o.uv.npy").shape == (20, 24, 2)
+    # a bad name: one line, status 2, nothing new written
+    before = set(tmp_path.iterdir())
+    assert main(["render", str(sc_path), "-o", str(tmp_path / "p.png"), "--aov", "difuse"]) == 2
+    assert set(tmp_path.iterdir()) == before

@@ -59,6 +59,12 @@ def add_render_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--backend", choices=("cpu", "gl"), default="cpu")
     p.add_argument("--max-memory", dest="max_memory", type=_gib, metavar="GIB",
                    help="refuse frames needing more memory than this (default 8)")
+    p.add_argument("--aov", action="append", metavar="NAME[,NAME...]",
+                   help="also write per-term images beside the PNG as BASE.NAME.exr (and a PNG preview of "
+                   "colour terms): emission, global_ambient, ambient, diffuse, specular, light<i>, color, "
+                   "normal, position, depth, uv, face, object, coverage (repeatable; default: none)")
+    p.add_argument("--aov-format", dest="aov_format", choices=("exr", "npy"), default="exr",
+                   help="file format of the per-term images (default: exr)")
 
 
 def scene_paths(patterns: list[str]) -> list[str]:
@@ -103,8 +109,16 @@ def render_one(path: str, out: str, a: argparse.Namespace) -> None:
     scene = scene.with_overrides(shading=a.shading, lighting=a.lighting, viewer=a.viewer, space=a.space,
                                  flat_normal=a.flat_normal, size=a.size, samples=a.samples)
     image = render(scene, backend=a.backend, max_memory=a.max_memory)
+    aovs = None
+    if getattr(a, "aov", None):
+        from .terms import check_aovs
+        names = check_aovs(",".join(a.aov), len(scene.lights), field="--aov")
+        aovs = render(scene, backend=a.backend, max_memory=a.max_memory, aovs=names)
     try:
         write_png(out, to_png_bytes(image, output_transfer(scene)), fast=True)
+        if aovs is not None:
+            from .io.aovs import write_aovs
+            write_aovs(os.path.splitext(out)[0], aovs, a.aov_format, output_transfer(scene))
     except (OSError, ValueError) as e:      # ValueError: a path with a NUL byte
         raise ShadelabError(f"cannot write image: {getattr(e, 'strerror', None) or e}", file=out) from None
 
