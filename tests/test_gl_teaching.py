@@ -4,7 +4,6 @@ the mistake, and the per-term images (render_gl_aovs) with the contract's identi
 forms.  GL tests skip with a reason when no OpenGL context can be made."""
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import math
 
@@ -22,7 +21,8 @@ from shadelab.errors import ShadelabError
 MAX_FRAC_GT2 = 0.002
 CONFORMANCE = SHARED / "conformance" / "scenes"
 
-#: the mistakes the kernels make, by their bits in params[MISTAKES] (the others are made on the data)
+#: the mistakes the kernels make, by their bits in params[MISTAKES] (prepare sets them from
+#: render.mistakes; the others it makes on the data, and no-srgb is made at the output)
 KERNEL_MISTAKES = {"no-renormalize": K.NO_RENORMALIZE, "no-specular-guard": K.NO_SPECULAR_GUARD,
                    "unclamped-diffuse": K.UNCLAMPED_DIFFUSE, "reflect-sign": K.REFLECT_SIGN,
                    "unnormalized-half": K.UNNORMALIZED_HALF, "clamp-after-pow": K.CLAMP_AFTER_POW,
@@ -40,34 +40,12 @@ def gl():
     return backend
 
 
-@contextlib.contextmanager
-def mistake_bits():
-    """While prepare does not yet set params[MISTAKES] from render.mistakes (the lead's part of issue
-    26), set the kernel-side bits on the prepared params here, for both backends (each calls
-    shadelab.prepare.prepare at render time).  Where prepare sets them already, this changes nothing."""
-    from shadelab import prepare as prepare_module
-    real = prepare_module.prepare
-
-    def prepare(scene, *args, **kwargs):
-        prep = real(scene, *args, **kwargs)
-        bits = sum(KERNEL_MISTAKES.get(m, 0) for m in scene.render.mistakes)
-        if bits and int(prep.params[K.MISTAKES]) == 0:
-            prep.params[K.MISTAKES] = bits
-        return prep
-    prepare_module.prepare = prepare
-    try:
-        yield
-    finally:
-        prepare_module.prepare = real
-
-
 def with_mistakes(scene: Scene, *names: str) -> Scene:
     return dataclasses.replace(scene, render=dataclasses.replace(scene.render, mistakes=tuple(names)))
 
 
 def render(scene: Scene, backend: str = "gl") -> np.ndarray:
-    with mistake_bits():
-        return shadelab.render(scene, backend=backend)
+    return shadelab.render(scene, backend=backend)
 
 
 def to_bytes(img: np.ndarray) -> np.ndarray:
@@ -154,11 +132,12 @@ def test_mistakes_need_no_new_program_per_mistake(gl):
     """Which mistakes are made is a uniform: scenes that differ only in their mistakes share one
     program (one for none, one for any)."""
     sc = MISTAKE_SCENES["reflect-sign"]
+    from shadelab.prepare import prepare
     keys = set()
-    with mistake_bits():
-        from shadelab.prepare import prepare
-        for names in ((), ("reflect-sign",), ("clamp-after-pow",), ("reflect-sign", "no-attenuation")):
-            keys.add(gl.shading_key(prepare(with_mistakes(sc, *names))))
+    for names in ((), ("reflect-sign",), ("clamp-after-pow",), ("reflect-sign", "no-attenuation")):
+        prep = prepare(with_mistakes(sc, *names))
+        assert int(prep.params[K.MISTAKES]) == sum(KERNEL_MISTAKES[m] for m in names)
+        keys.add(gl.shading_key(prep))
     assert len(keys) == 2
 
 
@@ -169,18 +148,10 @@ def test_clamp_after_pow_odd_exponent_is_the_guarded_image(gl):
     assert frac_off(render(with_mistakes(sc, "clamp-after-pow")), render(sc)) == 0.0
 
 
-def _lead_prepare_sets_mistakes() -> bool:
-    from shadelab.prepare import prepare
-    sc = with_mistakes(MISTAKE_SCENES["reflect-sign"], "reflect-sign")
-    return int(prepare(sc).params[K.MISTAKES]) != 0
-
-
 @pytest.mark.parametrize("name", ["normals-by-model-matrix", "light-in-world"])
 def test_data_side_mistakes_reach_gl(gl, name):
     """The mistakes prepare makes on the data reach GL through the prepared arrays: GL = CPU with
     them, and they change a (1, 3, 1)-scaled sphere / an object-space lit scene."""
-    if not _lead_prepare_sets_mistakes():
-        pytest.skip("prepare does not make the data-side mistakes yet (the lead's part of issue 26)")
     obj = dataclasses.replace(_sphere(rings=16, segments=32), scale=(1.0, 1.5, 1.0), rotate=(0.0, 0.0, 30.0))
     sc = _scene(obj, [KEY], shading="phong", space="world" if name == "normals-by-model-matrix" else "object")
     wrong = with_mistakes(sc, name)
@@ -390,3 +361,34 @@ def test_aov_names_through_render(gl):
     assert list(a) == ["light0", "depth", "uv", "normal"]
     assert [v.shape[2] for v in a.values()] == [3, 1, 2, 3]
     assert all(v.dtype == np.float32 and v.shape[:2] == (40, 48) for v in a.values())
+
+
+# --------------------------------------------------------------------------- AOVs: GL against the CPU
+
+ALL_NAMES = COLOR_PARTS + ("color", "normal", "position", "depth", "uv", "face", "object", "coverage")
+CROSS_SCENES = ("c02_box_dirs_ortho", "c07_bumpy_prov_obj_matched", "c10_pillow_gouraud_4lights",
+                "c16_torus128_gouraud_ss_srgb", "c20_torus64_phong_tangent_spot", "c22_cube_phong_cullfront_inside",
+                "c29_multi_phong_depth", "c35_grid_underside_twosided", "t01_plane_domes_phong",
+                "t07_cube_mtl_maps", "t10_spot_texture_gouraud")
+
+
+@pytest.mark.parametrize("name", CROSS_SCENES)
+def test_gl_aovs_match_the_cpu_aovs(gl, name):
+    """Every AOV of GL against the CPU's (aov.py, an independent implementation on the kernels):
+    colour terms within the conformance tolerance (at most 0.2 % of the pixels more than 2/255 off),
+    geometry within 1e-3 on at least 99.8 % of the pixels, face, object and coverage equal on at
+    least 99.8 %."""
+    sc = conformance_scene(name, size=64)
+    lights = tuple(f"light{i}" for i in range(len(sc.lights)))
+    names = ALL_NAMES + lights
+    g = gl.render_gl_aovs(sc, names)
+    c = shadelab.render(sc, backend="cpu", aovs=names)
+    for k in names:
+        assert g[k].shape == c[k].shape and g[k].dtype == np.float32, k
+        d = np.abs(g[k].astype(np.float64) - c[k]).max(axis=2)
+        if k in COLOR_PARTS + ("color",) + lights:
+            assert np.mean(d > 2 / 255) <= MAX_FRAC_GT2, (k, float(np.mean(d > 2 / 255)))
+        elif k in ("face", "object", "coverage"):
+            assert np.mean(d > 0) <= 0.002, (k, float(np.mean(d > 0)))
+        else:
+            assert np.mean(d > 1e-3) <= 0.002, (k, float(np.mean(d > 1e-3)))
