@@ -392,3 +392,19 @@ def test_gl_aovs_match_the_cpu_aovs(gl, name):
             assert np.mean(d > 0) <= 0.002, (k, float(np.mean(d > 0)))
         else:
             assert np.mean(d > 1e-3) <= 0.002, (k, float(np.mean(d > 1e-3)))
+
+
+def test_normal_map_normal_in_object_space_under_non_uniform_scale(gl):
+    """Object-space lighting of a normal-mapped, non-uniformly scaled plane: the normal AOV is the
+    lighting's own shading normal (perturbed in the object's frame) carried to world space, as the
+    CPU's is: GL and CPU agree within 1e-3 on at least 99.8 % of the pixels."""
+    path = CONFORMANCE / "t01_plane_domes_phong.toml"
+    if not path.exists():
+        pytest.skip(f"no conformance scenes at {CONFORMANCE}")
+    sc = Scene.load(str(path)).with_overrides(size=(64, 64))
+    obj = dataclasses.replace(sc.objects[0], scale=(1.0, 1.0, 2.5), rotate=(0.0, 25.0, 0.0))
+    sc = dataclasses.replace(sc, objects=(obj,), render=dataclasses.replace(sc.render, space="object"))
+    g = gl.render_gl_aovs(sc, ["normal", "diffuse"])
+    c = shadelab.render(sc, backend="cpu", aovs=["normal", "diffuse"])
+    for k in ("normal", "diffuse"):
+        assert np.mean(np.abs(g[k] - c[k]).max(axis=2) > 1e-3) <= 0.002, k

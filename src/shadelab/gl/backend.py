@@ -263,33 +263,30 @@ def _geometry_attributes(scene, prep) -> dict[str, tuple[np.ndarray, str]]:
     """Per-vertex data of the geometry AOVs' program, expanded to 3 vertices per drawn face (the
     order of _vertex_attributes; its in_clip buffer is shared): name -> (array, format).
 
-    Each vertex's own data, whatever the shading mode, carried from prepare's lighting frame into
-    world space (_world_from_frame: positions by the matrix, normals by its inverse transpose,
-    tangents by its 3x3, both renormalized, in float64): in_p, in_n, in_t (w of the face's first
-    vertex), in_depth = -z_eye; in_uv (reduced per face, for the normal map) and in_uv_aov (as given);
-    per face in_face (its index in its object, as float), in_obj, in_mat, in_back."""
+    Each vertex's own data, whatever the shading mode: in_p the position carried into world space
+    (_world_from_frame, in float64), in_depth = -z_eye; in_n, in_t the normal and tangent in the
+    lighting frame (w of the face's first vertex; the shader's normal goes to world space in
+    render_gl_aovs); in_uv (reduced per face, for the normal map) and in_uv_aov (as given); per face
+    in_face (its index in its object, as float), in_obj, in_mat, in_back."""
     from .. import transforms as tf
     faces = prep.faces[prep.draw]
     idx = faces.reshape(-1)
     V, O = len(prep.p), len(scene.objects)
     normal_maps = prep.shading == 2 and bool(np.any(prep.materials[:, 14] >= 0))   # PHONG, NORMAL_MAP
-    p, n = np.empty((V, 3)), np.empty((V, 3))
-    t = np.tile(np.array([0.0, 0.0, 0.0, 1.0]), (V, 1))
+    p = np.empty((V, 3))
     mats = _world_from_frame(scene)
     same = all(m is mats[0] for m in mats)
     bounds = [(0, V)] if same else [tuple(np.searchsorted(prep.vert_obj, (o, o + 1))) for o in range(O)]
     for o, (lo, hi) in enumerate(bounds):
         m = mats[o]
-        m3 = m[:3, :3]
-        p[lo:hi] = prep.p[lo:hi] @ m3.T + m[:3, 3]
-        n[lo:hi] = _unit_rows(prep.n[lo:hi] @ tf.normal_matrix(m).T)
-        if normal_maps:
-            t[lo:hi, :3] = _unit_rows(prep.tangents[lo:hi, :3] @ m3.T)
-            t[lo:hi, 3] = prep.tangents[lo:hi, 3]
+        p[lo:hi] = prep.p[lo:hi] @ m[:3, :3].T + m[:3, 3]
     view = tf.view_from_world(scene.camera)
     depth = -(p @ view[2, :3] + view[2, 3])
-    tc = np.take(_f4(t), idx, axis=0)
-    tc[:, 3] = np.repeat(_f4(t[faces[:, 0], 3]), 3)             # w from the face's first vertex
+    if normal_maps:
+        tc = np.take(_f4(prep.tangents), idx, axis=0)
+        tc[:, 3] = np.repeat(_f4(prep.tangents[faces[:, 0], 3]), 3)         # w from the face's first vertex
+    else:
+        tc = np.tile(np.array([0.0, 0.0, 0.0, 1.0], np.float32), (len(idx), 1))
     uv_faces = np.take(prep.uv, faces, axis=0)
     uv = _repeat_reduced(uv_faces).reshape(-1, 2) if normal_maps else np.zeros((3 * len(faces), 2), np.float32)
     face_obj = prep.face_obj[prep.draw]
@@ -300,11 +297,28 @@ def _geometry_attributes(scene, prep) -> dict[str, tuple[np.ndarray, str]]:
     def per_face_int(a):
         return np.ascontiguousarray(np.repeat(a, 3), np.int32), "1i"
 
-    return {"in_p": (np.take(_f4(p), idx, axis=0), "3f"), "in_n": (np.take(_f4(n), idx, axis=0), "3f"),
+    return {"in_p": (np.take(_f4(p), idx, axis=0), "3f"), "in_n": (np.take(_f4(prep.n), idx, axis=0), "3f"),
             "in_t": (tc, "4f"), "in_uv": (uv, "2f"), "in_uv_aov": (_f4(uv_faces.reshape(-1, 2)), "2f"),
             "in_depth": (np.take(_f4(depth), idx), "1f"), "in_face": (np.repeat(local, 3), "1f"),
             "in_obj": per_face_int(face_obj), "in_mat": per_face_int(prep.face_mat[prep.draw]),
             "in_back": per_face_int(back)}
+
+
+def _normals_to_world(scene, normal: np.ndarray, obj: np.ndarray) -> np.ndarray:
+    """Shading normals (H, W, 3) in each sample's object's lighting frame -> unit world-space normals
+    (by the inverse transpose of _world_from_frame; 0 stays 0); obj (H, W) the object (< 0: none)."""
+    from .. import transforms as tf
+    mats = _world_from_frame(scene)
+    n = normal.astype(np.float64)
+    if not mats:
+        return n
+    if all(m is mats[0] for m in mats):
+        w = n @ tf.normal_matrix(mats[0]).T
+    else:
+        nm = np.stack([tf.normal_matrix(m) for m in mats])
+        w = np.einsum("hwij,hwj->hwi", nm[np.clip(obj, 0, len(mats) - 1)], n)
+    length = np.linalg.norm(w, axis=2, keepdims=True)
+    return np.divide(w, length, out=np.zeros_like(w), where=length > 0)
 
 
 def _texel_layout():
@@ -463,18 +477,32 @@ class _Resident:
         self.mistakes = int(prep.params[MISTAKES])
         # non-indexed, 3 vertices per face: on llvmpipe an indexed draw of the same triangles was slower
         # (1M-triangle sphere: ~1.5x the draw time), and flat / two-sided need per-face data anyway
-        self.clip_buffer = None
-        content = []
+        self.buffers = {}           # attribute name -> (buffer, format), shared by the programs' variants
         for name, (arr, fmt) in _vertex_attributes(prep, self.viewport).items():
             if name in prog:
                 buf = ctx.buffer(arr)
                 self.owned.append(buf)
-                content.append((buf, fmt, name))
-                if name == "in_clip":
-                    self.clip_buffer = buf
-        self.vao = ctx.vertex_array(prog, content)
-        self.owned.append(self.vao)
+                self.buffers[name] = (buf, fmt)
+        self.clip_buffer = self.buffers["in_clip"][0]
+        self.vao = self._vertex_array(prog)
         self.uniforms = self._uniform_arrays(prog)
+        self.variants = {}          # ShadingKey -> (program, vertex array, uniform arrays): the terms program
+
+    def _vertex_array(self, prog):
+        vao = self.ctx.vertex_array(prog, [(buf, fmt, name) for name, (buf, fmt) in self.buffers.items()
+                                           if name in prog])
+        self.owned.append(vao)
+        return vao
+
+    def _variant(self, **changes):
+        """(program, vertex array, uniform arrays) of the image's program with key fields changed
+        (terms=True: the per-term images' program), made on first use."""
+        import dataclasses
+        key = dataclasses.replace(self.key, **changes)
+        if key not in self.variants:
+            prog = self.programs.get(key)
+            self.variants[key] = (prog, self._vertex_array(prog), self._uniform_arrays(prog))
+        return self.variants[key]
 
     def _uniform_arrays(self, prog) -> dict[str, bytes]:
         """The small tables as prog's uniform arrays: name -> float32 bytes (rewritten at every draw:
@@ -515,15 +543,17 @@ class _Resident:
         for name, data in uniforms.items():
             prog[name].write(data)
 
-    def draw(self, terms=(1.0, 1.0, 1.0, 1.0, 1.0), only_light: int = -1, clamp: bool = False):
+    def draw(self, terms=(1.0, 1.0, 1.0, 1.0, 1.0), only_light: int = -1, clamp: bool = False,
+             terms_out: bool = False):
         """Draw the image's program.  terms: the weights of emission, global ambient, ambient, diffuse
         and specular (kernels' params[TERMS:]); only_light: -1 every light, else that one alone (a
-        light<i> image); clamp: the fragment shader clamps the colour to [0, 1] (one sample per pixel)."""
+        light<i> image); clamp: the fragment shader clamps the colour to [0, 1] (one sample per pixel);
+        terms_out: the per-term images' variant, which writes the five terms to targets 1-5 too."""
         import moderngl
         if self.vao is None:
             return
-        prog = self.prog
-        self._bind(prog, self.uniforms)
+        prog, vao, uniforms = self._variant(terms=True) if terms_out else (self.prog, self.vao, self.uniforms)
+        self._bind(prog, uniforms)
         if "u_global_ambient" in prog:
             prog["u_global_ambient"].value = self.global_ambient
         if "u_terms" in prog:
@@ -535,7 +565,7 @@ class _Resident:
             prog["u_mistakes"].value = self.mistakes
         if "u_clamp_output" in prog:
             prog["u_clamp_output"].value = 1 if clamp else 0
-        self.vao.render(moderngl.TRIANGLES, vertices=self.n_vertices)
+        vao.render(moderngl.TRIANGLES, vertices=self.n_vertices)
 
     def geometry_vao(self, scene):
         """(program, vertex array) of the geometry AOVs for this prepared scene (made on first use)."""
@@ -568,6 +598,7 @@ class _Resident:
         self.units = {}
         self.vao = None
         self.geo = None
+        self.variants = {}
 
 
 def _target(ctx, W: int, H: int):
@@ -725,6 +756,8 @@ def render_gl(scene) -> np.ndarray:
 TERM_WEIGHTS = {"emission": (1, 0, 0, 0, 0), "global_ambient": (0, 1, 0, 0, 0), "ambient": (0, 0, 1, 0, 0),
                 "diffuse": (0, 0, 0, 1, 0), "specular": (0, 0, 0, 0, 1), "color": (1, 1, 1, 1, 1)}
 LIGHT_WEIGHTS = (0, 0, 1, 1, 1)
+#: the terms the terms program writes to its targets 1-5, in order (fragment_main.glsl, TERMS_OUT)
+TERMS_OUT = ("emission", "global_ambient", "ambient", "diffuse", "specular")
 
 
 def _box_mean(a: np.ndarray, n: int) -> np.ndarray:
@@ -745,9 +778,9 @@ def _first_covered(values: np.ndarray, covered: np.ndarray, n: int) -> np.ndarra
     return np.where(c.any(axis=2), first, -1.0).astype(np.float32)[..., None]
 
 
-def _geometry_target(ctx, W: int, H: int):
-    """A framebuffer of three RGBA32F colour targets and depth, W x H, and what to release."""
-    rbs = [ctx.renderbuffer((W, H), components=4, dtype="f4") for _ in range(3)]
+def _float_target(ctx, W: int, H: int, count: int):
+    """A framebuffer of `count` RGBA32F colour targets and depth, W x H, and what to release."""
+    rbs = [ctx.renderbuffer((W, H), components=4, dtype="f4") for _ in range(count)]
     depth = ctx.depth_renderbuffer((W, H))
     fbo = ctx.framebuffer(color_attachments=rbs, depth_attachment=depth)
     return fbo, [fbo, depth] + rbs
@@ -775,10 +808,20 @@ def render_gl_aovs(scene, names) -> dict[str, np.ndarray]:
     n = int(prep.samples)
     W, H = int(prep.width), int(prep.height)
     out: dict[str, np.ndarray] = {}
-    geo_target = None
+    targets = []
     try:
-        for name in names:
-            if not is_color_term(name):
+        parts = [name for name in names if name in TERMS_OUT]
+        if parts:               # the five terms in one frame of the terms program (targets 1-5)
+            fbo, owned = _float_target(ctx, W, H, 6)
+            targets.append(owned)
+            _begin(ctx, fbo, resident, (0.0, 0.0, 0.0, 0.0))
+            resident.draw(terms_out=True)
+            raw = np.empty((H, W, 4), np.float32)
+            for name in parts:
+                fbo.read_into(raw, components=4, attachment=TERMS_OUT.index(name) + 1, dtype="f4")
+                out[name] = _box_mean(raw[..., :3], n)
+        for name in names:      # color, and light<i>: frames of the image's program
+            if not is_color_term(name) or name in TERMS_OUT:
                 continue
             i = light_index(name)
             terms, only = (LIGHT_WEIGHTS, i) if i is not None else (TERM_WEIGHTS[name], -1)
@@ -790,16 +833,20 @@ def render_gl_aovs(scene, names) -> dict[str, np.ndarray]:
             out[name] = _box_mean(raw[..., :3], n)
         geometry = [name for name in names if not is_color_term(name)]
         if geometry:
-            fbo, geo_target = _geometry_target(ctx, W, H)
+            fbo, owned = _float_target(ctx, W, H, 3)
+            targets.append(owned)
             _begin(ctx, fbo, resident, (0.0, 0.0, 0.0, 0.0))
             resident.draw_geometry(scene)
             t = [np.empty((H, W, 4), np.float32) for _ in range(3)]
             for k in range(3):
                 fbo.read_into(t[k], components=4, attachment=k, dtype="f4")
             covered = t[0][..., 3] > 0.0
-            parts = {"normal": (t[0], 0, 3), "position": (t[1], 0, 3), "depth": (t[1], 3, 4), "uv": (t[2], 0, 2)}
+            parts = {"position": (t[1], 0, 3), "depth": (t[1], 3, 4), "uv": (t[2], 0, 2)}
             for name in geometry:
-                if name in parts:
+                if name == "normal":
+                    obj = np.where(covered, t[2][..., 3], -1).astype(np.int64)
+                    out[name] = _box_mean(_normals_to_world(scene, t[0][..., :3], obj), n)
+                elif name in parts:
                     a, lo, hi = parts[name]
                     out[name] = _box_mean(a[..., lo:hi], n)
                 elif name == "face":
@@ -809,8 +856,8 @@ def render_gl_aovs(scene, names) -> dict[str, np.ndarray]:
                 else:               # coverage
                     out[name] = _box_mean(covered.astype(np.float32)[..., None], n)
     finally:
-        if geo_target is not None:
-            for obj in geo_target:
+        for owned in targets:
+            for obj in owned:
                 obj.release()
         if _state.get("scene", (None, None))[1] is not resident:
             resident.release()

@@ -50,6 +50,7 @@ class ShadingKey:
     int_shininess: bool = False  # every material's exponent is a whole number in [0, 4096]
     mistakes: bool = False       # some classic mistake of the kernels' mask is on (u_mistakes says which)
     geometry: bool = False       # the geometry AOVs' program (normal, position, depth, uv, face, object)
+    terms: bool = False          # the per-term images' program: the five terms apart too (targets 1-5)
 
     def _padded_types(self) -> tuple:
         types = tuple(self.light_types)[:max(1, self.n_lights)]
@@ -67,7 +68,7 @@ class ShadingKey:
             "MAT_ROWS": max(1, self.mat_rows), "VIEW_ROWS": max(1, self.view_rows),
             "ONE_OBJECT": int(self.one_object), "ONE_MATERIAL": int(self.one_material),
             "LIGHT_TYPES": "int[](" + ", ".join(str(int(t)) for t in self._padded_types()) + ")",
-            "INT_SHININESS": int(self.int_shininess), "MISTAKES": int(self.mistakes),
+            "INT_SHININESS": int(self.int_shininess), "MISTAKES": int(self.mistakes), "TERMS_OUT": int(self.terms),
         }
 
 

@@ -1,9 +1,10 @@
 // The geometry AOVs' fragment shader, per sample at its surface point, whatever the shading mode
-// (all interpolated perspective-correctly, in world space):
-//   target 0: the unit shading normal (the interpolated normal renormalized; where the material has a
-//             normal map (Phong), normalize(n_t.x T + n_t.y B + n_t.z N) as shade_surface makes it;
-//             negated on back faces of two-sided lighting), and 1 = covered (the target is cleared to 0)
-//   target 1: the position, and -z_eye
+// (all interpolated perspective-correctly):
+//   target 0: the unit shading normal in the lighting frame (the interpolated normal renormalized;
+//             where the material has a normal map (Phong), normalize(n_t.x T + n_t.y B + n_t.z N) as
+//             shade_surface makes it; negated on back faces of two-sided lighting), and 1 = covered
+//             (the target is cleared to 0); backend.render_gl_aovs carries it to world space
+//   target 1: the world-space position, and -z_eye
 //   target 2: the texture coordinates, the face's index in its object, the object's index
 #include <material>
 #include <tangent_frame>

@@ -8,6 +8,21 @@
 #include <shade_surface>
 #include <texel_factor>
 layout(location = 0) out vec4 frag;
+#if TERMS_OUT
+// the per-term images' program: the terms, each as the colour is made of them (targets 1-5)
+layout(location = 1) out vec4 term_e;
+layout(location = 2) out vec4 term_g;
+layout(location = 3) out vec4 term_a;
+layout(location = 4) out vec4 term_d;
+layout(location = 5) out vec4 term_s;
+void output_terms(vec3 e, vec3 g, vec3 a, vec3 d, vec3 s) {
+    term_e = vec4(e, 1.0);
+    term_g = vec4(g, 1.0);
+    term_a = vec4(a, 1.0);
+    term_d = vec4(d, 1.0);
+    term_s = vec4(s, 1.0);
+}
+#endif
 
 // u_clamp_output (one sample per pixel): the colour is clamped to [0, 1] here, as kernels.resolve would
 // clamp it, so the read-back target already is the image.  A uniform, not a #define: the unclamped
@@ -21,6 +36,9 @@ vec4 output_color(vec3 c) {
 }
 #if SHADING == SHADING_FLAT
 flat in vec3 v_color;
+#if TERMS_OUT
+flat in vec3 v_term[5];
+#endif
 #elif SHADING == SHADING_GOURAUD
 in vec3 g_b;                     // gouraud_geometry.glsl: barycentrics and the three lit vertices
 flat in vec3 g_u0;
@@ -29,6 +47,12 @@ flat in vec3 g_u2;
 flat in vec3 g_x0;
 flat in vec3 g_x1;
 flat in vec3 g_x2;
+#if TERMS_OUT
+flat in vec3 g_term[15];
+vec3 corner_mix(int k) {
+    return g_b.x * g_term[3 * k] + g_b.y * g_term[3 * k + 1] + g_b.z * g_term[3 * k + 2];
+}
+#endif
 #if DIFFUSE_MAPS
 in vec2 g_uv;
 flat in int g_mat;
@@ -47,6 +71,9 @@ flat in int v_back;
 void main() {
 #if SHADING == SHADING_FLAT
     frag = output_color(v_color);
+#if TERMS_OUT
+    output_terms(v_term[0], v_term[1], v_term[2], v_term[3], v_term[4]);
+#endif
 #elif SHADING == SHADING_GOURAUD
     vec3 t = vec3(1.0);
 #if DIFFUSE_MAPS
@@ -55,6 +82,9 @@ void main() {
     vec3 u = g_b.x * g_u0 + g_b.y * g_u1 + g_b.z * g_u2;
     vec3 x = g_b.x * g_x0 + g_b.y * g_x1 + g_b.z * g_x2;
     frag = output_color(u + t * x);
+#if TERMS_OUT
+    output_terms(corner_mix(0), t * corner_mix(1), t * corner_mix(2), t * corner_mix(3), corner_mix(4));
+#endif
 #else
     Material mat = fetch_material(v_mat);
     bool back = false;
@@ -64,5 +94,8 @@ void main() {
     Shade sh = shade_surface(v_p, v_n, v_t, v_tw, v_uv, v_obj, mat, back);
     vec3 t = texel_factor(mat, v_uv);
     frag = output_color(sh.e + t * sh.ad + sh.s);
+#if TERMS_OUT
+    output_terms(sh.e, t * sh.g, t * sh.a, t * sh.d, sh.s);
+#endif
 #endif
 }

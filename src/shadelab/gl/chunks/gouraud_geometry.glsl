@@ -15,6 +15,14 @@ flat in int v_mat[];
 out vec2 g_uv;
 flat out int g_mat;
 #endif
+#if TERMS_OUT
+in vec3 v_te[];
+in vec3 v_tg[];
+in vec3 v_ta[];
+in vec3 v_td[];
+in vec3 v_ts[];
+flat out vec3 g_term[15];        // term k of corner j at 3 k + j (e, g, a, d, s)
+#endif
 out vec3 g_b;
 flat out vec3 g_u0;
 flat out vec3 g_u1;
@@ -45,6 +53,15 @@ void main() {
     g_x0 = v_ad[0];
     g_x1 = v_ad[1];
     g_x2 = v_ad[2];
+#if TERMS_OUT
+    for (int j = 0; j < 3; ++j) {
+        g_term[j] = v_te[j];
+        g_term[3 + j] = v_tg[j];
+        g_term[6 + j] = v_ta[j];
+        g_term[9 + j] = v_td[j];
+        g_term[12 + j] = v_ts[j];
+    }
+#endif
 #if DIFFUSE_MAPS
     g_uv = v_uv[2];
     g_mat = v_mat[2];

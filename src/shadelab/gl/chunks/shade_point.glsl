@@ -7,8 +7,11 @@
 #include <material>
 struct Shade {
     vec3 e;
-    vec3 ad;
+    vec3 ad;         // g + a + d, the part a diffuse map's texel multiplies
     vec3 s;
+    vec3 g;          // the terms apart (per-term images, TERMS_OUT): k_a global ambient,
+    vec3 a;          // sum of ambient_i, sum of diffuse_i
+    vec3 d;
 };
 
 uniform vec3 u_global_ambient;
@@ -32,7 +35,10 @@ Shade shade_point(vec3 p, vec3 n, vec3 view, Light lights[LIGHT_ARRAY], Material
     }
     Shade sh;
     sh.e = u_terms[0] * mat.ke;
-    sh.ad = (u_terms[1] * mat.ka) * u_global_ambient + (u_terms[2] * mat.ka) * amb + (u_terms[3] * mat.kd) * dif;
+    sh.g = (u_terms[1] * mat.ka) * u_global_ambient;
+    sh.a = (u_terms[2] * mat.ka) * amb;
+    sh.d = (u_terms[3] * mat.kd) * dif;
+    sh.ad = sh.g + sh.a + sh.d;
     sh.s = (u_terms[4] * mat.ks) * spe;
     return sh;
 }

@@ -1,8 +1,8 @@
 // The geometry AOVs' vertex shader (teaching.md: normal, position, depth, uv, face, object).  The same
 // clip-space positions as the image's program (so the same samples are covered, by the same faces);
-// everything else arrives in world space, per vertex of the expanded (3 per face) triangle list, from
-// backend._geometry_attributes: position, unit normal, unit tangent and handedness (w of the face's first
-// vertex), the texture coordinates (in_uv reduced per face for sampling the normal map, in_uv_aov as
+// the rest per vertex of the expanded (3 per face) triangle list, from backend._geometry_attributes:
+// the world-space position, the unit normal, unit tangent and handedness (w of the face's first
+// vertex) in the lighting frame, the texture coordinates (in_uv reduced per face for sampling the normal map, in_uv_aov as
 // given), -z_eye, and per face its index in its object, its object, material row and back flag.
 in vec4 in_clip;
 in vec3 in_p;

@@ -10,6 +10,7 @@
 //            the geometric normal (p1 - p0) x (p2 - p0), the summed tangent and the centroid's uv
 //            (`face`), or the last vertex's position, normal, tangent and uv (`provoking`); w of the
 //            face's first vertex.  Lit here with the texel applied; the colour is passed `flat`.
+// TERMS_OUT (the per-term images' program): the terms apart too, for fragment_main's targets 1-5.
 // The mistake gl-vertex-clamp (Gouraud): each vertex's colour clamped to [0, 1] and interpolated
 // whole (as kernels.light_points: the texel then multiplies nothing).
 // in_back = 1 where two_sided and the face is a back face (prep.face_front, as the CPU decides).
@@ -27,10 +28,20 @@ in int in_mat;
 in int in_back;
 #if SHADING == SHADING_FLAT
 flat out vec3 v_color;
+#if TERMS_OUT
+flat out vec3 v_term[5];         // e, t g, t a, t d, s (fragment_main: the per-term targets)
+#endif
 #elif SHADING == SHADING_GOURAUD
 out vec3 v_e;
 out vec3 v_ad;
 out vec3 v_s;
+#if TERMS_OUT
+out vec3 v_te;                   // the terms e, g, a, d, s apart (untextured, unclamped)
+out vec3 v_tg;
+out vec3 v_ta;
+out vec3 v_td;
+out vec3 v_ts;
+#endif
 #if DIFFUSE_MAPS
 out vec2 v_uv;
 flat out int v_mat;
@@ -67,6 +78,13 @@ void main() {
 #if SHADING == SHADING_FLAT
     vec3 t = texel_factor(mat, in_uv);
     v_color = sh.e + t * sh.ad + sh.s;
+#if TERMS_OUT
+    v_term[0] = sh.e;
+    v_term[1] = t * sh.g;
+    v_term[2] = t * sh.a;
+    v_term[3] = t * sh.d;
+    v_term[4] = sh.s;
+#endif
 #else
     v_e = sh.e;
     v_ad = sh.ad;
@@ -76,6 +94,13 @@ void main() {
         v_ad = vec3(0.0);
         v_s = vec3(0.0);
     }
+#if TERMS_OUT
+    v_te = sh.e;
+    v_tg = sh.g;
+    v_ta = sh.a;
+    v_td = sh.d;
+    v_ts = sh.s;
+#endif
 #if DIFFUSE_MAPS
     v_uv = in_uv;
     v_mat = in_mat;
