@@ -408,3 +408,23 @@ def test_normal_map_normal_in_object_space_under_non_uniform_scale(gl):
     c = shadelab.render(sc, backend="cpu", aovs=["normal", "diffuse"])
     for k in ("normal", "diffuse"):
         assert np.mean(np.abs(g[k] - c[k]).max(axis=2) > 1e-3) <= 0.002, k
+
+
+def test_aovs_of_nothing_drawn(gl):
+    """A frame where culling leaves no face: every colour and geometry term is 0, face and object -1."""
+    sc = dataclasses.replace(_plane_scene(), render=RenderSettings(cull="front"))
+    a = gl.render_gl_aovs(sc, ["color", "diffuse", "light0", "normal", "depth", "face", "object", "coverage"])
+    for k in ("color", "diffuse", "light0", "normal", "depth", "coverage"):
+        assert not a[k].any(), k
+    assert np.all(a["face"] == -1) and np.all(a["object"] == -1)
+
+
+@pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
+def test_every_mistake_matches_cpu_in_every_mode(gl, shading):
+    """Each mistake, in each shading mode and both lighting models, on its scene (64 x 64): GL = CPU
+    within the conformance tolerance."""
+    for name in sorted(KERNEL_MISTAKES):
+        for lighting in ("phong", "blinn-phong"):
+            sc = MISTAKE_SCENES[name].with_overrides(size=(64, 64), shading=shading, lighting=lighting)
+            wrong = with_mistakes(sc, name)
+            assert frac_off(render(wrong), render(wrong, "cpu")) <= MAX_FRAC_GT2, (name, lighting)

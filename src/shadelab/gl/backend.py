@@ -7,10 +7,15 @@ What runs where:
   surface point each vertex of the expanded (3 per face) triangle list is lit at: for flat shading
   the face's centroid, geometric normal, summed tangent and centroid uv (or its last vertex, for
   `provoking`), as ``shading.light_faces`` chooses them.  No lighting is evaluated on the CPU.
-- GL, all the lighting, in the GLSL chunks of chunks/ (which mirror lighting.py / shading.py
-  function for function, in float32): in the vertex shader for flat (once per face, the colour with
-  its texel passed ``flat``) and Gouraud (per vertex: emission, ambient + diffuse and specular as
-  three perspective-correct varyings), in the fragment shader for Phong (per pixel).  Also clipping,
+- GL, all the lighting, in the GLSL chunks of chunks/ (which mirror kernels.py's shade_points and its
+  helpers function for function, in float32): in the vertex shader for flat (once per face, the colour
+  with its texel passed ``flat``) and Gouraud (per vertex: emission + specular and ambient + diffuse,
+  which a geometry shader hands each fragment with one set of perspective-correct barycentrics, as
+  kernels.gouraud_color interpolates them), in the fragment shader for Phong (per pixel).  The
+  classic mistakes the kernels make (params[MISTAKES], set by prepare) are the uniform u_mistakes
+  (mistakes.glsl; compiled in only for a scene with some mistake on); those made on the data arrive in
+  the prepared arrays.  The term weights and the one light of a light<i> image (params[TERMS:],
+  ONLY_LIGHT) are the uniforms u_terms and u_only_light.  Also clipping,
   rasterization, the depth test, perspective-correct interpolation and the per-pixel texture
   sampling (by hand, with texelFetch: sample_texture.glsl) for Gouraud and Phong.  Two-sided
   lighting picks the back side from ``prep.face_front`` (the CPU's facing), not ``gl_FrontFacing``.
@@ -19,10 +24,13 @@ What runs where:
   for pixel centres on an edge is the contract's top-left rule in the image's orientation) and its
   viewport is a guard band around the image, so GL does not clip triangles at the image's edges
   (window_clip, guard_viewport).
-- CPU again, with 2 x 2 or more samples per pixel: the resolve (``shading.resolve``: clamp each
+- CPU again, with 2 x 2 or more samples per pixel: the resolve (``kernels.resolve``: clamp each
   sample, box filter), straight from the raw float32 samples read back (alpha -1 = no face).  With one
-  sample per pixel the fragment shader clamps and the target is cleared to the clamped background, so
-  the read-back rgb already is the image.
+  sample per pixel the fragment shader clamps (the uniform u_clamp_output) and the target is cleared to
+  the clamped background, so the read-back rgb already is the image.
+- Per-term images (render_gl_aovs, ../shared/spec/teaching.md): `color` and light<i> are frames of the
+  image's own program with other uniforms, the five terms one frame of its TERMS_OUT variant into six
+  float targets, the geometry terms one frame of the geometry program; box means in NumPy.
 
 Lookup tables (lights per object, materials, views) are float32 rows repacked 4 fields to a texel, held
 in uniform arrays when they fit a small budget (else RGBA32F textures); the ShadingKey also compiles in
