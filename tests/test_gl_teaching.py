@@ -428,3 +428,23 @@ def test_every_mistake_matches_cpu_in_every_mode(gl, shading):
             sc = MISTAKE_SCENES[name].with_overrides(size=(64, 64), shading=shading, lighting=lighting)
             wrong = with_mistakes(sc, name)
             assert frac_off(render(wrong), render(wrong, "cpu")) <= MAX_FRAC_GT2, (name, lighting)
+
+
+@pytest.mark.parametrize("space", ["object", "world", "eye", "tangent"])
+def test_frame_dependent_mistakes_match_cpu_in_every_space(gl, space):
+    """viewer-at-origin (the frame's origin), no-renormalize (not with tangent space) and the rest
+    of the kernel-side mistakes in each lighting space, Phong and Gouraud, on a normal-mapped plane
+    and a rotated, offset sphere: GL = CPU within the conformance tolerance."""
+    path = CONFORMANCE / "t01_plane_domes_phong.toml"
+    if not path.exists():
+        pytest.skip(f"no conformance scenes at {CONFORMANCE}")
+    plane = Scene.load(str(path)).with_overrides(size=(64, 64))
+    sphere = MISTAKE_SCENES["viewer-at-origin"]
+    sphere = dataclasses.replace(sphere, objects=(dataclasses.replace(sphere.objects[0], translate=(0.3, -0.2, 0.1),
+                                                                      rotate=(20.0, 30.0, 0.0)),))
+    for sc in (plane, sphere.with_overrides(size=(64, 64))):
+        for shading in ("gouraud", "phong"):
+            for names in (("viewer-at-origin",), ("no-renormalize",), ("no-specular-guard", "unclamped-diffuse",
+                                                                       "no-attenuation", "unnormalized-half")):
+                wrong = with_mistakes(sc.with_overrides(space=space, shading=shading), *names)
+                assert frac_off(render(wrong), render(wrong, "cpu")) <= MAX_FRAC_GT2, (names, shading)
