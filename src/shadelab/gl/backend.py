@@ -15,7 +15,7 @@ What runs where:
   classic mistakes the kernels make (params[MISTAKES], set by prepare) are the uniform u_mistakes
   (mistakes.glsl; compiled in only for a scene with some mistake on); those made on the data arrive in
   the prepared arrays.  The term weights and the one light of a light<i> image (params[TERMS:],
-  ONLY_LIGHT) are the uniforms u_terms and u_only_light.  Also clipping,
+  ONLY_LIGHT) are the uniforms u_terms and u_only_light of a `weighted` variant.  Also clipping,
   rasterization, the depth test, perspective-correct interpolation and the per-pixel texture
   sampling (by hand, with texelFetch: sample_texture.glsl) for Gouraud and Phong.  Two-sided
   lighting picks the back side from ``prep.face_front`` (the CPU's facing), not ``gl_FrontFacing``.
@@ -28,9 +28,10 @@ What runs where:
   sample, box filter), straight from the raw float32 samples read back (alpha -1 = no face).  With one
   sample per pixel the fragment shader clamps (the uniform u_clamp_output) and the target is cleared to
   the clamped background, so the read-back rgb already is the image.
-- Per-term images (render_gl_aovs, ../shared/spec/teaching.md): `color` and light<i> are frames of the
-  image's own program with other uniforms, the five terms one frame of its TERMS_OUT variant into six
-  float targets, the geometry terms one frame of the geometry program; box means in NumPy.
+- Per-term images (render_gl_aovs, ../shared/spec/teaching.md): `color` is a frame of the image's own
+  program (unclamped), each light<i> one of its `weighted` variant (u_terms, u_only_light), the five
+  terms one frame of its TERMS_OUT variant into six float targets, the geometry terms one frame of the
+  geometry program; box means in NumPy.
 
 Lookup tables (lights per object, materials, views) are float32 rows repacked 4 fields to a texel, held
 in uniform arrays when they fit a small budget (else RGBA32F textures); the ShadingKey also compiles in
@@ -556,11 +557,17 @@ class _Resident:
         """Draw the image's program.  terms: the weights of emission, global ambient, ambient, diffuse
         and specular (kernels' params[TERMS:]); only_light: -1 every light, else that one alone (a
         light<i> image); clamp: the fragment shader clamps the colour to [0, 1] (one sample per pixel);
-        terms_out: the per-term images' variant, which writes the five terms to targets 1-5 too."""
+        terms_out: the per-term images' variant, which writes the five terms to targets 1-5 too.  Other
+        weights than 1 or one light: the `weighted` variant, where they are uniforms."""
         import moderngl
         if self.vao is None:
             return
-        prog, vao, uniforms = self._variant(terms=True) if terms_out else (self.prog, self.vao, self.uniforms)
+        if terms_out:
+            prog, vao, uniforms = self._variant(terms=True)
+        elif tuple(terms) != (1, 1, 1, 1, 1) or only_light >= 0:
+            prog, vao, uniforms = self._variant(weighted=True)
+        else:
+            prog, vao, uniforms = self.prog, self.vao, self.uniforms
         self._bind(prog, uniforms)
         if "u_global_ambient" in prog:
             prog["u_global_ambient"].value = self.global_ambient
@@ -798,16 +805,17 @@ def render_gl_aovs(scene, names) -> dict[str, np.ndarray]:
     """The per-term images (AOVs) of ../shared/spec/teaching.md on the GPU: {name: float32 (height,
     width, C)} for the checked names (terms.check_aovs).
 
-    Colour terms (C = 3, linear, unclamped): each a frame of the image's own program with the term
-    weights and the one light of light<i> set as uniforms (u_terms, u_only_light), so each term is
-    lit, held or interpolated exactly as the colour is in the scene's shading mode; into an RGBA32F
-    target cleared to 0 (the background is not a term), without the output clamp.  `color` (all
-    weights 1) is the image's own fragments unclamped, so with one sample per pixel clamping it gives
+    Colour terms (C = 3, linear, unclamped), into RGBA32F targets cleared to 0 (the background is not a
+    term), without the output clamp, each lit, held or interpolated exactly as the colour is in the
+    scene's shading mode: the five terms in one frame of the image program's TERMS_OUT variant
+    (targets 1-5); light<i> a frame of its `weighted` variant (weights 0, 0, 1, 1, 1 and only light i);
+    `color` a frame of the image's own program, so with one sample per pixel clamping it gives
     render_gl's image bit for bit where covered.  Geometry terms (normal, position, depth, uv, face,
     object, coverage): one frame of the geometry program (fragment_geometry.glsl) into three targets,
-    world space, per sample at its surface point.  With samples = N the raster is N times the image
-    per axis and every AOV is the plain mean of its N x N samples (uncovered ones 0); face and object
-    take the first covered sample in row order (-1 where none is)."""
+    per sample at its surface point, in world space (the shading normal is made in the lighting frame,
+    as the lighting makes it, and carried to world space here by its object's matrix).  With samples =
+    N the raster is N times the image per axis and every AOV is the plain mean of its N x N samples
+    (uncovered ones 0); face and object take the first covered sample in row order (-1 where none is)."""
     from ..terms import is_color_term, light_index
     ctx, _ = get_context()
     check_raster(ctx, scene)

@@ -27,8 +27,8 @@ class ChunkError(LookupError):
 @dataclass(frozen=True)
 class ShadingKey:
     """Everything that changes the GLSL text.  Values that only change numbers are uniforms/textures
-    (among them which mistakes are made, the term weights, the one light of a light<i> image and the
-    output clamp: u_mistakes, u_terms, u_only_light, u_clamp_output)."""
+    (among them which mistakes are made, the term weights and the one light of a light<i> image, and
+    the output clamp: u_mistakes, u_terms and u_only_light (where `weighted`), u_clamp_output)."""
 
     shading: int                 # SHADING_FLAT / SHADING_GOURAUD / SHADING_PHONG
     blinn: bool = True           # lighting = "blinn-phong"
@@ -51,6 +51,7 @@ class ShadingKey:
     mistakes: bool = False       # some classic mistake of the kernels' mask is on (u_mistakes says which)
     geometry: bool = False       # the geometry AOVs' program (normal, position, depth, uv, face, object)
     terms: bool = False          # the per-term images' program: the five terms apart too (targets 1-5)
+    weighted: bool = False       # term weights and one light as uniforms (u_terms, u_only_light): light<i>
 
     def _padded_types(self) -> tuple:
         types = tuple(self.light_types)[:max(1, self.n_lights)]
@@ -68,7 +69,7 @@ class ShadingKey:
             "MAT_ROWS": max(1, self.mat_rows), "VIEW_ROWS": max(1, self.view_rows),
             "ONE_OBJECT": int(self.one_object), "ONE_MATERIAL": int(self.one_material),
             "LIGHT_TYPES": "int[](" + ", ".join(str(int(t)) for t in self._padded_types()) + ")",
-            "INT_SHININESS": int(self.int_shininess), "MISTAKES": int(self.mistakes), "TERMS_OUT": int(self.terms),
+            "INT_SHININESS": int(self.int_shininess), "MISTAKES": int(self.mistakes), "TERMS_OUT": int(self.terms), "WEIGHTED": int(self.weighted),
         }
 
 

@@ -1,7 +1,8 @@
 // kernels.shade_points' body: the whole local illumination model at one point, split for texturing:
 // colour = e + ad + s, and a diffuse map's texel t gives e + t * ad + s.  The terms are weighted as the
 // kernel's params[TERMS:] weight them (u_terms: emission, global ambient, ambient, diffuse, specular;
-// 1 each for the image, a per-term image keeps some), and u_only_light >= 0 sums that light alone.
+// a light<i> image keeps the last three), and u_only_light >= 0 sums that light alone: in the WEIGHTED
+// variant only; the image's program (and the per-term one) has the weights 1 compiled in.
 #include <light_terms>
 #include <view_vector>
 #include <material>
@@ -15,8 +16,13 @@ struct Shade {
 };
 
 uniform vec3 u_global_ambient;
+#if WEIGHTED
 uniform float u_terms[5];
 uniform int u_only_light;
+#define TERM_WEIGHT(k) u_terms[k]
+#else
+#define TERM_WEIGHT(k) 1.0
+#endif
 
 Shade shade_point(vec3 p, vec3 n, vec3 view, Light lights[LIGHT_ARRAY], Material mat, float dist_scale) {
     vec3 v = view_vector(p, view);
@@ -25,20 +31,22 @@ Shade shade_point(vec3 p, vec3 n, vec3 view, Light lights[LIGHT_ARRAY], Material
     vec3 dif = vec3(0.0);
     vec3 spe = vec3(0.0);
     for (int i = 0; i < N_LIGHTS; ++i) {
+#if WEIGHTED
         if (u_only_light >= 0 && i != u_only_light) {
             continue;
         }
+#endif
         Terms t = light_terms(lights[i], p, n, v, alpha, dist_scale);
         amb += lights[i].amb * t.fa;
         dif += t.fd;
         spe += t.fs;
     }
     Shade sh;
-    sh.e = u_terms[0] * mat.ke;
-    sh.g = (u_terms[1] * mat.ka) * u_global_ambient;
-    sh.a = (u_terms[2] * mat.ka) * amb;
-    sh.d = (u_terms[3] * mat.kd) * dif;
+    sh.e = TERM_WEIGHT(0) * mat.ke;
+    sh.g = (TERM_WEIGHT(1) * mat.ka) * u_global_ambient;
+    sh.a = (TERM_WEIGHT(2) * mat.ka) * amb;
+    sh.d = (TERM_WEIGHT(3) * mat.kd) * dif;
     sh.ad = sh.g + sh.a + sh.d;
-    sh.s = (u_terms[4] * mat.ks) * spe;
+    sh.s = (TERM_WEIGHT(4) * mat.ks) * spe;
     return sh;
 }
