@@ -25,7 +25,8 @@ def render_cpu_aovs(scene: Scene, names: tuple[str, ...], max_memory: int | None
     """{name: float32 (height, width, C)} for the checked AOV names (terms.check_aovs).
 
     Colour terms: linear, unclamped, 0 where uncovered; with samples N the plain mean of the N x N
-    samples.  Geometry terms: see terms.GEOMETRY_TERMS and teaching.md."""
+    samples.  Geometry terms: see terms.GEOMETRY_TERMS and teaching.md.  With one sample the colour
+    terms are views (H, W, 3) of one (columns, H, W) buffer, not C-contiguous arrays."""
     from .pipeline import rasterize, render_frame
     from .workspace import fresh
     L = len(scene.lights)
@@ -38,37 +39,24 @@ def render_cpu_aovs(scene: Scene, names: tuple[str, ...], max_memory: int | None
     out: dict[str, np.ndarray] = {}
 
     def mean(a: np.ndarray) -> np.ndarray:
-        """(H, W, C) samples -> (h, w, C) pixel means, float32."""
+        """(H, W, C) samples -> (h, w, C) pixel means, float32 (one sample: a itself)."""
+        if n == 1:
+            return a if a.dtype == np.float32 else a.astype(np.float32)
         H, W, C = a.shape
         return a.reshape(H // n, n, W // n, n, C).mean(axis=(1, 3), dtype=np.float64).astype(np.float32)
 
     if need_terms:
-        t = target.terms
-        col = np.where(covered[..., None], target.color, 0.0).astype(np.float32)
-        lights = [t[..., K.TERM_LIGHTS + K.TERM_PER_LIGHT * i:K.TERM_LIGHTS + K.TERM_PER_LIGHT * (i + 1)]
-                  for i in range(L)]
-
-        def total(offset: int) -> np.ndarray:
-            acc = np.zeros(t.shape[:2] + (3,), np.float64)
-            for lt in lights:
-                acc += lt[..., offset:offset + 3]
-            return acc
-
-        color_terms = {
-            "emission": lambda: t[..., K.TERM_E:K.TERM_E + 3],
-            "global_ambient": lambda: t[..., K.TERM_G:K.TERM_G + 3],
-            "ambient": lambda: total(K.TL_A),
-            "diffuse": lambda: total(K.TL_D),
-            "specular": lambda: total(K.TL_S),
-            "color": lambda: col,
-        }
+        t = target.terms                                         # (columns, H, W) planes
+        first = {"emission": K.TERM_E, "global_ambient": K.TERM_G, "ambient": K.TERM_A, "diffuse": K.TERM_D,
+                 "specular": K.TERM_S}
         for name in names:
             i = T.light_index(name)
             if i is not None:
-                lt = lights[i].astype(np.float64)
-                out[name] = mean(lt[..., 0:3] + lt[..., 3:6] + lt[..., 6:9])
-            elif name in color_terms:
-                out[name] = mean(np.asarray(color_terms[name](), np.float64))
+                first[name] = K.TERM_LIGHTS + K.TERM_PER_LIGHT * i + K.TL_T
+            if name in first:               # (H, W, 3) views of the planes: no copies
+                out[name] = mean(np.moveaxis(t[first[name]:first[name] + 3], 0, -1))
+            elif name == "color":
+                out[name] = mean(np.where(covered[..., None], target.color, np.float32(0.0)))
 
     geometry = [n_ for n_ in names if n_ in T.GEOMETRY_TERMS]
     if geometry:
@@ -144,7 +132,7 @@ def _geometry(scene, prep, target, names, rasterize, mean, n) -> dict:
     if "normal" in names:
         if scene.render.shading == "phong":
             c = K.TERM_LIGHTS + K.TERM_PER_LIGHT * len(scene.lights)
-            nf = target.terms[..., c:c + 3].astype(np.float64)
+            nf = np.moveaxis(target.terms[c:c + 3], 0, -1).astype(np.float64)
         else:
             nf = interp(K.VN, 3)
             if scene.render.two_sided:

@@ -86,14 +86,15 @@ OBJ_FIELDS = 4
 LIT_FIELDS = 6
 
 # per-term images (../shared/spec/teaching.md): a wide `out` of shade_points (and a wide `lit`,
-# color_samples' out, Target.terms) carries, after its first LIT_FIELDS columns, TERM columns from
-# TERM_E: emission k_e, then TERM_G: k_a global ambient, then per light i at TERM_LIGHTS +
-# TERM_PER_LIGHT i: ambient_i, diffuse_i, specular_i (TL_A, TL_D, TL_S), then the unit shading
-# normal (in the lighting frame; eye space for tangent space): term_columns(L) in all.  The
-# textured ones (global ambient, each ambient_i and diffuse_i) carry the diffuse map's texel once
-# the pixel path applies it.  A plain render's are LIT_FIELDS wide: the terms are not written.
-TERM_E, TERM_G, TERM_LIGHTS, TERM_PER_LIGHT = 0, 3, 6, 9
-TL_A, TL_D, TL_S = 0, 3, 6
+# color_samples' out, Target.terms) carries, after its first LIT_FIELDS columns, TERM columns (rgb
+# each): TERM_E emission k_e, TERM_G k_a global ambient, TERM_A, TERM_D, TERM_S the ambient,
+# diffuse and specular summed over the lights, then per light i at TERM_LIGHTS + TERM_PER_LIGHT i
+# its textured part ambient_i + diffuse_i (TL_T) and untextured part specular_i (TL_U), then the
+# unit shading normal (in the lighting frame; eye space for tangent space): term_columns(L) in
+# all.  texture_terms applies the diffuse map's texel to the textured ones and folds each light's
+# parts into TL_T = light<i>.  A plain render's are LIT_FIELDS wide: no terms are written.
+TERM_E, TERM_G, TERM_A, TERM_D, TERM_S, TERM_LIGHTS, TERM_PER_LIGHT = 0, 3, 6, 9, 12, 15, 6
+TL_T, TL_U = 0, 3
 
 
 def term_columns(n_lights: int) -> int:
@@ -176,8 +177,9 @@ class Bins(NamedTuple):
 class Target(NamedTuple):
     """Where render_tiles writes: color (H, W, 3) float32; face (H, W) int32 (-1: empty); background
     (3,); final: one sample per pixel, so colours are clamped and the background written, and face
-    is not written; else raw sample colours and face ids for resolve.  terms (H, W, term_columns(L))
-    float32: every covered sample's terms (TERM_E...), unclamped; (1, 1, 0) for none."""
+    is not written; else raw sample colours and face ids for resolve.  terms (term_columns(L), H, W)
+    float32, a plane per column: every covered sample's terms (TERM_E...), unclamped; (0, 1, 1)
+    for none."""
     color: np.ndarray
     face: np.ndarray
     background: np.ndarray
@@ -567,13 +569,19 @@ def shade_points(pts, count, look, out):
             if wide:
                 c = LIT_FIELDS + TERM_LIGHTS + TERM_PER_LIGHT * i
                 for k in range(3):
-                    out[j, c + TL_A + k] = mats[mat, KA + k] * lt[r, AMB + k] * fa
-                    out[j, c + TL_D + k] = mats[mat, KD + k] * lt[r, DIF + k] * fd
-                    out[j, c + TL_S + k] = mats[mat, KS + k] * lt[r, SPE + k] * fs
+                    out[j, c + TL_T + k] = mats[mat, KA + k] * lt[r, AMB + k] * fa + mats[mat, KD + k] * lt[r, DIF + k] * fd
+                    out[j, c + TL_U + k] = mats[mat, KS + k] * lt[r, SPE + k] * fs
         if wide:
+            c = LIT_FIELDS
             for k in range(3):
-                out[j, LIT_FIELDS + TERM_E + k] = mats[mat, KE + k]
-                out[j, LIT_FIELDS + TERM_G + k] = mats[mat, KA + k] * params[GLOBAL_AMBIENT + k]
+                out[j, c + TERM_E + k] = mats[mat, KE + k]
+                out[j, c + TERM_G + k] = mats[mat, KA + k] * params[GLOBAL_AMBIENT + k]
+            out[j, c + TERM_A], out[j, c + TERM_A + 1], out[j, c + TERM_A + 2] = (
+                mats[mat, KA] * ar, mats[mat, KA + 1] * ag, mats[mat, KA + 2] * ab)
+            out[j, c + TERM_D], out[j, c + TERM_D + 1], out[j, c + TERM_D + 2] = (
+                mats[mat, KD] * dr, mats[mat, KD + 1] * dg, mats[mat, KD + 2] * db)
+            out[j, c + TERM_S], out[j, c + TERM_S + 1], out[j, c + TERM_S + 2] = (
+                mats[mat, KS] * sr, mats[mat, KS + 1] * sg, mats[mat, KS + 2] * sb)
             if rotate:                   # the normal back from T, B, N to eye space
                 tf, bf, nf = tbn
                 s = normalize3(s[0] * tf[0] + s[1] * bf[0] + s[2] * nf[0], s[0] * tf[1] + s[1] * bf[1] + s[2] * nf[1],
@@ -595,14 +603,16 @@ def shade_points(pts, count, look, out):
 @kernel
 def texture_terms(out, j, texel):
     """A wide row j of out (TERM_E...): the texel factor multiplies its textured terms (the global
-    ambient and every light's ambient and diffuse), as it multiplies the textured part."""
+    ambient, the ambient and diffuse, each light's textured part), as it multiplies the textured
+    part of the colour; each light's TL_T becomes light<i> = textured + untextured part."""
     L = (out.shape[1] - LIT_FIELDS - TERM_LIGHTS - 3) // TERM_PER_LIGHT
     for k in range(3):
         out[j, LIT_FIELDS + TERM_G + k] *= texel[k]
+        out[j, LIT_FIELDS + TERM_A + k] *= texel[k]
+        out[j, LIT_FIELDS + TERM_D + k] *= texel[k]
         for i in range(L):
             c = LIT_FIELDS + TERM_LIGHTS + TERM_PER_LIGHT * i
-            out[j, c + TL_A + k] *= texel[k]
-            out[j, c + TL_D + k] *= texel[k]
+            out[j, c + TL_T + k] = texel[k] * out[j, c + TL_T + k] + out[j, c + TL_U + k]
 
 
 # ------------------------------------------------------------------------------------------------
@@ -1191,11 +1201,11 @@ def _flush(batch, count, frame, target):
     samples, pts, out = batch
     color, face_out, bg, final, terms = target
     color_samples(samples, count, frame, pts, out)
-    if terms.shape[2] > 0:
+    if terms.shape[0] > 0:
         for j in range(count):
             y, x = int(samples[j, 4]), int(samples[j, 5])
-            for c in range(terms.shape[2]):
-                terms[y, x, c] = out[j, LIT_FIELDS + c]
+            for c in range(terms.shape[0]):
+                terms[c, y, x] = out[j, LIT_FIELDS + c]
     for j in range(count):
         y, x = int(samples[j, 4]), int(samples[j, 5])
         r, g, b = out[j, 0], out[j, 1], out[j, 2]
@@ -1252,7 +1262,7 @@ def render_tiles(frame, screen, bins, target, share):
     """Every tile: raster, then colour (frame = (geom, look, lit)), the tiles of bins.order shared
     by the workers (claim); each tile writes only its own pixels."""
     buffers = (np.empty(TILE * TILE), np.empty(TILE * TILE, np.int32), np.empty((BATCH, 6)),
-               np.empty((BATCH, POINT_FIELDS)), np.empty((BATCH, LIT_FIELDS + target.terms.shape[2])))
+               np.empty((BATCH, POINT_FIELDS)), np.empty((BATCH, LIT_FIELDS + target.terms.shape[0])))
     tiles = bins.order.reshape(-1)
     i = claim(share, tiles.shape[0])
     while i >= 0:
