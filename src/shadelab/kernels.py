@@ -95,11 +95,26 @@ LIT_FIELDS = 6
 # parts into TL_T = light<i>.  A plain render's are LIT_FIELDS wide: no terms are written.
 TERM_E, TERM_G, TERM_A, TERM_D, TERM_S, TERM_LIGHTS, TERM_PER_LIGHT = 0, 3, 6, 9, 12, 15, 6
 TL_T, TL_U = 0, 3
+# the probe's columns, after the terms (an out wider still; ../shared/spec/teaching.md "The probe"):
+# per point PR_P the point, PR_N the shading normal, PR_V v, all in the frame the lighting was
+# evaluated in (tangent space: T, B, N, the point at its origin), PR_TBN that frame's axes T, B, N
+# in the lighting frame (rows; the identity but in tangent space); then per light at PR_LIGHTS +
+# PR_PER_LIGHT i: PL_L l, PL_D d (world units, 0 directional), PL_A A, PL_SPOT the spot factor,
+# PL_R r, PL_H h, PL_NL n.l, PL_RV r.v, PL_NH n.h, PL_AMB, PL_DIF, PL_SPE its three terms (rgb;
+# texture_terms applies the texel to the first two)
+PR_P, PR_N, PR_V, PR_TBN, PR_LIGHTS, PR_PER_LIGHT = 0, 3, 6, 9, 18, 24
+PL_L, PL_D, PL_A, PL_SPOT, PL_R, PL_H, PL_NL, PL_RV, PL_NH = 0, 3, 4, 5, 6, 9, 12, 13, 14
+PL_AMB, PL_DIF, PL_SPE = 15, 18, 21
 
 
 def term_columns(n_lights: int) -> int:
     """How many TERM columns a frame of n_lights lights has (Python only)."""
     return TERM_LIGHTS + TERM_PER_LIGHT * n_lights + 3
+
+
+def probe_columns(n_lights: int) -> int:
+    """How many probe columns (PR_P...) follow the terms (Python only)."""
+    return PR_LIGHTS + PR_PER_LIGHT * n_lights
 
 MAX_PIECES = 7         # a triangle clipped by 6 planes has at most 9 vertices: 7 fan triangles
 CLIP_VERTICES = MAX_PIECES + 2
@@ -366,23 +381,41 @@ def signed_power(x, alpha):
 def incident(kind, pos, dirn, falloff, p, dist_scale, mistakes):
     """Light arriving at p from a light of type `kind` at pos, travelling along the unit dirn,
     falloff = (a, b, c, cos_cutoff, spot_exponent): (l unit towards the light, A = 1 / (a + b d +
-    c d^2), spot factor).  d is in world units: dist_scale turns the frame's lengths into world's."""
+    c d^2), spot factor, d).  d is in world units (0 for a directional light): dist_scale turns the
+    frame's lengths into world's."""
     if kind == DIRECTIONAL:
-        return (-dirn[0], -dirn[1], -dirn[2]), 1.0, 1.0
+        return (-dirn[0], -dirn[1], -dirn[2]), 1.0, 1.0, 0.0
     dx, dy, dz = pos[0] - p[0], pos[1] - p[1], pos[2] - p[2]
     d = math.sqrt(dx * dx + dy * dy + dz * dz)
     inv = 1.0 / d if d > 0.0 else 0.0
     l = (dx * inv, dy * inv, dz * inv)
     a, b, c, cos_cutoff, exponent = falloff
     att = 1.0
+    dw = d * dist_scale
     if not (mistakes & NO_ATTENUATION) and not (a == 1.0 and b == 0.0 and c == 0.0):
-        dw = d * dist_scale
         att = 1.0 / (a + b * dw + c * dw * dw)
     s = 1.0
     if kind == SPOT:
         dot_sl = -(l[0] * dirn[0] + l[1] * dirn[1] + l[2] * dirn[2])
         s = 0.0 if dot_sl < cos_cutoff else power(max(dot_sl, 0.0), exponent)
-    return l, att, s
+    return l, att, s, dw
+
+
+@inlined
+def reflect(n, l, dot_nl, mistakes):
+    """r = 2 (n.l) n - l; the mistake reflect-sign: -r (GLSL's reflect(l, n))."""
+    sign = -1.0 if mistakes & REFLECT_SIGN else 1.0
+    return (sign * (2.0 * dot_nl * n[0] - l[0]), sign * (2.0 * dot_nl * n[1] - l[1]),
+            sign * (2.0 * dot_nl * n[2] - l[2]))
+
+
+@inlined
+def half(l, v, mistakes):
+    """h = normalize(l + v); the mistake unnormalized-half: (l + v) / 2."""
+    hx, hy, hz = l[0] + v[0], l[1] + v[1], l[2] + v[2]
+    if mistakes & UNNORMALIZED_HALF:
+        return 0.5 * hx, 0.5 * hy, 0.5 * hz
+    return normalize3(hx, hy, hz)
 
 
 @inlined
@@ -392,16 +425,11 @@ def specular_factor(n, l, v, dot_nl, alpha, blinn, mistakes):
     if dot_nl <= 0.0 and not (mistakes & NO_SPECULAR_GUARD):
         return 0.0
     if blinn:
-        hx, hy, hz = l[0] + v[0], l[1] + v[1], l[2] + v[2]
-        if mistakes & UNNORMALIZED_HALF:
-            hx, hy, hz = 0.5 * hx, 0.5 * hy, 0.5 * hz
-        else:
-            hx, hy, hz = normalize3(hx, hy, hz)
-        base = n[0] * hx + n[1] * hy + n[2] * hz
+        h = half(l, v, mistakes)
+        base = n[0] * h[0] + n[1] * h[1] + n[2] * h[2]
     else:
-        sign = -1.0 if mistakes & REFLECT_SIGN else 1.0
-        rx, ry, rz = 2.0 * dot_nl * n[0] - l[0], 2.0 * dot_nl * n[1] - l[1], 2.0 * dot_nl * n[2] - l[2]
-        base = sign * (rx * v[0] + ry * v[1] + rz * v[2])
+        r = reflect(n, l, dot_nl, mistakes)
+        base = r[0] * v[0] + r[1] * v[1] + r[2] * v[2]
     if mistakes & CLAMP_AFTER_POW:
         return max(signed_power(base, alpha), 0.0)
     return power(max(base, 0.0), alpha)
@@ -496,6 +524,8 @@ def shade_points(pts, count, look, out):
     we, wg, wa = params[TERMS + EMISSION_TERM], params[TERMS + GLOBAL_TERM], params[TERMS + AMBIENT_TERM]
     wd, ws = params[TERMS + DIFFUSE_TERM], params[TERMS + SPECULAR_TERM]
     wide = out.shape[1] > LIT_FIELDS
+    pr = LIT_FIELDS + TERM_LIGHTS + TERM_PER_LIGHT * L + 3        # the probe's first column
+    probe = out.shape[1] > pr
     for j in range(count):
         # (unsigned row numbers: no test for Python's negative indices at each read)
         obj, mat, back = np.uint64(pts[j, POBJ]), np.uint64(pts[j, PMAT]), pts[j, PBACK] != 0.0
@@ -551,8 +581,8 @@ def shade_points(pts, count, look, out):
             if rotate:
                 pos = to_frame(tbn, pos[0] - p[0], pos[1] - p[1], pos[2] - p[2])
                 dirn = to_frame(tbn, dirn[0], dirn[1], dirn[2])
-            l, att, sp = incident(lt[r, TYPE], pos, dirn, (lt[r, ATT], lt[r, ATT + 1], lt[r, ATT + 2],
-                                  lt[r, COS_CUTOFF], lt[r, SPOT_EXP]), at, dscale, mistakes)
+            l, att, sp, dist = incident(lt[r, TYPE], pos, dirn, (lt[r, ATT], lt[r, ATT + 1], lt[r, ATT + 2],
+                                        lt[r, COS_CUTOFF], lt[r, SPOT_EXP]), at, dscale, mistakes)
             dot_nl = s[0] * l[0] + s[1] * l[1] + s[2] * l[2]
             fa = att * sp if att_amb else 1.0
             fd = att * sp * (dot_nl if mistakes & UNCLAMPED_DIFFUSE else max(dot_nl, 0.0))
@@ -566,6 +596,19 @@ def shade_points(pts, count, look, out):
             sr += lt[r, SPE] * fs
             sg += lt[r, SPE + 1] * fs
             sb += lt[r, SPE + 2] * fs
+            if probe:                    # the numbers just used, and r and h by the same helpers
+                c = pr + PR_LIGHTS + PR_PER_LIGHT * i
+                rv, hv = reflect(s, l, dot_nl, mistakes), half(l, v, mistakes)
+                for k in range(3):
+                    out[j, c + PL_L + k], out[j, c + PL_R + k], out[j, c + PL_H + k] = l[k], rv[k], hv[k]
+                out[j, c + PL_D], out[j, c + PL_A], out[j, c + PL_SPOT] = dist, att, sp
+                out[j, c + PL_NL] = dot_nl
+                out[j, c + PL_RV] = rv[0] * v[0] + rv[1] * v[1] + rv[2] * v[2]
+                out[j, c + PL_NH] = s[0] * hv[0] + s[1] * hv[1] + s[2] * hv[2]
+                for k in range(3):
+                    out[j, c + PL_AMB + k] = mats[mat, KA + k] * lt[r, AMB + k] * fa
+                    out[j, c + PL_DIF + k] = mats[mat, KD + k] * lt[r, DIF + k] * fd
+                    out[j, c + PL_SPE + k] = mats[mat, KS + k] * lt[r, SPE + k] * fs
             if wide:
                 c = LIT_FIELDS + TERM_LIGHTS + TERM_PER_LIGHT * i
                 for k in range(3):
@@ -582,6 +625,11 @@ def shade_points(pts, count, look, out):
                 mats[mat, KD] * dr, mats[mat, KD + 1] * dg, mats[mat, KD + 2] * db)
             out[j, c + TERM_S], out[j, c + TERM_S + 1], out[j, c + TERM_S + 2] = (
                 mats[mat, KS] * sr, mats[mat, KS + 1] * sg, mats[mat, KS + 2] * sb)
+            if probe:
+                for k in range(3):
+                    out[j, pr + PR_P + k], out[j, pr + PR_N + k], out[j, pr + PR_V + k] = p[k], s[k], v[k]
+                    out[j, pr + PR_TBN + k], out[j, pr + PR_TBN + 3 + k] = tbn[0][k], tbn[1][k]
+                    out[j, pr + PR_TBN + 6 + k] = tbn[2][k]
             if rotate:                   # the normal back from T, B, N to eye space
                 tf, bf, nf = tbn
                 s = normalize3(s[0] * tf[0] + s[1] * bf[0] + s[2] * nf[0], s[0] * tf[1] + s[1] * bf[1] + s[2] * nf[1],
@@ -601,11 +649,18 @@ def shade_points(pts, count, look, out):
 
 
 @kernel
-def texture_terms(out, j, texel):
-    """A wide row j of out (TERM_E...): the texel factor multiplies its textured terms (the global
-    ambient, the ambient and diffuse, each light's textured part), as it multiplies the textured
-    part of the colour; each light's TL_T becomes light<i> = textured + untextured part."""
-    L = (out.shape[1] - LIT_FIELDS - TERM_LIGHTS - 3) // TERM_PER_LIGHT
+def texture_terms(out, j, texel, L):
+    """A wide row j of out (TERM_E..., L lights): the texel factor multiplies its textured terms
+    (the global ambient, the ambient and diffuse, each light's textured part, and the probe's
+    ambient_i and diffuse_i where out has its columns), as it multiplies the textured part of the
+    colour; each light's TL_T becomes light<i> = textured + untextured part."""
+    pr = LIT_FIELDS + TERM_LIGHTS + TERM_PER_LIGHT * L + 3
+    if out.shape[1] > pr:
+        for i in range(L):
+            c = pr + PR_LIGHTS + PR_PER_LIGHT * i
+            for k in range(3):
+                out[j, c + PL_AMB + k] *= texel[k]
+                out[j, c + PL_DIF + k] *= texel[k]
     for k in range(3):
         out[j, LIT_FIELDS + TERM_G + k] *= texel[k]
         out[j, LIT_FIELDS + TERM_A + k] *= texel[k]
@@ -686,7 +741,7 @@ def light_points(geom, look, side, lit, share):
                 tr, tg, tb = texel_factor(mats, int(pts[j, PMAT]), tex, pts[j, PUV], pts[j, PUV + 1])
                 ur, ug, ub, xr, xg, xb = ur + tr * xr, ug + tg * xg, ub + tb * xb, 0.0, 0.0, 0.0
                 if width > LIT_FIELDS:
-                    texture_terms(out, j, (tr, tg, tb))
+                    texture_terms(out, j, (tr, tg, tb), look.lights.shape[1])
             elif clamp:                  # the mistake gl-vertex-clamp: OpenGL's per-vertex clamp
                 ur, ug, ub = min(max(ur + xr, 0.0), 1.0), min(max(ug + xg, 0.0), 1.0), min(max(ub + xb, 0.0), 1.0)
                 xr = xg = xb = 0.0
@@ -1178,7 +1233,7 @@ def color_samples(samples, count, frame, pts, out):
                 i0, i1, i2 = corners
                 for c in range(LIT_FIELDS, width):
                     out[j, c] = b[0] * lit[i0, side, c] + b[1] * lit[i1, side, c] + b[2] * lit[i2, side, c]
-                texture_terms(out, j, texel)
+                texture_terms(out, j, texel, look.lights.shape[1])
         else:
             put_point(pts, j, (mix3(vtx, VP, corners, b), mix3(vtx, VN, corners, b), mix3(vtx, VT, corners, b),
                                vtx[corners[0], VW], uv), (fc[f, FOBJ], mat, back))
@@ -1189,7 +1244,7 @@ def color_samples(samples, count, frame, pts, out):
         tr, tg, tb = texel_factor(mats, int(pts[j, PMAT]), tex, pts[j, PUV], pts[j, PUV + 1])
         out[j, 0], out[j, 1], out[j, 2] = out[j, 0] + tr * out[j, 3], out[j, 1] + tg * out[j, 4], out[j, 2] + tb * out[j, 5]
         if width > LIT_FIELDS:
-            texture_terms(out, j, (tr, tg, tb))
+            texture_terms(out, j, (tr, tg, tb), look.lights.shape[1])
 
 
 # ------------------------------------------------------------------------------------------------
@@ -1301,10 +1356,13 @@ def raster_fragments(screen, bins, frags, share):
 
 @kernel
 def shade_fragments(frame, frags, out, share):
-    """color_samples at every covered sample of frags = (face, bary) (Fragments) into out (H, W, 3)."""
+    """color_samples at every covered sample of frags = (face, bary) (Fragments) into out (H, W, 3);
+    an out of 3 + C columns also gets color_samples' C columns after LIT_FIELDS (the terms, and
+    the probe's numbers: TERM_E..., PR_P...)."""
     face, bary = frags
     H, W = face.shape
-    samples, pts, col = np.empty((W, 4)), np.empty((W, POINT_FIELDS)), np.empty((W, LIT_FIELDS))
+    extra = out.shape[2] - 3
+    samples, pts, col = np.empty((W, 4)), np.empty((W, POINT_FIELDS)), np.empty((W, LIT_FIELDS + extra))
     where = np.empty(W, np.int64)
     lo, hi = claim_range(share, H, 4)
     while lo < hi:
@@ -1319,6 +1377,8 @@ def shade_fragments(frame, frags, out, share):
             color_samples(samples, n, frame, pts, col)
             for j in range(n):
                 out[y, where[j], 0], out[y, where[j], 1], out[y, where[j], 2] = col[j, 0], col[j, 1], col[j, 2]
+                for c in range(extra):
+                    out[y, where[j], 3 + c] = col[j, LIT_FIELDS + c]
         lo, hi = claim_range(share, H, 4)
 
 
