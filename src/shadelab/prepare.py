@@ -96,11 +96,11 @@ def resolve_mesh(obj, base_dir: str) -> Mesh:
         mesh = load_mesh(os.path.join(base_dir, m))
     elif type(m).__name__ == "Trimesh":
         mesh = from_trimesh(m)
-        return mesh.welded() if obj.weld else mesh
+        return mesh.shaded(obj.weld, obj.crease_angle)
     else:
         raise ShadelabError(f"expected a path, a primitive, a Mesh or a trimesh.Trimesh, got {type(m).__name__}",
                             field="objects.mesh")
-    return (mesh.welded() if obj.weld else mesh).in_fetch_order()
+    return mesh.shaded(obj.weld, obj.crease_angle).in_fetch_order()
 
 
 def from_trimesh(tm) -> Mesh:

@@ -98,6 +98,14 @@ def _setv(obj: Any, attr: str, value: Any) -> None:
 
 @dataclass(frozen=True)
 class ImageSettings:
+    """The ``[image]`` table: the output raster.
+
+    width, height: pixels (whole numbers >= 1; default 512 x 512).
+    background: linear RGB where nothing is drawn (default black).
+    samples: supersampling per axis, 1..16 (N x N samples per pixel, box-filtered; 1 = off).
+    transfer: "linear" (bytes = linear values) or "srgb" (the sRGB curve before quantizing).
+    """
+
     width: int = 512
     height: int = 512
     background: Vec3 = (0.0, 0.0, 0.0)
@@ -117,6 +125,22 @@ class ImageSettings:
 
 @dataclass(frozen=True)
 class RenderSettings:
+    """The ``[render]`` table: how the lighting is evaluated (../shared/spec/scene-format.md).
+
+    shading: "flat" (once per triangle), "gouraud" (per vertex), "phong" (per pixel; default).
+    lighting: "phong" (r.v) or "blinn-phong" (n.h; default).
+    viewer: "local" (v towards the eye; default) or "infinite" (one v for every point).
+    space: the frame the lighting is computed in: "object", "world", "eye" (default), "tangent".
+    flat_normal: flat shading's normal: "face" (geometric, at the centroid; default) or "provoking"
+        (the last vertex's colour, OpenGL's GL_FLAT).
+    global_ambient: linear RGB, times k_a everywhere (GL_LIGHT_MODEL_AMBIENT; default 0).
+    attenuate_ambient: True: each light's ambient term is attenuated too (OpenGL); default False.
+    blinn_exponent: "same" (exponent = shininess; default) or "matched" (4 x shininess).
+    two_sided: True: back faces are lit with the flipped normal; default False.
+    cull: "none" (default), "back" or "front" (counter-clockwise is front).
+    mistakes: names from MISTAKES (the teaching contract's classic mistakes), made on purpose.
+    """
+
     shading: str = "phong"
     lighting: str = "blinn-phong"
     viewer: str = "local"
@@ -158,7 +182,11 @@ class RenderSettings:
 
 @dataclass(frozen=True)
 class Camera:
-    """A look-at camera; eye, target, up in world space."""
+    """The ``[camera]`` table: a look-at camera; eye, target, up in world space.
+
+    projection: "perspective" (fov_y: vertical field of view in degrees, in (0, 180)) or
+    "orthographic" (height: the view's height in world units).  near < far: the clipping depths.
+    """
 
     eye: Vec3 = (0.0, 0.0, 3.0)
     target: Vec3 = (0.0, 0.0, 0.0)
@@ -194,7 +222,13 @@ class Camera:
 
 @dataclass(frozen=True)
 class Light:
-    """One light; position and direction in world space (direction = the way the light travels)."""
+    """One ``[[lights]]`` entry; position and direction in world space (direction = the way the light travels).
+
+    type: "directional" (needs direction), "point" (needs position), "spot" (position, direction,
+    spot_cutoff: the cone's half-angle in degrees, (0, 180]; spot_exponent >= 0 its falloff).
+    ambient, diffuse, specular: L_a, L_d, L_s as linear RGB (defaults 0, 1, 1).
+    attenuation: [a, b, c], factor 1 / (a + b d + c d^2); directional lights ignore it.
+    """
 
     type: str
     position: Vec3 | None = None
@@ -241,7 +275,13 @@ class Light:
 
 @dataclass(frozen=True)
 class Material:
-    """Phong material; texture paths are absolute or relative to the current folder."""
+    """An ``[objects.material]`` table: the Phong material.
+
+    ambient, diffuse, specular, emission: k_a, k_d, k_s and the emitted colour, linear RGB in [0, 1].
+    shininess: the exponent alpha (>= 0).  diffuse_map: an image multiplying k_a and k_d per texel;
+    normal_map: a tangent-space normal map (shading "phong" only).  Texture paths are absolute or
+    relative to the current folder.
+    """
 
     ambient: Vec3 = (0.2, 0.2, 0.2)
     diffuse: Vec3 = (0.8, 0.8, 0.8)
@@ -281,10 +321,18 @@ def _singular3(a: tuple[tuple[float, ...], ...]) -> bool:
 
 @dataclass(frozen=True)
 class Object:
-    """One object: a mesh (path, primitive name, Mesh or trimesh.Trimesh) and its model transform.
+    """One ``[[objects]]`` entry: a mesh (path, Mesh or trimesh.Trimesh) or a built-in primitive, and
+    its model transform.
 
-    The model matrix (world_from_object) is ``matrix`` when given, else
-    T * Rz * Ry * Rx * S with rotations in degrees.
+    primitive: "sphere" | "cube" | "plane" | "torus", with size parameters as
+        ``params={"radius": 0.8, "rings": 16}`` (the file's ``radius = 0.8`` keys).
+    The model matrix (world_from_object) is ``matrix`` (4 rows of 4, acting on column vectors) when
+    given, else T * Rz * Ry * Rx * S with translate, rotate (degrees about X, then Y, then Z), scale.
+    weld: generated normals are shared by all vertices at equal positions.
+    crease_angle: degrees in [0, 180]; below 180, generated normals only average faces whose normals
+        are within this angle of each other (sharp edges stay sharp).  A file's own normals are kept.
+    material: a Material, replacing the mesh's own (MTL/glTF) materials; None: the mesh's own, else
+        the default Material().
     """
 
     mesh: Any = None
@@ -295,6 +343,7 @@ class Object:
     scale: Vec3 = (1.0, 1.0, 1.0)
     matrix: tuple[tuple[float, ...], ...] | None = None
     weld: bool = False
+    crease_angle: float = 180.0
     material: Material | None = None
 
     def __post_init__(self) -> None:
@@ -325,17 +374,30 @@ class Object:
                                 f"the normals no normal matrix; got {list(self.scale)}", field="objects.scale")
         if not isinstance(self.weld, bool):
             raise ShadelabError(f"expected true or false, got {self.weld!r}", field="objects.weld")
+        _setv(self, "crease_angle", _num(self.crease_angle, "objects.crease_angle"))
+        if not 0.0 <= self.crease_angle <= 180.0:
+            raise ShadelabError(f"must be in [0, 180] degrees, got {self.crease_angle}", field="objects.crease_angle")
+        if self.material is not None and not isinstance(self.material, Material):
+            raise ShadelabError(f"expected a Material (material=Material(diffuse=...)) or None, got "
+                                f"{type(self.material).__name__}", field="objects.material")
         _setv(self, "params", tuple(sorted((str(k), _num(v, f"objects.{k}")) for k, v in dict(self.params).items())))
 
     def __hash__(self) -> int:  # meshes given as objects hash by identity
         mesh_key = self.mesh if isinstance(self.mesh, (str, type(None))) else id(self.mesh)
         return hash((mesh_key, self.primitive, self.params, self.translate, self.rotate, self.scale,
-                     self.matrix, self.weld, self.material))
+                     self.matrix, self.weld, self.crease_angle, self.material))
 
 
 @dataclass(frozen=True)
 class Scene:
-    """A whole scene.  ``base_dir`` resolves relative mesh paths (the scene file's folder)."""
+    """A whole scene: objects, lights, camera, image and render settings (the file's tables).
+
+    ``base_dir`` resolves relative mesh paths (the scene file's folder); ``source`` names the file in
+    errors.  ``framed``: the camera is computed, not given (a mesh file alone, or a scene file with no
+    ``[camera]`` table): it looks at the objects' bounding box and fits it to the image's aspect ratio
+    (framing.py), and is computed again whenever the scene is rebuilt (``dataclasses.replace``, a new
+    size), so ``camera`` is ignored then; set framed=False to give a camera.
+    """
 
     objects: tuple[Object, ...] = ()
     lights: tuple[Light, ...] = ()
@@ -344,10 +406,35 @@ class Scene:
     render: RenderSettings = RenderSettings()
     source: str | None = field(default=None, compare=False)
     base_dir: str = field(default=".", compare=False)
+    framed: bool = False
 
     def __post_init__(self) -> None:
-        _setv(self, "objects", tuple(self.objects))
-        _setv(self, "lights", tuple(self.lights))
+        for name, cls in (("camera", Camera), ("image", ImageSettings), ("render", RenderSettings)):
+            v = getattr(self, name)
+            if not isinstance(v, cls):
+                raise ShadelabError(f"expected a {cls.__name__}, got {type(v).__name__}; write "
+                                    f"{name}={cls.__name__}(...)" + (f", e.g. {name}={cls.__name__}(**{_short(v)})"
+                                                                     if isinstance(v, dict) else ""), field=name)
+        for name, cls in (("objects", Object), ("lights", Light)):
+            v = getattr(self, name)
+            if isinstance(v, (str, bytes, dict, cls)) or not hasattr(v, "__iter__"):
+                raise ShadelabError(f"expected a sequence of {cls.__name__}, got {type(v).__name__}; write "
+                                    f"{name}=({cls.__name__}(...), ...)", field=name)
+            v = tuple(v)
+            for i, item in enumerate(v):
+                if not isinstance(item, cls):
+                    raise ShadelabError(f"expected a {cls.__name__}, got {type(item).__name__}; write "
+                                        f"{cls.__name__}(...)", field=f"{name}[{i}]")
+            _setv(self, name, v)
+        if not isinstance(self.framed, bool):
+            raise ShadelabError(f"expected True or False, got {self.framed!r}", field="framed")
+        if self.framed:
+            from .framing import frame_objects
+            try:
+                camera = frame_objects(self.objects, self.base_dir, self.image.width / self.image.height)
+            except ShadelabError as e:
+                raise ShadelabError(e.reason, file=e.file or self.source, field=e.field) from None
+            _setv(self, "camera", camera)
 
     @classmethod
     def load(cls, path: str) -> "Scene":
@@ -356,7 +443,13 @@ class Scene:
         return load_scene(path)
 
     def with_overrides(self, **overrides: Any) -> "Scene":
-        """Return a copy with [render]/[image] fields replaced (the command-line options)."""
+        """A copy with [render]/[image] fields replaced (what the command-line options do).
+
+        overrides: any field of RenderSettings (shading, lighting, viewer, space, flat_normal,
+        global_ambient, attenuate_ambient, blinn_exponent, two_sided, cull, mistakes) or of
+        ImageSettings (width, height, background, samples, transfer), or size=(width, height).
+        None leaves a field as it is.  Any other field: ``shadelab.overrides.apply(scene, path, value)``.
+        """
         render_fields = {f.name for f in dataclasses.fields(RenderSettings)}
         image_fields = {f.name for f in dataclasses.fields(ImageSettings)}
         r, i = {}, {}
@@ -368,8 +461,76 @@ class Scene:
             elif k in image_fields:
                 i[k] = v
             elif k == "size":
-                i["width"], i["height"] = v
+                try:
+                    i["width"], i["height"] = v
+                except (TypeError, ValueError):
+                    raise ShadelabError(f"expected (width, height), got {_short(v)}", field="size") from None
             else:
-                raise ShadelabError(f"unknown override {k!r}", field=k)
+                import difflib
+                known = sorted(render_fields | image_fields | {"size"})
+                near = difflib.get_close_matches(k, known, n=1)
+                hint = f"did you mean {near[0]!r}?" if near else f"known: {', '.join(known)}"
+                raise ShadelabError(f"unknown override {k!r}; {hint} (other fields: shadelab.overrides.apply)",
+                                    field=k)
         return dataclasses.replace(self, render=dataclasses.replace(self.render, **r),
                                    image=dataclasses.replace(self.image, **i))
+
+
+#: the size parameters of the built-in primitives (Object.params keys; the file's object keys)
+PRIMITIVE_PARAMS = ("radius", "size", "major_radius", "minor_radius", "segments", "rings")
+
+
+def _where(cls: type) -> dict[str, str]:
+    return {"ImageSettings": "image", "RenderSettings": "render", "Camera": "camera", "Light": "lights",
+            "Material": "material", "Object": "objects", "Scene": "scene"}
+
+
+def _friendly_init(cls: type) -> None:
+    """Wrap a dataclass's __init__ so that an unknown or misplaced keyword gives one ShadelabError naming the
+    field, where it belongs and the right form (not a TypeError)."""
+    original = cls.__init__
+    names = [f.name for f in dataclasses.fields(cls) if f.init]
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        if len(args) > len(names) or any(k not in names for k in kwargs) or \
+                any(k in names[:len(args)] for k in kwargs):
+            _explain_call(cls, names, args, kwargs)
+        original(self, *args, **kwargs)
+
+    __init__.__doc__ = original.__doc__
+    __init__.__wrapped__ = original          # type: ignore[attr-defined]
+    cls.__init__ = __init__                  # type: ignore[misc]
+
+
+def _explain_call(cls: type, names: list[str], args: tuple, kwargs: dict) -> None:
+    import difflib
+    label = _where(cls)[cls.__name__]
+    if len(args) > len(names):
+        raise ShadelabError(f"{cls.__name__} takes at most {len(names)} positional values ({', '.join(names)}), "
+                            f"got {len(args)}", field=label)
+    for k in kwargs:
+        if k in names[:len(args)]:
+            raise ShadelabError(f"{cls.__name__} got {k!r} twice (by position and by name)", field=f"{label}.{k}")
+        if k in names:
+            continue
+        if cls is Object and k in PRIMITIVE_PARAMS:
+            raise ShadelabError(f"not a field of Object; a primitive's size parameters go in params, e.g. "
+                                f"Object(primitive=\"sphere\", params={{{k!r}: {_short(kwargs[k])}}})",
+                                field=f"{label}.{k}")
+        homes = [other.__name__ for other in (Scene, Object, Material, Light, Camera, ImageSettings, RenderSettings)
+                 if other is not cls and k in {f.name for f in dataclasses.fields(other)}]
+        if cls is Scene and homes:
+            home = homes[-1]
+            table = _where(Scene)[home]
+            raise ShadelabError(f"not a field of Scene; it belongs to {home}: Scene({table}={home}({k}=...))"
+                                if table not in ("objects", "lights", "material") else
+                                f"not a field of Scene; it belongs to {home}", field=k)
+        near = difflib.get_close_matches(k, names, n=1)
+        hint = f"did you mean {near[0]!r}?" if near else f"fields: {', '.join(names)}"
+        if homes and not near:
+            hint = f"it is a field of {' and '.join(homes)}"
+        raise ShadelabError(f"not a field of {cls.__name__}; {hint}", field=f"{label}.{k}")
+
+
+for _cls in (ImageSettings, RenderSettings, Camera, Light, Material, Object, Scene):
+    _friendly_init(_cls)

@@ -6,12 +6,13 @@ file's folder here, so the Scene holds absolute paths.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from typing import Any
 
 from .errors import ShadelabError
-from .scene import (Camera, ImageSettings, Light, Material, Object, RenderSettings, Scene)
+from .scene import (PRIMITIVE_PARAMS, Camera, ImageSettings, Light, Material, Object, RenderSettings, Scene)
 
 MESH_EXTENSIONS = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
 SCENE_EXTENSIONS = (".toml", ".json")
@@ -24,10 +25,11 @@ _CAMERA = ("eye", "target", "up", "projection", "fov_y", "height", "near", "far"
 _LIGHT = ("type", "position", "direction", "ambient", "diffuse", "specular", "attenuation",
           "spot_cutoff", "spot_exponent")
 _MATERIAL = ("ambient", "diffuse", "specular", "shininess", "emission", "diffuse_map", "normal_map")
-#: size parameters of the built-in primitives (see mesh.primitive)
-PRIMITIVE_PARAMS = ("radius", "size", "major_radius", "minor_radius", "segments", "rings")
-_OBJECT = ("mesh", "primitive", "translate", "rotate", "scale", "matrix", "weld", "material") \
+_OBJECT = ("mesh", "primitive", "translate", "rotate", "scale", "matrix", "weld", "crease_angle", "material") \
     + PRIMITIVE_PARAMS
+#: the tables and their keys, for "it belongs in [...]" hints
+TABLES = {"": _TOP, "image": _IMAGE, "render": _RENDER, "camera": _CAMERA, "lights": _LIGHT,
+          "objects": _OBJECT, "objects.material": _MATERIAL}
 
 
 def _check_keys(table: Any, allowed: tuple[str, ...], where: str, file: str) -> dict:
@@ -37,9 +39,21 @@ def _check_keys(table: Any, allowed: tuple[str, ...], where: str, file: str) -> 
         if key not in allowed:
             import difflib
             near = difflib.get_close_matches(str(key), allowed, n=1)
-            hint = f"; did you mean {near[0]!r}?" if near else f"; valid keys: {', '.join(allowed)}"
+            table = _table_name(where)
+            homes = [f"[{t}]" if t not in ("lights", "objects") else f"[[{t}]]"
+                     for t, keys in TABLES.items() if t and t != table and key in keys]
+            if homes and not near:
+                hint = f"; it belongs in {' or '.join(homes)}"
+            else:
+                hint = f"; did you mean {near[0]!r}?" if near else f"; valid keys: {', '.join(allowed)}"
             raise ShadelabError(f"unknown key{hint}", file=file, field=f"{where}.{key}" if where else str(key))
     return table
+
+
+def _table_name(where: str) -> str:
+    """'objects[2].material' -> 'objects.material'; 'lights[0]' -> 'lights'."""
+    import re
+    return re.sub(r"\[\d+\]", "", where)
 
 
 def _build(cls: Any, table: dict, where: str, file: str, **extra: Any) -> Any:
@@ -120,7 +134,8 @@ def parse_tree(tree: Any, file: str, base_dir: str) -> Scene:
                 if key in mt:
                     mt[key] = _path(mt[key], base_dir, f"{where}.material.{key}", file)
             material = _build(Material, mt, f"{where}.material", file, source=file)
-        if "mesh" in ot:
+        if "mesh" in ot and (isinstance(ot["mesh"], str) or not hasattr(ot["mesh"], "faces")):
+            # (a Mesh or trimesh.Trimesh held by the tree, from overrides.scene_to_tree, stays as it is)
             ot["mesh"] = _path(ot["mesh"], base_dir, f"{where}.mesh", file, must_exist=True)
         params = {k: ot.pop(k) for k in PRIMITIVE_PARAMS if k in ot}
         if params and "primitive" not in ot:
@@ -131,11 +146,16 @@ def parse_tree(tree: Any, file: str, base_dir: str) -> Scene:
                 raise ShadelabError(f"expected a number, got {v!r}", file=file, field=f"{where}.{k}")
         objects.append(_build(Object, ot, where, file, material=material, params=tuple(params.items())))
 
-    return Scene(objects=tuple(objects), lights=tuple(lights),
-                 camera=_build(Camera, camera, "camera", file),
-                 image=_build(ImageSettings, image, "image", file),
-                 render=_build(RenderSettings, render, "render", file),
-                 source=file, base_dir=base_dir)
+    # no [camera] table at all: the camera frames the objects for the image's aspect (Scene.framed)
+    framed = "camera" not in tree
+    image_settings = _build(ImageSettings, image, "image", file)
+    render_settings = _build(RenderSettings, render, "render", file)
+    camera_settings = _build(Camera, camera, "camera", file)
+    try:
+        return Scene(objects=tuple(objects), lights=tuple(lights), camera=camera_settings, image=image_settings,
+                     render=render_settings, source=file, base_dir=base_dir, framed=framed)
+    except ShadelabError as e:
+        raise ShadelabError(e.reason, file=e.file or file, field=e.field) from None
 
 
 def read_tree(path: str) -> Any:
@@ -181,17 +201,21 @@ def load_scene(path: str) -> Scene:
 
 
 def scene_for_mesh(path: str) -> Scene:
-    """A mesh alone: its own material (or the default), a camera that frames its bounds, one light."""
+    """A mesh alone (the contract's "Command line"): a camera that frames it (Scene.framed), its own
+    MTL/glTF material or else a white one with a visible highlight (k_s 0.5, shininess 32), one
+    directional light from over the viewer's right shoulder and a little global ambient (0.2)."""
     from .io.meshes import load_mesh
-    from .framing import default_camera, default_lights
+    from .framing import MESH_GLOBAL_AMBIENT, MESH_SHININESS, MESH_SPECULAR, default_lights
+    path = os.path.abspath(path)
     mesh = load_mesh(path)
     if len(mesh.faces) == 0 or len(mesh.positions) == 0:
         raise ShadelabError("no triangles in the file", file=path, field="faces")
+    own = any(m is not None for m in mesh.materials)
+    material = None if own else Material(specular=(MESH_SPECULAR,) * 3, shininess=MESH_SHININESS)
+    obj = Object(mesh=path, material=material)
     try:
-        camera = default_camera(mesh.positions)
-        lights = default_lights(camera)
+        scene = Scene(objects=(obj,), source=path, base_dir=os.path.dirname(path), framed=True,
+                      render=RenderSettings(global_ambient=MESH_GLOBAL_AMBIENT))
     except ShadelabError as e:      # a camera that frames it would sit beyond the supported range
-        raise ShadelabError(f"cannot frame the mesh: {e.reason}", file=path, field="vertices") from None
-    obj = Object(mesh=mesh)
-    return Scene(objects=(obj,), lights=lights, camera=camera, source=path,
-                 base_dir=os.path.dirname(os.path.abspath(path)))
+        raise ShadelabError(e.reason, file=path, field="vertices") from None
+    return dataclasses.replace(scene, lights=default_lights(scene.camera))
