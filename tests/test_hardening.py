@@ -528,7 +528,7 @@ def test_successful_render_replaces_the_old_file_completely(tmp_path):
     assert sorted(os.listdir(tmp_path)) == ["out.png", "s.toml"]
 
 
-@pytest.mark.parametrize("target", ["missing_dir/out.png", "", "dir"])
+@pytest.mark.parametrize("target", ["missing_dir/out.png", ""])     # (-o dir: a folder for it, issue 25)
 def test_unwritable_output_is_a_one_line_error(tmp_path, target):
     scene = _scene_file(tmp_path)
     (tmp_path / "dir").mkdir()

@@ -24,17 +24,53 @@ def __getattr__(name: str):
 
 
 def render(scene, backend: str = "cpu", **overrides):
-    """Render a Scene or a scene/mesh path to a float32 (height, width, 3) linear image in [0, 1]."""
+    """Render a Scene or a scene/mesh path to a float32 (height, width, 3) linear image in [0, 1].
+
+    backend: "cpu" (NumPy + Numba) or "gl" (OpenGL through moderngl).
+    overrides (keywords; None leaves the scene's value):
+      [render] fields: shading ("flat" | "gouraud" | "phong"), lighting ("phong" | "blinn-phong"),
+        viewer ("local" | "infinite"), space ("object" | "world" | "eye" | "tangent"),
+        flat_normal ("face" | "provoking"), global_ambient (RGB), attenuate_ambient (bool),
+        blinn_exponent ("same" | "matched"), two_sided (bool), cull ("none" | "back" | "front"),
+        mistakes (names from shadelab.scene.MISTAKES);
+      [image] fields: width, height, size=(width, height), background (RGB), samples (1..16),
+        transfer ("linear" | "srgb": only what save_png writes; the array stays linear);
+      max_memory: refuse frames needing more bytes than this (default 8 GiB);
+      aovs: names of per-term images (shadelab.terms): then a dict {name: float32 (H, W, C)}.
+    A misspelt override is refused with a suggestion.  Any other field (materials, lights, camera,
+    objects) by its dotted path: ``shadelab.overrides.apply(scene, "objects.0.material.shininess", 64)``.
+    """
     from .pipeline import render as _render
     return _render(scene, backend=backend, **overrides)
 
 
-def save_png(image, path: str, transfer: str = "linear") -> None:
-    """Write a linear float image as PNG bytes (transfer curve, round half up), atomically."""
+def save_png(image, path: str, transfer: str | None = None, scene=None) -> None:
+    """Write a linear float (H, W, 3) image, as the command line does: the transfer curve, then
+    floor(clamp(c, 0, 1) * 255 + 0.5), written atomically with the usual permissions.
+
+    The transfer is ``transfer`` when given ("linear" or "srgb"), else the scene's ``[image].transfer``
+    when ``scene`` (a Scene or a scene path) is given, else "linear".  The format follows path's extension
+    (.png; .jpg/.jpeg, .webp, .tif/.tiff too, despite the name).
+    """
     from .conventions import to_png_bytes
-    from .io.images import write_png
-    write_png(path, to_png_bytes(image, transfer))
+    from .io.images import write_image
+    from .scene import TRANSFERS
+    if transfer is None:
+        if scene is not None:
+            if not isinstance(scene, Scene):
+                scene = Scene.load(scene)
+            transfer = scene.image.transfer
+        else:
+            transfer = "linear"
+    if transfer not in TRANSFERS:
+        import difflib
+        near = difflib.get_close_matches(str(transfer).lower(), TRANSFERS, n=1)
+        raise ShadelabError(f"unknown transfer {transfer!r}; expected {' or '.join(TRANSFERS)}"
+                            + (f" (did you mean {near[0]!r}?)" if near else ""), field="transfer")
+    write_image(path, to_png_bytes(image, transfer))
 
 
-__all__ = ["render", "save_png", "Scene", "Camera", "Light", "Material", "Object", "ImageSettings",
+save_image = save_png
+
+__all__ = ["render", "save_png", "save_image", "Scene", "Camera", "Light", "Material", "Object", "ImageSettings",
            "RenderSettings", "Mesh", "ShadelabError", "__version__"]

@@ -44,21 +44,120 @@ def _gib(text: str) -> int:
     return int(v * 1024 ** 3)
 
 
+def _vec3(text: str) -> list[float]:
+    """'0.5' -> [0.5, 0.5, 0.5]; '0.9,0.4,0.1', '0.9 0.4 0.1' or '[0.9, 0.4, 0.1]' -> the three numbers."""
+    parts = [p for p in text.strip().strip("[]").replace(",", " ").split()]
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        values = []
+    if len(values) == 1:
+        values *= 3
+    if len(values) != 3:
+        raise argparse.ArgumentTypeError(f"expected one number or three (R,G,B / X,Y,Z), e.g. 0.5 or 2,3,1; "
+                                         f"got {text!r}")
+    return values
+
+
+def _point3(text: str) -> list[float]:
+    values = _vec3(text)
+    if len(text.replace(",", " ").strip("[] ").split()) != 3:
+        raise argparse.ArgumentTypeError(f"expected three numbers X,Y,Z, e.g. 2,3,1; got {text!r}")
+    return values
+
+
+def _number(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+
+
+def _light(text: str) -> dict:
+    """--light: 'X,Y,Z' a point light there; 'dir:X,Y,Z' a directional light travelling that way; or a TOML
+    table ('{type="spot", position=[0,3,0], direction=[0,-1,0], spot_cutoff=30}')."""
+    t = text.strip()
+    if t.startswith("{"):
+        from .overrides import parse_value
+        try:
+            value = parse_value(t)
+        except Exception as e:  # noqa: BLE001 - ShadelabError: its reason
+            raise argparse.ArgumentTypeError(getattr(e, "reason", str(e))) from None
+        return value
+    kind, _, rest = t.rpartition(":")
+    kind = kind.strip().lower()
+    if kind in ("", "point", "pos", "position"):
+        return {"type": "point", "position": _point3(rest)}
+    if kind in ("dir", "directional", "direction"):
+        return {"type": "directional", "direction": _point3(rest)}
+    raise argparse.ArgumentTypeError(f"expected X,Y,Z (a point light), dir:X,Y,Z (a directional light) or a "
+                                     f"TOML table {{type = ..., ...}}; got {text!r}")
+
+
+def _crease(text: str) -> float:
+    v = _number(text)
+    if not 0 <= v <= 180:
+        raise argparse.ArgumentTypeError(f"must be in [0, 180] degrees, got {text!r}")
+    return v
+
+
 def add_render_args(p: argparse.ArgumentParser) -> None:
+    from .framing import VIEWS
+    from .scene import MISTAKES
     p.add_argument("scene", nargs="+", help="a .toml/.json scene or a mesh file (.obj .ply .stl .off .glb .gltf); "
-                   "several, or a quoted glob, are rendered in one process, each to its own PNG")
-    p.add_argument("-o", "--output", help="output PNG (default: SCENE's base name with .png, here); with "
-                   "several scenes, a folder for them")
-    p.add_argument("--shading", choices=("flat", "gouraud", "phong"))
-    p.add_argument("--lighting", choices=("phong", "blinn-phong"))
-    p.add_argument("--viewer", choices=("local", "infinite"))
-    p.add_argument("--space", choices=("object", "world", "eye", "tangent"))
-    p.add_argument("--flat-normal", dest="flat_normal", choices=("face", "provoking"))
-    p.add_argument("--size", type=_size, metavar="WxH")
-    p.add_argument("--samples", type=_positive_int, metavar="N")
-    p.add_argument("--backend", choices=("cpu", "gl"), default="cpu")
+                   "several, or a quoted glob, are rendered in one process, each to its own image")
+    p.add_argument("-o", "--output", help="output image; its extension picks the format (.png, .jpg/.jpeg, .webp, "
+                   ".tif/.tiff), or a folder for SCENE's base name with .png (default: SCENE's base name with "
+                   ".png, in the current folder; with several scenes, a folder for them)")
+    p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors: no warnings, no "
+                   "'wrote ...' line (default: both)")
+    g = p.add_argument_group("render and image settings (default: the scene's [render]/[image] values; for a "
+                             "mesh alone, the contract's defaults)")
+    g.add_argument("--shading", choices=("flat", "gouraud", "phong"), help="where the lighting is evaluated: per "
+                   "face, per vertex, per pixel (default: the scene's; phong)")
+    g.add_argument("--lighting", choices=("phong", "blinn-phong"), help="specular term: reflection vector or "
+                   "half vector (default: the scene's; blinn-phong)")
+    g.add_argument("--viewer", choices=("local", "infinite"), help="view vector: towards the eye per point, or "
+                   "one for all (default: the scene's; local)")
+    g.add_argument("--space", choices=("object", "world", "eye", "tangent"), help="the frame the lighting is "
+                   "computed in; the image does not change (default: the scene's; eye)")
+    g.add_argument("--flat-normal", dest="flat_normal", choices=("face", "provoking"), help="flat shading's "
+                   "normal: the face's, or the last vertex's colour as GL_FLAT (default: the scene's; face)")
+    g.add_argument("--size", type=_size, metavar="WxH", help="image size in pixels (default: the scene's; 512x512)")
+    g.add_argument("--samples", type=_positive_int, metavar="N", help="N x N supersamples per pixel, 1..16 "
+                   "(default: the scene's; 1)")
+    g.add_argument("--mistake", action="append", choices=MISTAKES, metavar="NAME", help="make one of the classic "
+                   "mistakes on purpose (repeatable; added to the scene's [render].mistakes; default: none): "
+                   + ", ".join(MISTAKES))
+    m = p.add_argument_group("scene fields (short forms of --set; they apply to every object, after --size)")
+    m.add_argument("--diffuse", type=_vec3, metavar="RGB", help="k_d of every object, one number (grey) or "
+                   "R,G,B (default: the scene's or mesh's material)")
+    m.add_argument("--specular", type=_vec3, metavar="RGB", help="k_s of every object, e.g. 0.5 (default: the "
+                   "scene's or mesh's material; a mesh alone without one: 0.5)")
+    m.add_argument("--shininess", type=_number, metavar="N", help="the specular exponent of every object "
+                   "(default: the scene's or mesh's material; a mesh alone without one: 32)")
+    m.add_argument("--light", action="append", type=_light, metavar="SPEC", help="replace the scene's lights: "
+                   "X,Y,Z a point light there, dir:X,Y,Z a directional light travelling that way, or a TOML table "
+                   "'{type=\"spot\", ...}' (repeatable; default: the scene's lights)")
+    m.add_argument("--eye", type=_point3, metavar="X,Y,Z", help="camera position, world space (default: the "
+                   "scene's camera, else framed)")
+    m.add_argument("--target", type=_point3, metavar="X,Y,Z", help="the point the camera looks at (default: the "
+                   "scene's camera, else the objects' box centre)")
+    m.add_argument("--view", choices=[v for v in VIEWS if v != "default"], help="frame the objects from the "
+                   "front (+Z), back, left (-X), right, top (+Y) or iso (+X+Y+Z) (default: the scene's camera; "
+                   "without one, from the front, a little right and above)")
+    m.add_argument("--weld", action="store_true", default=None, help="weld = true on every object: vertices at "
+                   "equal positions share generated normals (no creases at patch seams; default: the scene's)")
+    m.add_argument("--crease-angle", dest="crease_angle", type=_crease, metavar="DEG", help="generated normals "
+                   "keep edges sharper than DEG degrees apart (default: the scene's; 180 = smooth everywhere)")
+    m.add_argument("--set", dest="sets", action="append", metavar="PATH=VALUE", default=[], help="set any field "
+                   "by its dotted path, with a TOML value (repeatable, applied last, in order): "
+                   "objects.0.material.shininess=64, 'lights.0.position=[2, 3, 1]', camera.fov_y=30, "
+                   "'lights+={type=\"point\", position=[0, 3, 0]}', objects.*.weld=true, render.shading=flat")
+    p.add_argument("--backend", choices=("cpu", "gl"), default="cpu", help="cpu (NumPy + Numba) or gl "
+                   "(OpenGL via moderngl) (default: cpu)")
     p.add_argument("--max-memory", dest="max_memory", type=_gib, metavar="GIB",
-                   help="refuse frames needing more memory than this (default 8)")
+                   help="refuse frames needing more memory than this (default: 8)")
 
 
 def scene_paths(patterns: list[str]) -> list[str]:
@@ -72,19 +171,30 @@ def scene_paths(patterns: list[str]) -> list[str]:
     return paths
 
 
+def output_path(scene_path: str, output: str | None, many: bool) -> str:
+    """Where a scene's image goes: -o as a file, -o as a folder (existing, or ending in a slash) for SCENE's
+    base name with .png, or that name in the current folder."""
+    base = os.path.splitext(os.path.basename(scene_path))[0] + ".png"
+    if not output:
+        return base
+    if os.path.isdir(output) or many or output.endswith(("/", os.sep)):
+        if not os.path.isdir(output):
+            raise ShadelabError("no such folder" if not os.path.exists(output) else "not a folder", file=output)
+        return os.path.join(output, base)
+    return output
+
+
 def run_render(a: argparse.Namespace) -> int:
-    """Render each scene to its PNG, in this one process (the kernels load once).  A scene that fails
+    """Render each scene to its image, in this one process (the kernels load once).  A scene that fails
     prints its one-line error and the others still render; the status is then 2."""
     paths = scene_paths(a.scene)
     many = len(paths) > 1
     if many and a.output and not os.path.isdir(a.output):
-        raise ShadelabError("with several scenes, -o names a folder for their PNGs; it is not one", file=a.output)
+        raise ShadelabError("with several scenes, -o names a folder for their images; it is not one", file=a.output)
     status = 0
     for path in paths:
-        base = os.path.splitext(os.path.basename(path))[0] + ".png"
-        out = os.path.join(a.output, base) if many and a.output else (a.output or base)
         try:
-            render_one(path, out, a)
+            render_one(path, output_path(path, a.output, many), a)
         except ShadelabError as e:
             if not many:
                 raise
@@ -93,20 +203,88 @@ def run_render(a: argparse.Namespace) -> int:
     return status
 
 
-def render_one(path: str, out: str, a: argparse.Namespace) -> None:
-    """One scene (or mesh) file to the PNG `out`, with the command line's overrides."""
-    from .conventions import to_png_bytes
-    from .io.images import write_png
-    from .pipeline import render
+#: the command line's render/image options, by the scene field their errors name
+_OPTION_OF_FIELD = {"image.width": "--size", "image.height": "--size", "image.samples": "--samples",
+                    "size": "--size"}
+
+
+def cli_scene(path: str, a: argparse.Namespace):
+    """Scene.load(path) with the command line's options applied: --size and the [render]/[image] options,
+    then --mistake, the short forms (--view, --eye, --target; for a mesh alone its default light then
+    follows the camera; --light, --diffuse, --specular, --shininess, --weld, --crease-angle), then each
+    --set in order.  Errors name the file and the option."""
+    from .overrides import apply, apply_text
     from .scene import Scene
     scene = Scene.load(path)
-    scene = scene.with_overrides(shading=a.shading, lighting=a.lighting, viewer=a.viewer, space=a.space,
-                                 flat_normal=a.flat_normal, size=a.size, samples=a.samples)
+    file = scene.source or path
+
+    def step(option: str, fn, *args):
+        nonlocal scene
+        try:
+            scene = fn(scene, *args)
+        except ShadelabError as e:
+            raise ShadelabError(e.reason, file=e.file if e.file and e.file != file else file, field=option) from None
+
+    for opt, name in (("--size", "size"), ("--samples", "samples"), ("--shading", "shading"),
+                      ("--lighting", "lighting"), ("--viewer", "viewer"), ("--space", "space"),
+                      ("--flat-normal", "flat_normal")):
+        value = getattr(a, name, None)
+        if value is not None:
+            step(opt, lambda s, n=name, v=value: s.with_overrides(**{n: v}))
+    for name in getattr(a, "mistake", None) or []:
+        step("--mistake", apply, "render.mistakes+", name)
+    if getattr(a, "view", None):
+        from .framing import frame_objects
+        from .overrides import _camera_tree
+        step("--view", lambda s: apply(s, "camera", _camera_tree(frame_objects(
+            s.objects, s.base_dir, s.image.width / s.image.height, a.view))))
+    for opt, path_, value in (("--eye", "camera.eye", getattr(a, "eye", None)),
+                              ("--target", "camera.target", getattr(a, "target", None))):
+        if value is not None:
+            step(opt, apply, path_, value)
+    from .scenefile import MESH_EXTENSIONS
+    if os.path.splitext(path)[1].lower() in MESH_EXTENSIONS and (a.view or a.eye or a.target):
+        # a mesh alone: its default light stays over the (new) viewer's shoulder
+        import dataclasses
+        from .framing import default_lights
+        scene = dataclasses.replace(scene, lights=default_lights(scene.camera))
+    for opt, path_, value in (("--light", "lights", getattr(a, "light", None)),
+                              ("--diffuse", "objects.*.material.diffuse", getattr(a, "diffuse", None)),
+                              ("--specular", "objects.*.material.specular", getattr(a, "specular", None)),
+                              ("--shininess", "objects.*.material.shininess", getattr(a, "shininess", None)),
+                              ("--weld", "objects.*.weld", getattr(a, "weld", None)),
+                              ("--crease-angle", "objects.*.crease_angle", getattr(a, "crease_angle", None))):
+        if value is not None:
+            step(opt, apply, path_, value)
+    for text in getattr(a, "sets", None) or []:
+        path_ = text.partition("=")[0].strip()
+        step(f"--set {path_}" if "=" in text else "--set", apply_text, text)
+    return scene
+
+
+def render_one(path: str, out: str, a: argparse.Namespace) -> None:
+    """One scene (or mesh) file to the image `out`, with the command line's options; warnings on stderr and a
+    'wrote' line on stdout unless --quiet."""
+    import time
+    from .conventions import to_png_bytes
+    from .io.images import image_format, write_image
+    from .pipeline import render
+    start = time.perf_counter()
+    image_format(out)                       # an unknown format is refused before rendering
+    scene = cli_scene(path, a)
+    quiet = getattr(a, "quiet", False)
     image = render(scene, backend=a.backend, max_memory=a.max_memory)
     try:
-        write_png(out, to_png_bytes(image, scene.image.transfer), fast=True)
+        write_image(out, to_png_bytes(image, scene.image.transfer), fast=True)
     except (OSError, ValueError) as e:      # ValueError: a path with a NUL byte
         raise ShadelabError(f"cannot write image: {getattr(e, 'strerror', None) or e}", file=out) from None
+    if not quiet:       # (after the render: a scene that fails gets its one error line only)
+        from .diagnostics import check
+        for line in check(scene):
+            print(f"shadelab: warning: {one_line(path)}: {one_line(line)}", file=sys.stderr)
+        im = scene.image
+        print(f"wrote {one_line(out)} ({im.width}x{im.height}, {scene.render.shading} shading, "
+              f"{scene.render.lighting} lighting, {a.backend}, {time.perf_counter() - start:.2f} s)")
 
 
 def run_demo(a: argparse.Namespace) -> int:
@@ -138,8 +316,50 @@ class _VersionAction(argparse.Action):
         parser.exit()
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse with "did you mean" for a misspelt option or choice (Python 3.11's argparse has neither)."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.print_usage(sys.stderr)
+        self.exit(2, f"{self.prog}: error: {message}{suggestion(self, message)}\n")
+
+
+def _all_options(parser: argparse.ArgumentParser) -> list[str]:
+    """Every option string of parser and of its subcommands."""
+    out = []
+    for action in parser._actions:      # argparse offers no public list of a parser's actions
+        out.extend(s for s in action.option_strings if s.startswith("--"))
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                out.extend(_all_options(sub))
+    return sorted(set(out))
+
+
+def suggestion(parser: argparse.ArgumentParser, message: str) -> str:
+    """'; did you mean --shading?' for an unrecognized option or an invalid choice in argparse's message."""
+    import difflib
+    import re
+    m = re.search(r"invalid choice: '([^']*)' \(choose from (.*)\)", message)
+    if m:
+        choices = re.findall(r"'([^']*)'", m.group(2))
+        near = difflib.get_close_matches(m.group(1), choices, n=1, cutoff=0.5)
+        return f"; did you mean {near[0]!r}?" if near else ""
+    if "unrecognized arguments" in message or "ambiguous option" in message:
+        options = _all_options(getattr(parser, "root", parser))
+        hints = []
+        for word in re.findall(r"(?<!\S)(--?[A-Za-z][\w-]*)", message.split(":", 1)[-1]):
+            near = difflib.get_close_matches(word.split("=")[0], options, n=1, cutoff=0.6)
+            if near:
+                hints.append((word, near[0]))
+        if len(hints) == 1:
+            return f"; did you mean {hints[0][1]}?"
+        if hints:
+            return f"; did you mean {', '.join(f'{w} -> {n}' for w, n in hints)}?"
+    return ""
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="shadelab", description="Render triangle meshes with the classic local "
+    p = Parser(prog="shadelab", description="Render triangle meshes with the classic local "
                                 "illumination models (flat, Gouraud, Phong; Phong and Blinn-Phong lighting).")
     p.add_argument("--version", action=_VersionAction)
     sub = p.add_subparsers(dest="command", required=True)
@@ -147,13 +367,15 @@ def build_parser() -> argparse.ArgumentParser:
     add_render_args(r)
     r.set_defaults(run=run_render)
     d = sub.add_parser("demo", help="render a built-in scene: flat, Gouraud and Phong side by side")
-    d.add_argument("-o", "--output", default="demo.png")
-    d.add_argument("--backend", choices=("cpu", "gl"), default="cpu")
+    d.add_argument("-o", "--output", default="demo.png", help="output PNG (default: demo.png)")
+    d.add_argument("--backend", choices=("cpu", "gl"), default="cpu", help="cpu or gl (default: cpu)")
     d.set_defaults(run=run_demo)
     c = sub.add_parser("compile", help="build the CPU kernels into Numba's cache ahead of the first render "
                        "(for containers and cluster workers), on every core")
     c.add_argument("-j", "--jobs", type=_positive_int, metavar="N", help="processes (default: one per core)")
     c.set_defaults(run=run_compile)
+    for sub_parser in [p] + list(sub.choices.values()):
+        sub_parser.root = p          # for did-you-mean across subcommands
     return p
 
 

@@ -79,20 +79,91 @@ def _to_rgb_float(im) -> np.ndarray:
     return np.ascontiguousarray(np.clip(a, 0.0, 1.0), dtype=np.float32)
 
 
-def write_png(path: str, rgb8: np.ndarray, fast: bool = False) -> None:
-    """Write an (H, W, 3) uint8 image: to a temporary file in the same folder, then rename.
+#: output formats by file extension (Pillow's format name, save options); lossless where the format allows
+IMAGE_FORMATS = {
+    ".png": ("PNG", {}),
+    ".jpg": ("JPEG", {"quality": 95}),
+    ".jpeg": ("JPEG", {"quality": 95}),
+    ".webp": ("WEBP", {"lossless": True}),
+    ".tif": ("TIFF", {"compression": "tiff_deflate"}),
+    ".tiff": ("TIFF", {"compression": "tiff_deflate"}),
+}
 
-    An interrupted or failed write never leaves a partial file, and an existing
-    file is replaced only by a complete one.  fast: deflate at level 1 (what the command
-    line uses: a 512x512 render in ~8 ms instead of ~30 ms at Pillow's default level 6, for
-    a file ~1.5x larger); the pixels are the same either way.
+
+def image_format(path: str) -> str:
+    """The Pillow format an output path's extension names (PNG, JPEG, WEBP, TIFF); else ShadelabError."""
+    ext = os.path.splitext(os.fspath(path))[1].lower()
+    if ext not in IMAGE_FORMATS:
+        raise ShadelabError(f"cannot write {ext or 'a file without an extension'!r} images; the output's extension "
+                            f"names its format: {', '.join(IMAGE_FORMATS)}", file=os.fspath(path))
+    return IMAGE_FORMATS[ext][0]
+
+
+def _umask() -> int:
+    """The process's umask, read without changing it where /proc tells it (os.umask only sets it)."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def new_file_mode(path: str) -> int:
+    """The permission bits a file written at path gets: an existing file's own, else 0o666 less the umask
+    (what open() would give; tempfile.mkstemp makes 0o600 files)."""
+    try:
+        return os.stat(path).st_mode & 0o7777
+    except OSError:
+        return 0o666 & ~_umask()
+
+
+def write_image(path: str, rgb8: np.ndarray, fast: bool = False) -> None:
+    """Write an (H, W, 3) uint8 image in the format its extension names (image_format): to a temporary file
+    in the same folder, then rename, so an interrupted or failed write never leaves a partial file and an
+    existing file is replaced only by a complete one.  The file gets the usual permissions (the umask's,
+    or the replaced file's).  fast: PNG deflate level 1 (see write_png)."""
+    from PIL import Image
+    path = os.fspath(path)
+    fmt = image_format(path)
+    options = dict(IMAGE_FORMATS[os.path.splitext(path)[1].lower()][1])
+    if fmt == "PNG":
+        options["compress_level"] = 1 if fast else 6
+    folder = os.path.dirname(os.path.abspath(path))
+    mode = new_file_mode(path)
+    fd, tmp = tempfile.mkstemp(prefix=".shadelab-", suffix=os.path.splitext(path)[1], dir=folder)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            Image.fromarray(np.ascontiguousarray(rgb8), "RGB").save(f, format=fmt, **options)
+        os.chmod(tmp, mode)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def write_png(path: str, rgb8: np.ndarray, fast: bool = False) -> None:
+    """Write an (H, W, 3) uint8 image as PNG whatever the extension: to a temporary file in the same folder,
+    then rename (write_image's guarantees and permissions).
+
+    fast: deflate at level 1 (what the command line uses: a 512x512 render in ~8 ms instead of ~30 ms at
+    Pillow's default level 6, for a file ~1.5x larger); the pixels are the same either way.
     """
     from PIL import Image
     folder = os.path.dirname(os.path.abspath(path))
+    mode = new_file_mode(path)
     fd, tmp = tempfile.mkstemp(prefix=".shadelab-", suffix=".png", dir=folder)
     try:
         with os.fdopen(fd, "wb") as f:
             Image.fromarray(np.ascontiguousarray(rgb8), "RGB").save(f, format="PNG", compress_level=1 if fast else 6)
+        os.chmod(tmp, mode)
         os.replace(tmp, path)
     except BaseException:
         try:
