@@ -153,7 +153,7 @@ def add_render_args(p: argparse.ArgumentParser) -> None:
     m.add_argument("--set", dest="sets", action="append", metavar="PATH=VALUE", default=[], help="set any field "
                    "by its dotted path, with a TOML value (repeatable, applied last, in order): "
                    "objects.0.material.shininess=64, 'lights.0.position=[2, 3, 1]', camera.fov_y=30, "
-                   "'lights+={type=\"point\", position=[0, 3, 0]}', objects.*.weld=true, render.shading=flat")
+                   "'lights+={type=\"point\", position=[0, 3, 0]}', objects.*.weld=true, render.shading=flat (default: none)")
     p.add_argument("--backend", choices=("cpu", "gl"), default="cpu", help="cpu (NumPy + Numba) or gl "
                    "(OpenGL via moderngl) (default: cpu)")
     p.add_argument("--max-memory", dest="max_memory", type=_gib, metavar="GIB",
@@ -238,10 +238,18 @@ def cli_scene(path: str, a: argparse.Namespace):
         from .overrides import _camera_tree
         step("--view", lambda s: apply(s, "camera", _camera_tree(frame_objects(
             s.objects, s.base_dir, s.image.width / s.image.height, a.view))))
+    framed = scene.framed
     for opt, path_, value in (("--eye", "camera.eye", getattr(a, "eye", None)),
                               ("--target", "camera.target", getattr(a, "target", None))):
         if value is not None:
             step(opt, apply, path_, value)
+    if framed and (a.eye or a.target):
+        # the framed camera moved: its near and far enclose the objects again
+        from .framing import fit_depth, scene_box
+        from .overrides import _camera_tree
+        box = scene_box(scene.objects, scene.base_dir)
+        if box is not None:
+            step("--eye" if a.eye else "--target", lambda s: apply(s, "camera", _camera_tree(fit_depth(s.camera, *box))))
     from .scenefile import MESH_EXTENSIONS
     if os.path.splitext(path)[1].lower() in MESH_EXTENSIONS and (a.view or a.eye or a.target):
         # a mesh alone: its default light stays over the (new) viewer's shoulder

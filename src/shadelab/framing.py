@@ -69,6 +69,20 @@ def frame_box(lo, hi, aspect: float = 1.0, view: str = "default", fov_y: float =
                   up=tuple(float(x) for x in up), fov_y=fov_y, near=near, far=max(farthest * 1.5, near * 2))
 
 
+def fit_depth(camera: Camera, lo, hi) -> Camera:
+    """camera with near and far enclosing the box [lo, hi] by the framing rule (half the nearest corner's
+    depth, 1.5 x the farthest); as it is when the box is wholly behind it."""
+    import dataclasses
+    from .transforms import apply_point, view_from_world
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    depth = -apply_point(view_from_world(camera), corners)[:, 2]
+    if not np.any(depth > 0):
+        return camera
+    farthest = float(depth.max())
+    near = max(float(depth.min()) * 0.5, farthest * 1e-5)
+    return dataclasses.replace(camera, near=near, far=max(farthest * 1.5, near * 2))
+
+
 def object_box(obj, base_dir: str):
     """(lo, hi) world-space box of one object (its mesh's box through the model matrix), or None when the
     mesh has no vertices."""
