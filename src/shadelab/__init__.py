@@ -59,7 +59,8 @@ def save_png(image, path: str, transfer: str | None = None, scene=None) -> None:
         if scene is not None:
             if not isinstance(scene, Scene):
                 scene = Scene.load(scene)
-            transfer = scene.image.transfer
+            from .conventions import output_transfer
+            transfer = output_transfer(scene)      # (linear under the classic mistake no-srgb)
         else:
             transfer = "linear"
     if transfer not in TRANSFERS:

@@ -158,6 +158,12 @@ def add_render_args(p: argparse.ArgumentParser) -> None:
                    "(OpenGL via moderngl) (default: cpu)")
     p.add_argument("--max-memory", dest="max_memory", type=_gib, metavar="GIB",
                    help="refuse frames needing more memory than this (default: 8)")
+    p.add_argument("--aov", action="append", metavar="NAME[,NAME...]",
+                   help="also write per-term images beside the PNG as BASE.NAME.exr (and a PNG preview of "
+                   "colour terms): emission, global_ambient, ambient, diffuse, specular, light<i>, color, "
+                   "normal, position, depth, uv, face, object, coverage (repeatable; default: none)")
+    p.add_argument("--aov-format", dest="aov_format", choices=("exr", "npy"), default="exr",
+                   help="file format of the per-term images (default: exr)")
 
 
 def scene_paths(patterns: list[str]) -> list[str]:
@@ -201,11 +207,6 @@ def run_render(a: argparse.Namespace) -> int:
             print(f"shadelab: error: {one_line(str(e))}", file=sys.stderr)
             status = 2
     return status
-
-
-#: the command line's render/image options, by the scene field their errors name
-_OPTION_OF_FIELD = {"image.width": "--size", "image.height": "--size", "image.samples": "--samples",
-                    "size": "--size"}
 
 
 def cli_scene(path: str, a: argparse.Namespace):
@@ -274,7 +275,7 @@ def render_one(path: str, out: str, a: argparse.Namespace) -> None:
     """One scene (or mesh) file to the image `out`, with the command line's options; warnings on stderr and a
     'wrote' line on stdout unless --quiet."""
     import time
-    from .conventions import to_png_bytes
+    from .conventions import output_transfer, to_png_bytes
     from .io.images import image_format, write_image
     from .pipeline import render
     start = time.perf_counter()
@@ -282,8 +283,16 @@ def render_one(path: str, out: str, a: argparse.Namespace) -> None:
     scene = cli_scene(path, a)
     quiet = getattr(a, "quiet", False)
     image = render(scene, backend=a.backend, max_memory=a.max_memory)
+    aovs = None
+    if getattr(a, "aov", None):
+        from .terms import check_aovs
+        names = check_aovs(",".join(a.aov), len(scene.lights), field="--aov")
+        aovs = render(scene, backend=a.backend, max_memory=a.max_memory, aovs=names)
     try:
-        write_image(out, to_png_bytes(image, scene.image.transfer), fast=True)
+        write_image(out, to_png_bytes(image, output_transfer(scene)), fast=True)
+        if aovs is not None:
+            from .io.aovs import write_aovs
+            write_aovs(os.path.splitext(out)[0], aovs, a.aov_format, output_transfer(scene))
     except (OSError, ValueError) as e:      # ValueError: a path with a NUL byte
         raise ShadelabError(f"cannot write image: {getattr(e, 'strerror', None) or e}", file=out) from None
     if not quiet:       # (after the render: a scene that fails gets its one error line only)
