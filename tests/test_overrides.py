@@ -185,7 +185,7 @@ def test_in_memory_mesh_survives(tmp_path):
 @pytest.mark.parametrize("path, value, message", [
     ("objects.0.material.shininess", "abc", r"^objects\.0\.material\.shininess: expected a number, got 'abc'$"),
     ("render.shadig", "flat", r"^render\.shadig: unknown key; did you mean 'shading'\?$"),
-    ("render.shading", "flot", r"^render\.shading: must be one of flat, gouraud, phong; got 'flot'$"),
+    ("render.shading", "flot", r"^render\.shading: must be one of flat, gouraud, phong; got 'flot' \(did you mean 'flat'\?\)$"),
     ("image.shading", "flat", r"^image\.shading: unknown key; it belongs in \[render\]$"),
     ("objects.0.materal.shininess", 3, r"^objects\.0\.materal\.shininess: objects\.0 has no key 'materal'; "
                                        r"did you mean 'material'\?$"),

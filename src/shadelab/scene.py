@@ -88,7 +88,10 @@ def check_positions(positions: Any, file: str | None, field: str) -> None:
 
 def _choice(value: Any, name: str, choices: tuple[str, ...]) -> str:
     if value not in choices:
-        raise ShadelabError(f"must be one of {', '.join(choices)}; got {value!r}", field=name)
+        import difflib
+        near = difflib.get_close_matches(str(value).lower(), choices, n=1) if isinstance(value, str) else []
+        hint = f" (did you mean {near[0]!r}?)" if near else ""
+        raise ShadelabError(f"must be one of {', '.join(choices)}; got {value!r}{hint}", field=name)
     return value
 
 
