@@ -220,11 +220,16 @@ def test_misspelt_options_get_did_you_mean(scene_file, capsys, argv, hint):
 
 
 def test_every_render_option_has_help_with_its_default():
-    parser = build_parser()
-    render = parser._subparsers._group_actions[0].choices["render"]    # (argparse has no public accessor)
-    for action in render._actions:
-        if action.option_strings and action.dest != "help":
-            assert action.help and "default" in action.help, action.option_strings
+    import re
+    render = build_parser().subcommands["render"]
+    text = render.format_help()
+    options = sorted(set(re.findall(r"\[(--[a-z][\w-]*|-[a-z])", render.format_usage())) - {"-h"})
+    assert len(options) > 20
+    # each option's entry: from its line to the next option's line
+    entries = re.split(r"\n  (?=-)", text.split("options:", 1)[1])
+    for option in options:
+        entry = next(e for e in entries if re.match(rf"(-\w, )?{re.escape(option)}\b", e))
+        assert "default" in " ".join(entry.split()), option
 
 
 # --- warnings ------------------------------------------------------------------------------------

@@ -342,14 +342,10 @@ class Parser(argparse.ArgumentParser):
 
 
 def _all_options(parser: argparse.ArgumentParser) -> list[str]:
-    """Every option string of parser and of its subcommands."""
-    out = []
-    for action in parser._actions:      # argparse offers no public list of a parser's actions
-        out.extend(s for s in action.option_strings if s.startswith("--"))
-        if isinstance(action, argparse._SubParsersAction):
-            for sub in action.choices.values():
-                out.extend(_all_options(sub))
-    return sorted(set(out))
+    """Every --option of parser and of its subcommands (read from their help texts)."""
+    import re
+    parsers = [parser] + list(getattr(parser, "subcommands", {}).values())
+    return sorted({o for q in parsers for o in re.findall(r"--[A-Za-z][\w-]*", q.format_help())})
 
 
 def suggestion(parser: argparse.ArgumentParser, message: str) -> str:
@@ -362,7 +358,11 @@ def suggestion(parser: argparse.ArgumentParser, message: str) -> str:
         near = difflib.get_close_matches(m.group(1), choices, n=1, cutoff=0.5)
         return f"; did you mean {near[0]!r}?" if near else ""
     if "unrecognized arguments" in message or "ambiguous option" in message:
-        options = _all_options(getattr(parser, "root", parser))
+        root = getattr(parser, "root", parser)
+        options = _all_options(root)
+        for q in getattr(root, "subcommands", {}).values():
+            if not hasattr(q, "root"):
+                q.root = root
         hints = []
         for word in re.findall(r"(?<!\S)(--?[A-Za-z][\w-]*)", message.split(":", 1)[-1]):
             near = difflib.get_close_matches(word.split("=")[0], options, n=1, cutoff=0.6)
@@ -391,6 +391,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "(for containers and cluster workers), on every core")
     c.add_argument("-j", "--jobs", type=_positive_int, metavar="N", help="processes (default: one per core)")
     c.set_defaults(run=run_compile)
+    p.subcommands = sub.choices      # (every subcommand, also those added after this line)
     for sub_parser in [p] + list(sub.choices.values()):
         sub_parser.root = p          # for did-you-mean across subcommands
     return p
