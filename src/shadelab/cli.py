@@ -9,6 +9,7 @@ import os
 import sys
 import warnings
 
+from . import check
 from .errors import ShadelabError
 
 
@@ -154,6 +155,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "(for containers and cluster workers), on every core")
     c.add_argument("-j", "--jobs", type=_positive_int, metavar="N", help="processes (default: one per core)")
     c.set_defaults(run=run_compile)
+    check.add_parser(sub)
     return p
 
 
