@@ -294,6 +294,12 @@ class Score:
     name: str
     frac_off: float
     mean_abs: float
+    coverage_mismatch: float = 0.0
+
+    @property
+    def within(self) -> bool:
+        """The image passes against this variant."""
+        return self.frac_off <= MAX_FRAC_OFF and self.coverage_mismatch <= MAX_COVERAGE
 
     @property
     def key(self):
@@ -331,7 +337,7 @@ class Grader:
         self.reference = to_png_bytes(linear, output_transfer(scene))
         self.background = _background_bytes(scene)
         self.covered = self._coverage(linear)
-        self._images: dict[Variant, np.ndarray] = {}
+        self._images: dict[Variant, tuple[np.ndarray, np.ndarray]] = {}
         self._singles: list[Variant] | None = None
 
     def _coverage(self, linear: np.ndarray) -> np.ndarray:
@@ -345,10 +351,22 @@ class Grader:
 
     def image(self, v: Variant) -> np.ndarray:
         """The PNG bytes of variant v, (H, W, 3) uint8 (rendered once)."""
+        return self._variant(v)[0]
+
+    def _variant(self, v: Variant) -> tuple[np.ndarray, np.ndarray]:
+        """(the PNG bytes of v, its background's bytes (3,)): the transfer variants write both
+        with another curve."""
         if v not in self._images:
             sc = v.scene(self.scene)
-            self._images[v] = self._to_png(self._render(sc), v.transfer or self._output_transfer(sc))
+            transfer = v.transfer or self._output_transfer(sc)
+            bg = np.clip(np.asarray(sc.image.background, np.float64), 0.0, 1.0).reshape(1, 1, 3)
+            self._images[v] = (self._to_png(self._render(sc), transfer), self._to_png(bg, transfer).reshape(3))
         return self._images[v]
+
+    def score(self, image: np.ndarray, v: Variant) -> Score:
+        """How well variant v explains the image."""
+        ref, bg = self._variant(v)
+        return Score(v.name, *self.compare(image, ref), self.coverage_mismatch(image, ref, bg))
 
     def singles(self) -> list[Variant]:
         """The variants that apply and whose image is not the reference's."""
@@ -362,10 +380,14 @@ class Grader:
         d = np.abs(image.astype(np.int16) - against.astype(np.int16))
         return float(np.mean(d.max(axis=2) > MAX_LEVELS)), float(d.mean())
 
-    def coverage_mismatch(self, image: np.ndarray) -> float:
-        """The fraction of pixels whose coverage differs (the rule in the module docstring)."""
-        img_bg = np.all(image == self.background, axis=2)
-        ref_bg = np.all(self.reference == self.background, axis=2)
+    def coverage_mismatch(self, image: np.ndarray, reference: np.ndarray | None = None,
+                          background: np.ndarray | None = None) -> float:
+        """The fraction of pixels whose coverage differs (the rule in the module docstring), against
+        the reference or a variant's image and background bytes (the coverage is the reference's)."""
+        reference = self.reference if reference is None else reference
+        background = self.background if background is None else background
+        img_bg = np.all(image == background, axis=2)
+        ref_bg = np.all(reference == background, axis=2)
         return float(np.mean((self.covered & img_bg & ~ref_bg) | (~self.covered & ~img_bg)))
 
     def grade(self, image: np.ndarray, diagnose: bool = True) -> Result:
@@ -377,17 +399,17 @@ class Grader:
         if passed or not diagnose:
             return Result(passed, frac_off, cov, [], False)
         singles = self.singles()
-        scores = {v: Score(v.name, *self.compare(image, self.image(v))) for v in singles}
+        scores = {v: self.score(image, v) for v in singles}
         ranked = sorted(singles, key=lambda v: scores[v].key)
-        if not (ranked and scores[ranked[0]].frac_off <= MAX_FRAC_OFF):
+        if not (ranked and scores[ranked[0]].within):
             for seed in ranked[:PAIR_SEEDS]:
                 for other in ranked:
                     pair = seed.combine(other) if singles.index(seed) < singles.index(other) else other.combine(seed)
                     if pair is None or pair in scores:
                         continue
-                    scores[pair] = Score(pair.name, *self.compare(image, self.image(pair)))
+                    scores[pair] = self.score(image, pair)
         diagnosis = sorted(scores.values(), key=lambda s: s.key)
-        explained = bool(diagnosis) and diagnosis[0].frac_off <= MAX_FRAC_OFF and cov_ok
+        explained = bool(diagnosis) and diagnosis[0].within
         return Result(False, frac_off, cov, diagnosis, explained)
 
 
@@ -483,7 +505,7 @@ def report(path: str, result: Result) -> str:
     best = result.diagnosis[0]
     if result.explained:
         lines.append(f"=> {best.name} explains the image.")
-    elif result.coverage_mismatch > MAX_COVERAGE:
+    elif best.coverage_mismatch > MAX_COVERAGE:
         lines.append("=> none of the known mistakes (the coverage differs: the geometry, camera or size is not "
                      "the scene's).")
     else:
