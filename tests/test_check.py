@@ -134,6 +134,15 @@ def test_blinn_exponent_and_srgb_where_linear_are_named(graders):
     assert r.explained and r.diagnosis[0].name == "transfer=srgb"
 
 
+def test_no_supersampling_is_named():
+    """A renderer without supersampling, graded against a scene with samples = 2: samples=1 (its
+    coverage is its own: pixel centres, not any of 2 x 2 samples)."""
+    sc, meshes, _ = SCENES["sphere"]
+    aa = dataclasses.replace(sc, image=dataclasses.replace(sc.image, samples=2))
+    r = Grader(aa).grade(ir.png(sc, meshes))
+    assert not r.passed and r.explained and r.diagnosis[0].name == "samples=1"
+
+
 @pytest.mark.parametrize("name, made", [
     ("sphere", ({}, ("reflect-sign", "no-attenuation"))),
     ("sphere", ({}, ("no-renormalize", "light-in-world"))),
@@ -318,7 +327,7 @@ def test_cli_folder_writes_csv(files, capsys, tmp_path):
     code, out, err = run(capsys, d / "submissions", d / "scene.toml", "--csv", out_csv, "--diff", tmp_path / "diffs")
     assert code == 2                               # one unreadable file
     lines = out.strip().splitlines()
-    assert len(lines) == 3
+    assert len(lines) == 4 and lines[3] == f"1 passed, 1 failed, 1 unreadable; summary: {out_csv}"
     assert lines[0].startswith("bad.png") and "FAIL" in lines[0] and "mistake:reflect-sign" in lines[0]
     assert lines[1].startswith("broken.png") and "ERROR" in lines[1]
     assert lines[2].startswith("good.png") and "PASS" in lines[2]

@@ -119,5 +119,6 @@ def _run_folder(a: argparse.Namespace, scene) -> int:
         raise ShadelabError(f"cannot write the summary: {e.strerror or e}", file=out) from None
     n_pass = sum(r["status"] == "pass" for r in rows)
     print(f"{n_pass} passed, {sum(r['status'] == 'fail' for r in rows)} failed, "
-          f"{sum(r['status'] == 'error' for r in rows)} unreadable; summary: {out}", file=sys.stderr)
+          f"{sum(r['status'] == 'error' for r in rows)} unreadable; summary: {out}",
+          file=sys.stderr if a.json else sys.stdout)
     return status

@@ -96,6 +96,9 @@ EXPLAIN = {
     "transfer=srgb": (
         "the image was written with the sRGB curve where the scene's transfer is linear, so it is too "
         "bright", "scene-format.md, Conventions and [image] transfer"),
+    "samples=1": ("the image has one sample per pixel where the scene asks for N x N supersampling, so its "
+                  "edges are jagged", "scene-format.md, Conventions: 'With samples = N, each pixel is the mean "
+                  "of an N x N grid of samples'"),
     "shading=flat": ("the image is shaded flat: one colour per triangle",
                      f"{_CONTRACT}: 'Shading decides where this is evaluated', flat"),
     "shading=gouraud": ("the image is Gouraud-shaded: lit at the vertices, colours interpolated",
@@ -133,6 +136,8 @@ class Variant:
     render: tuple[tuple[str, Any], ...] = ()
     mistakes: tuple[str, ...] = ()
     transfer: str | None = None
+    #: [image] fields replaced
+    image: tuple[tuple[str, Any], ...] = ()
 
     @property
     def parts(self) -> int:
@@ -143,15 +148,15 @@ class Variant:
         mine, theirs = dict(self.render), dict(other.render)
         if any(k in mine for k in theirs) or set(self.mistakes) & set(other.mistakes):
             return None
-        if self.transfer is not None and other.transfer is not None:
+        if (self.transfer is not None and other.transfer is not None) or (self.image and other.image):
             return None
         return Variant(f"{self.name}+{other.name}", self.render + other.render, self.mistakes + other.mistakes,
-                       self.transfer or other.transfer)
+                       self.transfer or other.transfer, self.image + other.image)
 
     def scene(self, scene: Scene) -> Scene:
         rs = dataclasses.replace(scene.render, **dict(self.render),
                                  mistakes=tuple(scene.render.mistakes) + self.mistakes)
-        return dataclasses.replace(scene, render=rs)
+        return dataclasses.replace(scene, render=rs, image=dataclasses.replace(scene.image, **dict(self.image)))
 
 
 def _frame_is_similarity(m3: np.ndarray) -> bool:
@@ -227,6 +232,8 @@ def candidates(scene: Scene) -> list[Variant]:
             out.append(v)
     if scene.image.transfer == "linear":
         out.append(Variant("transfer=srgb", transfer="srgb"))
+    if scene.image.samples > 1:
+        out.append(Variant("samples=1", image=(("samples", 1),)))
     return out
 
 
@@ -237,7 +244,14 @@ def read_image(path: str, scene: Scene) -> np.ndarray:
     from PIL import Image
     try:
         im = Image.open(path)
+        w, h = im.size
+        if (w, h) != (scene.image.width, scene.image.height):     # before decoding: no bomb is decoded
+            raise ShadelabError(f"the image is {w}x{h} but the scene renders {scene.image.width}x"
+                                f"{scene.image.height} ([image] width, height); render at the scene's size",
+                                file=path, field="size")
         im.load()
+    except ShadelabError:
+        raise
     except FileNotFoundError:
         raise ShadelabError("no such file", file=path) from None
     except IsADirectoryError:
@@ -273,11 +287,6 @@ def read_image(path: str, scene: Scene) -> np.ndarray:
     else:
         raise ShadelabError(f"image mode {mode} has no RGB meaning here; save it as an 8-bit RGB PNG",
                             file=path, field="image")
-    h, w = rgb.shape[:2]
-    if (w, h) != (scene.image.width, scene.image.height):
-        raise ShadelabError(f"the image is {w}x{h} but the scene renders {scene.image.width}x"
-                            f"{scene.image.height} ([image] width, height); render at the scene's size",
-                            file=path, field="size")
     return np.ascontiguousarray(rgb.astype(np.uint8))
 
 
@@ -333,18 +342,16 @@ class Grader:
         from ..pipeline import render
         self.scene = scene
         self._render, self._to_png, self._output_transfer = render, to_png_bytes, output_transfer
-        linear = render(scene)
-        self.reference = to_png_bytes(linear, output_transfer(scene))
-        self.background = _background_bytes(scene)
-        self.covered = self._coverage(linear)
-        self._images: dict[Variant, tuple[np.ndarray, np.ndarray]] = {}
+        self._images: dict[Variant, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._singles: list[Variant] | None = None
+        self.reference, self.background, self.covered = self._variant(Variant("reference"))
 
-    def _coverage(self, linear: np.ndarray) -> np.ndarray:
-        b1 = np.clip(np.asarray(self.scene.image.background, np.float64), 0.0, 1.0)
+    def _coverage(self, scene: Scene, linear: np.ndarray) -> np.ndarray:
+        """(H, W) bool: a triangle covers some sample of the pixel, from a second render on another
+        background (pixel(B) = c X + (1 - c) B, so pixel(B1) - pixel(B2) = (1 - c) (B1 - B2))."""
+        b1 = np.clip(np.asarray(scene.image.background, np.float64), 0.0, 1.0)
         b2 = np.where(b1 > 0.5, 0.0, 1.0)          # at least 0.5 away in every channel
-        other = self._render(dataclasses.replace(self.scene, image=dataclasses.replace(self.scene.image,
-                                                                                       background=tuple(b2))))
+        other = self._render(dataclasses.replace(scene, image=dataclasses.replace(scene.image, background=tuple(b2))))
         k = int(np.argmax(np.abs(b1 - b2)))
         uncovered = (linear[..., k].astype(np.float64) - other[..., k]) / (b1[k] - b2[k])   # 1 - c
         return uncovered < 1.0 - 1e-4
@@ -353,20 +360,22 @@ class Grader:
         """The PNG bytes of variant v, (H, W, 3) uint8 (rendered once)."""
         return self._variant(v)[0]
 
-    def _variant(self, v: Variant) -> tuple[np.ndarray, np.ndarray]:
-        """(the PNG bytes of v, its background's bytes (3,)): the transfer variants write both
-        with another curve."""
+    def _variant(self, v: Variant) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(the PNG bytes of v, its background's bytes (3,), its coverage (H, W) bool), made once: the
+        transfer variants write the background with another curve; only the reference and variants
+        that change [image] (samples=1) have a coverage of their own, the rest share the reference's."""
         if v not in self._images:
             sc = v.scene(self.scene)
             transfer = v.transfer or self._output_transfer(sc)
             bg = np.clip(np.asarray(sc.image.background, np.float64), 0.0, 1.0).reshape(1, 1, 3)
-            self._images[v] = (self._to_png(self._render(sc), transfer), self._to_png(bg, transfer).reshape(3))
+            linear = self._render(sc)
+            covered = self._coverage(sc, linear) if (v.image or not self._images) else self.covered
+            self._images[v] = (self._to_png(linear, transfer), self._to_png(bg, transfer).reshape(3), covered)
         return self._images[v]
 
     def score(self, image: np.ndarray, v: Variant) -> Score:
         """How well variant v explains the image."""
-        ref, bg = self._variant(v)
-        return Score(v.name, *self.compare(image, ref), self.coverage_mismatch(image, ref, bg))
+        return Score(v.name, *self.compare(image, self.image(v)), self.coverage_mismatch(image, v))
 
     def singles(self) -> list[Variant]:
         """The variants that apply and whose image is not the reference's."""
@@ -380,15 +389,13 @@ class Grader:
         d = np.abs(image.astype(np.int16) - against.astype(np.int16))
         return float(np.mean(d.max(axis=2) > MAX_LEVELS)), float(d.mean())
 
-    def coverage_mismatch(self, image: np.ndarray, reference: np.ndarray | None = None,
-                          background: np.ndarray | None = None) -> float:
+    def coverage_mismatch(self, image: np.ndarray, v: Variant | None = None) -> float:
         """The fraction of pixels whose coverage differs (the rule in the module docstring), against
-        the reference or a variant's image and background bytes (the coverage is the reference's)."""
-        reference = self.reference if reference is None else reference
-        background = self.background if background is None else background
+        the reference or variant v (its image, background bytes and coverage)."""
+        reference, background, covered = self._variant(v or Variant("reference"))
         img_bg = np.all(image == background, axis=2)
         ref_bg = np.all(reference == background, axis=2)
-        return float(np.mean((self.covered & img_bg & ~ref_bg) | (~self.covered & ~img_bg)))
+        return float(np.mean((covered & img_bg & ~ref_bg) | (~covered & ~img_bg)))
 
     def grade(self, image: np.ndarray, diagnose: bool = True) -> Result:
         """Grade an (H, W, 3) uint8 image of the scene: the verdict, and on fail the diagnosis."""
