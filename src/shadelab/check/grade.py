@@ -67,7 +67,7 @@ EXPLAIN = {
         "darkened below their ambient level", f"{_CONTRACT}: 'diffuse_i = A * spot * k_d * L_d * max(n.l, 0)'"),
     "mistake:reflect-sign": (
         "the reflection vector has the wrong sign (GLSL's reflect(l, n) where reflect(-l, n) is meant), so "
-        "the Phong highlight moves to where r points away from the viewer",
+        "the Phong highlight is lost: r.v is large only where r points away from the viewer",
         f"{_CONTRACT}: 'r = 2 (n.l) n - l'"),
     "mistake:unnormalized-half": (
         "the halfway vector was taken as (l + v) / 2 without normalizing it, so n.h is too small and the "
