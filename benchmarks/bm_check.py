@@ -24,23 +24,20 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
-import numpy as np  # noqa: E402
-
 import _common as C  # noqa: E402
 
 
 def scene_for(mesh, size: int):
-    import shadelab
     positions, faces, normals, model = mesh
     sc = C.shadelab_scene(positions, faces, normals, model, size, "phong")
     # Phong lighting, so that reflect-sign and clamp-after-pow apply too; a light with attenuation
     light = dataclasses.replace(sc.lights[0], attenuation=(1.0, 0.05, 0.01))
-    return dataclasses.replace(sc, lights=(light,), render=dataclasses.replace(sc.render, lighting="phong")), shadelab
+    return dataclasses.replace(sc, lights=(light,), render=dataclasses.replace(sc.render, lighting="phong"))
 
 
 def with_mistakes(scene, *mistakes):
-    from shadelab.conventions import output_transfer, to_png_bytes
     import shadelab
+    from shadelab.conventions import output_transfer, to_png_bytes
     sc = dataclasses.replace(scene, render=dataclasses.replace(scene.render, mistakes=mistakes))
     return to_png_bytes(shadelab.render(sc), output_transfer(sc))
 
@@ -50,7 +47,7 @@ def one(scene, image):
     t = time.perf_counter()
     g = Grader(scene)
     r = g.grade(image)
-    return time.perf_counter() - t, len(g._images) + 2, r
+    return time.perf_counter() - t, len(g._images) + 1, r   # + the coverage render
 
 
 def main(argv=None) -> int:
@@ -64,14 +61,14 @@ def main(argv=None) -> int:
     if a.bunny and os.path.exists(C.BUNNY):
         scenes.append(("bunny 69k", C.bunny_mesh()))
     import shadelab
-    first = scene_for(scenes[0][1], a.size)[0]
+    first = scene_for(scenes[0][1], a.size)
     t = time.perf_counter()
     shadelab.render(first)
     print(f"warm-up render (kernels loaded): {time.perf_counter() - t:.2f} s, not counted")
     print(f"\n{'scene':<12} {'size':>9} {'image made with':<34} {'renders':>7} {'median s':>9} {'min s':>7}  diagnosis")
     keep = None
     for name, mesh in scenes:
-        sc, _ = scene_for(mesh, a.size)
+        sc = scene_for(mesh, a.size)
         for made in (("reflect-sign",), ("reflect-sign", "no-attenuation")):
             img = with_mistakes(sc, *made)
             runs = [one(sc, img) for _ in range(a.repeat)]

@@ -20,8 +20,10 @@ The contract is the checker section of ../shared/spec/teaching.md:
   mistake alone, the other values of shading, lighting, viewer, flat_normal and blinn_exponent,
   and ``transfer=srgb`` for an image written with the sRGB curve where the scene is linear),
   ranked by frac_off (then by mean error).  A variant explains the image when the image passes
-  against it.  Where no single variant does, pairs are tried: each of the 3 best singles with every
-  other single, and the pairs ranked with the singles.  See APPLIES for when a variant applies.
+  against it.  Where no single variant does, pairs are tried: the best single with every other
+  single, then the second best with every other, ..., up to the 3rd best, stopping after the first
+  of them whose pairs explain the image; the pairs are ranked with the singles.  See APPLIES for
+  when a variant applies.
 
 Images (read_image): RGB as is; grey replicated; palette expanded; alpha composited over the scene's
 background; 16-bit grey scaled by 257 (rounded); 16-bit RGB(A) PNGs come through Pillow as their
@@ -380,7 +382,14 @@ class Grader:
     def singles(self) -> list[Variant]:
         """The variants that apply and whose image is not the reference's."""
         if self._singles is None:
-            self._singles = [v for v in candidates(self.scene) if not np.array_equal(self.image(v), self.reference)]
+            self._singles = []
+            for v in candidates(self.scene):
+                try:
+                    image = self.image(v)
+                except ShadelabError:       # a variant the scene cannot be rendered with: it explains nothing
+                    continue
+                if not np.array_equal(image, self.reference):
+                    self._singles.append(v)
         return self._singles
 
     def compare(self, image: np.ndarray, against: np.ndarray) -> tuple[float, float]:
@@ -414,7 +423,12 @@ class Grader:
                     pair = seed.combine(other) if singles.index(seed) < singles.index(other) else other.combine(seed)
                     if pair is None or pair in scores:
                         continue
-                    scores[pair] = self.score(image, pair)
+                    try:
+                        scores[pair] = self.score(image, pair)
+                    except ShadelabError:
+                        continue
+                if any(sc.within for sc in scores.values()):
+                    break           # this seed's pairs explain the image; the later seeds are worse singles
         diagnosis = sorted(scores.values(), key=lambda s: s.key)
         explained = bool(diagnosis) and diagnosis[0].within
         return Result(False, frac_off, cov, diagnosis, explained)
