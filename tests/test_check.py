@@ -171,6 +171,20 @@ def test_an_unknown_difference_is_none_of_the_known_mistakes(graders):
     assert "none of the known mistakes" in report("x.png", r)
 
 
+@pytest.mark.parametrize("samples", [1, 3])
+def test_reference_coverage_is_shadelabs(samples):
+    """The checker's coverage (from two renders on different backgrounds) is the coverage AOV's
+    "some sample covered"."""
+    import shadelab
+    sc, _, _ = SCENES["sphere"]
+    sc = dataclasses.replace(sc, image=dataclasses.replace(sc.image, samples=samples))
+    try:
+        cov = shadelab.render(sc, aovs=["coverage"])["coverage"][..., 0]
+    except ImportError as e:               # the CPU AOVs (aov.py) are not in this tree
+        pytest.skip(f"no CPU coverage AOV: {e}")
+    assert np.array_equal(Grader(sc).covered, cov > 0)
+
+
 def test_coverage_rule(graders):
     """Object pixels that have the background's colour in the reference never count as coverage
     mismatches; pixels the image leaves empty (or draws outside the object) do."""
