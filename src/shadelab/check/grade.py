@@ -268,13 +268,15 @@ def read_image(path: str, scene: Scene) -> np.ndarray:
             raise ShadelabError("a 32-bit integer image; expected 8- or 16-bit RGB or grey", file=path,
                                 field="image")
         rgb = np.repeat(np.floor(a / 257.0 + 0.5)[..., None], 3, axis=2)
-    elif mode in ("1", "L", "P", "RGB", "RGBA", "LA", "PA", "La", "RGBa"):
+    elif mode in ("1", "L", "P", "RGB", "RGBA", "LA", "PA", "La", "RGBa", "RGBX", "YCbCr"):
         if mode == "P":
             im = im.convert("RGBA" if "transparency" in im.info else "RGB")
         elif mode == "1":
             im = im.convert("L")
         elif mode in ("La", "RGBa"):
             im = im.convert("RGBA")
+        elif mode in ("RGBX", "YCbCr"):
+            im = im.convert("RGB")
         elif mode == "PA":
             im = im.convert("RGBA")
         a = np.asarray(im).astype(np.float64)
