@@ -18,9 +18,10 @@ The contract is the checker section of ../shared/spec/teaching.md:
   ../shared/conformance/compare.py with the reference's coverage taken from the renderer.
 - On fail, the diagnosis: the scene rendered with each variant that applies to it (each classic
   mistake alone, the other values of shading, lighting, viewer, flat_normal and blinn_exponent,
-  and ``transfer=srgb`` for an image written with the sRGB curve where the scene is linear),
-  ranked by frac_off (then by mean error).  A variant explains the image when the image passes
-  against it.  Where no single variant does, pairs are tried: the best single with every other
+  ``transfer=srgb`` for an image written with the sRGB curve where the scene is linear, and
+  ``samples=1`` where the scene supersamples), ranked by frac_off (then by mean error).  A variant
+  explains the image when the image passes against it (against its own background bytes and, for
+  samples=1, its own coverage).  Where no single variant does, pairs are tried: the best single with every other
   single, then the second best with every other, ..., up to the 3rd best, stopping after the first
   of them whose pairs explain the image; the pairs are ranked with the singles.  See APPLIES for
   when a variant applies.
