@@ -530,7 +530,7 @@ def report(path: str, result: Result) -> str:
     if result.explained:
         lines.append(f"=> {best.name} explains the image.")
     elif best.coverage_mismatch > MAX_COVERAGE:
-        lines.append("=> none of the known mistakes (the coverage differs: the geometry, camera or size is not "
+        lines.append("=> none of the known mistakes (the coverage differs: the background, geometry or camera is not "
                      "the scene's).")
     else:
         lines.append(f"=> none of the known mistakes (the closest, {best.name}, leaves "
