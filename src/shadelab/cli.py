@@ -9,6 +9,7 @@ import os
 import sys
 import warnings
 
+from . import check
 from .errors import ShadelabError
 
 
@@ -393,6 +394,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.set_defaults(run=run_compile)
     from . import cli_probe
     cli_probe.add_parser(sub)
+    check.add_parser(sub)
     p.subcommands = sub.choices      # (every subcommand, also those added after this line)
     for sub_parser in [p] + list(sub.choices.values()):
         sub_parser.root = p          # for did-you-mean across subcommands
