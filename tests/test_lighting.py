@@ -23,9 +23,10 @@ def test_power_matches_pow_and_zero_to_zero():
 
 def _attenuation(a, b, c, d, dist_scale=1.0):
     """A of a point light at distance d (along +z) from the origin, by kernels.incident."""
-    l, att, s = K.incident(K.POINT, (0.0, 0.0, d), (0.0, 0.0, -1.0), (a, b, c, -2.0, 0.0), (0.0, 0.0, 0.0),
-                           dist_scale, 0)
+    l, att, s, dw = K.incident(K.POINT, (0.0, 0.0, d), (0.0, 0.0, -1.0), (a, b, c, -2.0, 0.0), (0.0, 0.0, 0.0),
+                               dist_scale, 0)
     assert l == pytest.approx((0.0, 0.0, 1.0)) and s == 1.0
+    assert dw == pytest.approx(d * dist_scale)               # d in world units, as the probe reports it
     return att
 
 
@@ -35,9 +36,9 @@ def test_attenuation_at_known_distances():
     assert _attenuation(1.0, 0.5, 0.25, 2.0) == pytest.approx(1 / 3.0)
     assert _attenuation(1.0, 0.5, 0.25, 1.0, dist_scale=2.0) == pytest.approx(1 / 3.0)   # d in world units
     # directional lights ignore attenuation: l = -direction
-    l, att, s = K.incident(K.DIRECTIONAL, (0.0, 0.0, 0.0), (0.0, -0.6, -0.8), (0.5, 1.0, 1.0, -2.0, 0.0),
-                           (3.0, 1.0, 2.0), 1.0, 0)
-    assert l == pytest.approx((0.0, 0.6, 0.8)) and att == 1.0 and s == 1.0
+    l, att, s, dw = K.incident(K.DIRECTIONAL, (0.0, 0.0, 0.0), (0.0, -0.6, -0.8), (0.5, 1.0, 1.0, -2.0, 0.0),
+                               (3.0, 1.0, 2.0), 1.0, 0)
+    assert l == pytest.approx((0.0, 0.6, 0.8)) and att == 1.0 and s == 1.0 and dw == 0.0
 
 
 def _spot(angle, cos_cutoff, exponent):

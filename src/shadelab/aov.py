@@ -105,6 +105,8 @@ def _geometry(scene, prep, target, names, rasterize, mean, n) -> dict:
     rest = [x for x in names if x in ("normal", "position", "depth", "uv")]
     if not rest:
         return out
+    from .compile import KERNELS, ensure_compiled
+    ensure_compiled(KERNELS)
     frags = rasterize(prep)                                      # the same faces as the frame's
     b = frags.bary.astype(np.float64)
     vtx = prep.geometry.vtx
