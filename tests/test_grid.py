@@ -151,3 +151,14 @@ def test_bad_input_one_line_status_2_no_file(scene_file, tmp_path, monkeypatch, 
     err = capsys.readouterr().err
     assert err.startswith("shadelab: error: ") and err.count("\n") == 1 and needle in err, err
     assert set(tmp_path.iterdir()) == before
+
+
+def test_mistakes_axis(scene_file):
+    sc = Scene.load(str(scene_file)).with_overrides(transfer="srgb")
+    img = grid(sc, cols="mistakes=[],unclamped-diffuse,no-srgb")
+    labels = ["mistakes=[]", "mistakes=unclamped-diffuse", "mistakes=no-srgb"]
+    cells = _cells(img, (30, 40), None, labels)
+    for j, (mistakes, transfer) in enumerate((((), "srgb"), (("unclamped-diffuse",), "srgb"), (("no-srgb",), "linear"))):
+        want = to_png_bytes(shadelab.render(sc, mistakes=mistakes), transfer)
+        np.testing.assert_array_equal(cells[0][j], want)
+    assert not np.array_equal(cells[0][0], cells[0][2])

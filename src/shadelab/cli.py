@@ -155,6 +155,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("-j", "--jobs", type=_positive_int, metavar="N", help="processes (default: one per core)")
     c.set_defaults(run=run_compile)
     __import__("shadelab.grid").grid.add_parser(sub)
+    __import__("shadelab.highlight").highlight.add_parser(sub)
     return p
 
 

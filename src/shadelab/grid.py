@@ -16,7 +16,7 @@ An axis is ``FIELD=V1,V2,...``:
   else (``lights.0.position=[2,3,1];[0,3,0]``): use it whenever a value itself holds a comma.
 
 Each cell is the scene with the row's setting, then the column's, applied; its pixels are exactly
-``to_png_bytes(render(cell_scene), transfer)`` (the PNG bytes of ``shadelab render`` for that
+``to_png_bytes(render(cell_scene), output_transfer(cell_scene))`` (the PNG bytes of ``shadelab render`` for that
 setting).  Labels name the setting as it was written (``shading=phong``).  The result is one
 uint8 (H, W, 3) image: column headers on top, row headers on the left, cells in row-major order,
 2 px apart; cells of different sizes (``size=`` axes) are centred in their slot.
@@ -324,7 +324,7 @@ def grid(scene: Scene | str | os.PathLike, rows: Any = None, cols: Any = None, b
     at least one of them must be given).  overrides: [render]/[image] fields for every cell, as
     for render() (``size=(192, 192)``, ``samples=2``).
     """
-    from .conventions import to_png_bytes
+    from .conventions import output_transfer, to_png_bytes
     from .pipeline import render
     if not isinstance(scene, Scene):
         scene = Scene.load(os.fspath(scene))
@@ -335,7 +335,7 @@ def grid(scene: Scene | str | os.PathLike, rows: Any = None, cols: Any = None, b
     if r is None and c is None:
         raise ShadelabError("give --rows, --cols or both", field="grid")
     scenes = cell_scenes(scene, r, c)
-    cells = [[to_png_bytes(render(s, backend=backend), s.image.transfer) for s in row] for row in scenes]
+    cells = [[to_png_bytes(render(s, backend=backend), output_transfer(s)) for s in row] for row in scenes]
     return compose(cells, r.labels() if r else None, c.labels() if c else None, font_size)
 
 
