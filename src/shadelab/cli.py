@@ -156,6 +156,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.set_defaults(run=run_compile)
     __import__("shadelab.grid").grid.add_parser(sub)
     __import__("shadelab.highlight").highlight.add_parser(sub)
+    __import__("shadelab.turntable").turntable.add_parser(sub)
     return p
 
 
