@@ -173,4 +173,4 @@ def test_progress_bar_only_on_a_terminal(scene_file, monkeypatch):
     for stream, shown in ((Terminal(), True), (io.StringIO(), False)):
         monkeypatch.setattr(sys, "stderr", stream)
         turntable(sc, 3, progress=None)
-        assert ("3/3" in stream.getvalue()) is shown, stream.getvalue()
+        assert ("/3 [" in stream.getvalue()) is shown, stream.getvalue()
