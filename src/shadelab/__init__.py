@@ -29,6 +29,13 @@ def render(scene, backend: str = "cpu", **overrides):
     return _render(scene, backend=backend, **overrides)
 
 
+def show(x, transfer: str = "linear", labels: bool = True):
+    """Wrap an image (ndarray), a dict of AOVs, a list of frames, a Scene or a matplotlib Figure
+    for inline display in Jupyter (an object with _repr_png_; .array holds the uint8 pixels)."""
+    from .notebook import show as _show
+    return _show(x, transfer=transfer, labels=labels)
+
+
 def save_png(image, path: str, transfer: str = "linear") -> None:
     """Write a linear float image as PNG bytes (transfer curve, round half up), atomically."""
     from .conventions import to_png_bytes
@@ -36,5 +43,5 @@ def save_png(image, path: str, transfer: str = "linear") -> None:
     write_png(path, to_png_bytes(image, transfer))
 
 
-__all__ = ["render", "save_png", "Scene", "Camera", "Light", "Material", "Object", "ImageSettings",
+__all__ = ["render", "show", "save_png", "Scene", "Camera", "Light", "Material", "Object", "ImageSettings",
            "RenderSettings", "Mesh", "ShadelabError", "__version__"]

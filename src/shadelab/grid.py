@@ -19,7 +19,8 @@ Each cell is the scene with the row's setting, then the column's, applied; its p
 ``to_png_bytes(render(cell_scene), output_transfer(cell_scene))`` (the PNG bytes of ``shadelab render`` for that
 setting).  Labels name the setting as it was written (``shading=phong``).  The result is one
 uint8 (H, W, 3) image: column headers on top, row headers on the left, cells in row-major order,
-2 px apart; cells of different sizes (``size=`` axes) are centred in their slot.
+2 px apart; cells of different sizes (``size=`` axes), and cells under a column label wider
+than they are, are centred in their slot.
 """
 from __future__ import annotations
 
@@ -281,6 +282,8 @@ def layout(shapes: Sequence[Sequence[tuple[int, int]]], row_labels: Sequence[str
     line = ascent + descent
     pad = max(4, font_size // 2)
     head_h = line + 2 * pad if col_labels else 0
+    for j, text in enumerate(col_labels or ()):        # a long column label widens its column
+        col_w[j] = max(col_w[j], int(np.ceil(probe.textlength(text, font=f))) + pad)
     head_w = (max(int(np.ceil(probe.textlength(t, font=f))) for t in row_labels) + 2 * pad) if row_labels else 0
     xs = [head_w + GAP + sum(col_w[:j]) + GAP * j for j in range(n_cols)]
     ys = [head_h + GAP + sum(row_h[:i]) + GAP * i for i in range(n_rows)]

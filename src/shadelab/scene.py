@@ -349,6 +349,11 @@ class Scene:
         _setv(self, "objects", tuple(self.objects))
         _setv(self, "lights", tuple(self.lights))
 
+    def _repr_png_(self) -> bytes | None:
+        """Jupyter's inline view: a preview render (CPU, 256 px on the long side), as PNG bytes."""
+        from .notebook import scene_png
+        return scene_png(self)
+
     @classmethod
     def load(cls, path: str) -> "Scene":
         """Parse a .toml/.json scene file, or wrap a mesh file in a default scene."""
