@@ -70,7 +70,14 @@ def test_show_wraps_arrays_dicts_lists():
     from shadelab.notebook import to_rgb8
     assert tuple(to_rgb8(normal, "normal")[0, 0]) == (128, 128, 255)
     d = to_rgb8(aovs["depth"], "depth")
-    assert d[0, 0, 0] == 0 and d[-1, -1, 0] == 255
+    assert d[0, 0, 0] == 255 and d[-1, -1, 0] == to_png_bytes(np.float64(0.15), "linear")   # near bright
+    gap = aovs["depth"].copy()
+    gap[0, 0] = 0.0                                                       # uncovered: black, not in the range
+    g = to_rgb8(gap, "depth")
+    assert g[0, 0, 0] == 0 and g[0, 1, 0] == 255
+    n = normal.copy()
+    n[0, 0] = 0.0
+    assert tuple(to_rgb8(n, "normal")[0, 0]) == (0, 0, 0)
     assert shadelab.show([u8, u8]).array.shape[1] > 12
     with pytest.raises(shadelab.ShadelabError):
         shadelab.show(np.zeros((2, 2, 7)))
@@ -105,7 +112,7 @@ def test_course_notebook_runs_in_a_real_kernel(tmp_path, monkeypatch):
     code = [c for c in nb.cells if c.cell_type == "code"]
     assert all(c.execution_count for c in code)
     pngs = [o["data"]["image/png"] for c in code for o in c.outputs if "image/png" in o.get("data", {})]
-    assert len(pngs) >= 8                            # the scene, the render, five grids/plots, the strip
+    assert len(pngs) >= 10           # the scene, the render, five grids/plots, the strip, two of terms
     import base64
     first = _png(base64.b64decode(pngs[0]))
     assert first.shape == (256, 256, 3)              # the Scene's preview

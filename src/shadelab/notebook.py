@@ -9,8 +9,8 @@
 Arrays are shown as the PNG writer would write them: float (H, W, 3) are linear values, clamped to
 [0, 1], with the transfer curve asked for (``transfer="srgb"``) and rounded half up; uint8 arrays as
 they are.  Geometry AOVs (teaching.md) are mapped to colours for viewing: ``normal`` n -> (n + 1) / 2,
-``uv`` (u, v, 0), ``position``, ``depth``, ``face``, ``object`` stretched over their range on the
-covered pixels, ``coverage`` grey; any other one-channel array in [0, 1] as grey, else stretched.
+``uv`` (u, v, 0), ``position``, ``face``, ``object`` stretched over their range on the covered
+pixels, ``depth`` too (near bright, far dim), ``coverage`` grey; any other one-channel array in [0, 1] as grey, else stretched.
 """
 from __future__ import annotations
 
@@ -107,10 +107,11 @@ def to_rgb8(x: Any, name: str | None = None, transfer: str = "linear", covered: 
     if not np.isfinite(a).all():
         a = np.nan_to_num(a, nan=0.0, posinf=1.0, neginf=0.0)
     c = a.shape[-1]
+    if covered is None and name in ("normal", "position", "depth", "uv"):
+        covered = np.any(a != 0.0, axis=-1)          # uncovered pixels hold 0 in these terms
     if name == "normal" and c == 3:
         rgb = (a + 1.0) / 2.0
-        if covered is not None:
-            rgb[~covered] = 0.0
+        rgb[~covered] = 0.0
         return to_png_bytes(rgb, "linear")
     if name == "uv" and c == 2:
         return to_png_bytes(np.concatenate([a, np.zeros_like(a[..., :1])], axis=-1), "linear")
@@ -119,6 +120,8 @@ def to_rgb8(x: Any, name: str | None = None, transfer: str = "linear", covered: 
         if name in ("face", "object"):
             mask = a[..., 0] >= 0
         out = _stretch(a, mask)
+        if name == "depth":                           # near bright, far dim, uncovered black
+            out = np.where(mask[..., None], 1.0 - 0.85 * out, 0.0)
         return to_png_bytes(out if c == 3 else np.repeat(out[..., :1], 3, axis=-1), "linear")
     if c == 3 or c == 4:
         return to_png_bytes(a[..., :3], transfer)
