@@ -87,6 +87,7 @@ def test_cli_writes_png_and_svg_and_prints_the_table(tmp_path, capsys):
     (["--shininess", "8,inf"], "> 0"),
     (["-o", "plot.jpg"], ".jpg"),
     (["-o", "plot"], "(none)"),
+    (["-o", "no/such/folder/plot.png"], "cannot write"),
 ])
 def test_bad_input(tmp_path, monkeypatch, capsys, args, needle):
     monkeypatch.chdir(tmp_path)

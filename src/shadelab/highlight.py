@@ -250,7 +250,10 @@ def run(a: Any) -> int:
                             file=a.output)
     shininess = parse_shininess(a.shininess)
     rows = study(shininess)
-    written = save(plot(shininess, rows), base)
+    try:
+        written = save(plot(shininess, rows), base)
+    except (OSError, ValueError) as e:      # ValueError: a path with a NUL byte
+        raise ShadelabError(f"cannot write the plot: {getattr(e, 'strerror', None) or e}", file=a.output) from None
     print(table(rows))
     print(f"wrote {', '.join(written)}")
     return 0
