@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ShadelabError
-from .scene import Camera, Scene
+from .scene import Scene
 
 FORMATS = (".gif", ".webp", ".mp4")
 LIGHT_MODES = ("world", "camera")
@@ -237,4 +237,4 @@ def run(a) -> int:
 
 
 __all__ = ["orbit", "angles", "turntable", "encode", "write", "check_output", "check_frames", "add_parser",
-           "FORMATS", "Camera"]
+           "FORMATS"]
