@@ -189,7 +189,7 @@ def _write_mp4(path: str, frames: list[np.ndarray], fps: float) -> None:
 
 
 def add_parser(subparsers) -> None:
-    from .cli import _size
+    from .cli import _positive_int, _size
     p = subparsers.add_parser(
         "turntable", help="orbit the camera about its target and write an animation (GIF, WebP, MP4)",
         description="Render SCENE with the camera turned by k * 360 / N degrees about the vertical axis (+Y) "
@@ -204,7 +204,7 @@ def add_parser(subparsers) -> None:
                    help="camera: the lights turn with the camera, as if the object spun on a turntable "
                    "(default); world: they stay where the scene puts them")
     p.add_argument("--size", type=_size, metavar="WxH")
-    p.add_argument("--samples", type=int, metavar="N")
+    p.add_argument("--samples", type=_positive_int, metavar="N")
     p.add_argument("--shading", choices=("flat", "gouraud", "phong"))
     p.add_argument("--lighting", choices=("phong", "blinn-phong"))
     p.add_argument("--backend", choices=("cpu", "gl"), default="cpu")
