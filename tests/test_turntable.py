@@ -174,3 +174,18 @@ def test_progress_bar_only_on_a_terminal(scene_file, monkeypatch):
         monkeypatch.setattr(sys, "stderr", stream)
         turntable(sc, 3, progress=None)
         assert ("/3 [" in stream.getvalue()) is shown, stream.getvalue()
+
+
+def test_a_framed_scene_orbits_its_framed_camera(tmp_path):
+    # no [camera]: the camera frames the objects; the orbit turns that camera (it is not re-framed)
+    p = tmp_path / "framed.toml"
+    p.write_text(SCENE.replace("[camera]\neye = [0.5, 1.2, 3]\ntarget = [0.1, 0.2, 0]\n", ""))
+    sc = Scene.load(str(p))
+    assert sc.framed
+    frames = turntable(sc, 4, lights="world", progress=False)
+    np.testing.assert_array_equal(frames[0], to_png_bytes(shadelab.render(sc), "linear"))
+    fixed = dataclasses.replace(sc, camera=sc.camera, framed=False)
+    for k in (1, 2, 3):
+        np.testing.assert_array_equal(frames[k], to_png_bytes(shadelab.render(_turned(fixed, 90.0 * k, "world")),
+                                                              "linear"))
+    assert not np.array_equal(frames[0], frames[2])

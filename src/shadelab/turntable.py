@@ -53,7 +53,8 @@ def orbit(scene: Scene, angle: float, lights: str = "camera") -> Scene:
     zero = (0.0, 0.0, 0.0)
     camera = dataclasses.replace(cam, eye=_turn(cam.eye, cam.target, cos_a, sin_a),
                                  up=_turn(cam.up, zero, cos_a, sin_a))
-    new = dataclasses.replace(scene, camera=camera)
+    # a framed scene's camera (computed for its objects and size) is kept as given from here on
+    new = dataclasses.replace(scene, camera=camera, framed=False)
     if lights == "camera":
         turned = []
         for light in scene.lights:
