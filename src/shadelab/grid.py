@@ -211,7 +211,11 @@ def apply_text(scene: Scene, text: str, where: str = "--set") -> Scene:
         raise ShadelabError(f"expected PATH=VALUE, got {text!r}", field=where)
     field = field.strip()
     path = full_path(field, where)
-    return apply_setting(scene, path, parse_value(rest.strip(), field=f"{where} {field}"))
+    try:
+        return apply_setting(scene, path, parse_value(rest.strip(), field=f"{where} {field}"))
+    except ShadelabError as e:
+        inner = "" if e.field in (None, path, field, f"{where} {field}") else f" ({e.field})"
+        raise ShadelabError(f"{e.reason}{inner}", file=e.file or scene.source, field=f"{where} {field}") from None
 
 
 def cell_scenes(scene: Scene, rows: Axis | None, cols: Axis | None) -> list[list[Scene]]:
@@ -230,8 +234,8 @@ def _apply_checked(scene: Scene, axis: Axis, text: str, value: Any) -> Scene:
     try:
         return apply_setting(scene, axis.path, value)
     except ShadelabError as e:
-        field = e.field or axis.path
-        raise ShadelabError(f"{axis.field}={text}: {e.reason}", file=e.file or scene.source, field=field) from None
+        inner = "" if e.field in (None, axis.path, axis.field) else f" ({e.field})"
+        raise ShadelabError(f"{e.reason}{inner}", file=e.file or scene.source, field=f"{axis.field}={text}") from None
 
 
 # ------------------------------------------------------------------------------------------------
