@@ -114,7 +114,6 @@ def test_value_syntax():
 
 
 def test_dotted_paths_through_overrides(scene_file, tmp_path):
-    pytest.importorskip("shadelab.overrides", reason="shadelab.overrides (issue 25) is not in this tree")
     out = tmp_path / "g.png"
     assert main(["grid", str(scene_file), "--rows", "objects.*.material.shininess=5,80",
                  "--cols", "lights.0.position=[2,2,2];[-2,2,2]", "-o", str(out)]) == 0

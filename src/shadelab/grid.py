@@ -39,7 +39,6 @@ from .scene import ImageSettings, RenderSettings, Scene
 FRAME = (24, 24, 28)
 TEXT = (235, 235, 235)
 GAP = 2
-_BARE = re.compile(r"[A-Za-z0-9_+\-.*/:]+\Z")
 
 
 class Axis(NamedTuple):
@@ -80,23 +79,12 @@ def split_values(text: str) -> list[str]:
 
 
 def parse_value(text: str, field: str | None = None) -> Any:
-    """A value in TOML syntax, or a bare word as a string (overrides.parse_value where it exists)."""
+    """A value in TOML syntax, or a bare word as a string (overrides.parse_value), errors naming field."""
+    from .overrides import parse_value as parse
     try:
-        from . import overrides
-    except ImportError:
-        overrides = None
-    if overrides is not None:
-        return overrides.parse_value(text)
-    try:
-        import tomllib
-    except ImportError:  # Python 3.10
-        import tomli as tomllib  # type: ignore[no-redef]
-    try:
-        return tomllib.loads(f"v = {text}")["v"]
-    except (tomllib.TOMLDecodeError, ValueError, RecursionError):
-        if _BARE.match(text):
-            return text
-        raise ShadelabError(f"{text!r} is neither a TOML value nor a bare word", field=field) from None
+        return parse(text)
+    except ShadelabError as e:
+        raise ShadelabError(e.reason, field=field) from None
 
 
 _RENDER_FIELDS = tuple(f.name for f in dataclasses.fields(RenderSettings))
@@ -178,30 +166,12 @@ def _size(value: Any, path: str) -> tuple[int, int]:
 
 
 def apply_setting(scene: Scene, path: str, value: Any) -> Scene:
-    """The scene with the dotted path set to value (overrides.apply; ``size`` sets width and height).
-
-    Without shadelab.overrides (older versions), [render] and [image] fields only."""
+    """The scene with the dotted path set to value (overrides.apply; ``size`` sets width and height)."""
     if path in ("size", "image.size"):
         w, h = _size(value, path)
         return scene.with_overrides(size=(w, h))
-    try:
-        from . import overrides
-    except ImportError:
-        overrides = None
-    if overrides is not None:
-        return overrides.apply(scene, path, value)
-    table, _, name = path.partition(".")
-    fields = {"render": _RENDER_FIELDS, "image": _IMAGE_FIELDS}.get(table, ())
-    if name not in fields:
-        raise ShadelabError("this version of shadelab sets only [render] and [image] fields in a grid "
-                            "(shadelab.overrides is missing)", field=path)
-    if isinstance(value, list):
-        value = tuple(value)
-    try:
-        sub = dataclasses.replace(getattr(scene, table), **{name: value})
-    except TypeError as e:
-        raise ShadelabError(f"bad value {value!r}: {e}", field=path) from None
-    return dataclasses.replace(scene, **{table: sub})
+    from .overrides import apply
+    return apply(scene, path, value)
 
 
 def apply_text(scene: Scene, text: str, where: str = "--set") -> Scene:
