@@ -189,3 +189,15 @@ def test_a_framed_scene_orbits_its_framed_camera(tmp_path):
         np.testing.assert_array_equal(frames[k], to_png_bytes(shadelab.render(_turned(fixed, 90.0 * k, "world")),
                                                               "linear"))
     assert not np.array_equal(frames[0], frames[2])
+
+
+def test_output_gets_the_usual_permissions(scene_file, tmp_path):
+    import os
+    mask = os.umask(0o022)
+    os.umask(mask)
+    out = tmp_path / "spin.gif"
+    assert main(["turntable", str(scene_file), "--frames", "2", "-o", str(out)]) == 0
+    assert out.stat().st_mode & 0o777 == 0o666 & ~mask
+    out.chmod(0o640)
+    assert main(["turntable", str(scene_file), "--frames", "2", "-o", str(out)]) == 0
+    assert out.stat().st_mode & 0o777 == 0o640                          # a replaced file keeps its mode

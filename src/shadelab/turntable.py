@@ -149,10 +149,13 @@ def encode(frames: list[np.ndarray], ext: str, fps: float = 24.0) -> bytes:
 
 def write(path: str, frames: list[np.ndarray], fps: float = 24.0) -> None:
     """Write the frames to `path` (.gif, .webp or .mp4): to a temporary file in the same folder,
-    then renamed, so a failure never leaves a partial file."""
+    then renamed, so a failure never leaves a partial file; the usual permissions (the umask's, or
+    the replaced file's)."""
     import tempfile
+    from .io.images import new_file_mode
     ext = check_output(path)
     folder = os.path.dirname(os.path.abspath(path))
+    mode = new_file_mode(path)
     fd, tmp = tempfile.mkstemp(prefix=".shadelab-", suffix=ext, dir=folder)
     try:
         if ext == ".mp4":
@@ -162,6 +165,7 @@ def write(path: str, frames: list[np.ndarray], fps: float = 24.0) -> None:
             data = encode(frames, ext, fps)
             with os.fdopen(fd, "wb") as f:
                 f.write(data)
+        os.chmod(tmp, mode)
         os.replace(tmp, path)
     except BaseException:
         try:
