@@ -142,7 +142,7 @@ def test_dotted_paths_through_overrides(scene_file, tmp_path):
     (["--cols", "size=10by10"], "WxH"),
     (["--cols", "lights.7.position=[1,2,3]"], "lights"),
     ([], "--rows"),
-    (["--rows", "shading=flat", "-o", "x.jpg"], ".jpg"),
+    (["--rows", "shading=flat", "-o", "x.gif"], ".gif"),
     (["--rows", "shading=flat", "--set", "render.shading"], "PATH=VALUE"),
 ])
 def test_bad_input_one_line_status_2_no_file(scene_file, tmp_path, monkeypatch, capsys, args, needle):

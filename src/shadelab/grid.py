@@ -331,7 +331,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("scene", help="a .toml/.json scene or a mesh file")
     p.add_argument("--rows", metavar="FIELD=V1,V2,...", help="one row per value")
     p.add_argument("--cols", metavar="FIELD=V1,V2,...", help="one column per value")
-    p.add_argument("-o", "--output", help="output PNG (default: SCENE's base name with .grid.png, here)")
+    p.add_argument("-o", "--output", help="output image, its extension its format (.png, .jpg, .webp, .tif; "
+                   "default: SCENE's base name with .grid.png, here)")
     p.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
                    help="a setting for every cell (repeatable), e.g. --set render.samples=2")
     p.add_argument("--size", type=_size, metavar="WxH", help="each cell's size")
@@ -348,11 +349,9 @@ def default_output(scene_path: str, suffix: str) -> str:
 
 
 def run(a) -> int:
-    from .io.images import write_png
+    from .io.images import image_format, write_image
     out = a.output or default_output(a.scene, ".grid.png")
-    if os.path.splitext(out)[1].lower() != ".png":
-        raise ShadelabError(f"unknown image type {os.path.splitext(out)[1] or '(none)'!r}; a grid is written "
-                            "as .png", file=out)
+    image_format(out)           # .png, .jpg, .webp, .tif as for render; else the one-line error
     if a.rows is None and a.cols is None:
         raise ShadelabError("give --rows FIELD=V1,V2,..., --cols FIELD=V1,..., or both", file=a.scene)
     scene = Scene.load(a.scene)
@@ -361,7 +360,7 @@ def run(a) -> int:
     image = grid(scene, rows=a.rows, cols=a.cols, backend=a.backend, font_size=a.font_size,
                  size=a.size, samples=a.samples)
     try:
-        write_png(out, image)
+        write_image(out, image)
     except (OSError, ValueError) as e:
         raise ShadelabError(f"cannot write image: {getattr(e, 'strerror', None) or e}", file=out) from None
     return 0
