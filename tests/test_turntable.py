@@ -120,8 +120,9 @@ def test_cli_gif_and_webp_same_bytes_twice(scene_file, tmp_path, monkeypatch, ca
     assert (tmp_path / "again.gif").read_bytes() == gif
     frames = iio.imread(tmp_path / "again.gif", index=None)
     assert frames.shape[:3] == (5, 28, 36)
-    want = to_png_bytes(shadelab.render(Scene.load(str(scene_file))), "linear").astype(int)
-    assert np.abs(frames[0][..., :3].astype(int) - want).mean() < 4      # a palette of the frame
+    want = turntable(Scene.load(str(scene_file)), 5, progress=False)
+    for got, w in zip(frames, want):                                     # one 256-colour palette of all frames
+        assert np.abs(got[..., :3].astype(int) - w).mean() < 1.0
     for name in ("a.webp", "b.webp"):
         assert main(["turntable", str(scene_file), "--frames", "5", "--fps", "10", "-o", name]) == 0
     assert (tmp_path / "a.webp").read_bytes() == (tmp_path / "b.webp").read_bytes()

@@ -14,8 +14,9 @@ light stays over the viewer's shoulder), or stay where the scene puts them in th
 (``lights="world"``: only the camera moves, and the far side may be dark).
 
 All frames render in this one process, through ``render()`` in a loop (the compiled kernels load
-once).  GIF and WebP are encoded by Pillow through imageio with fixed settings, so the same scene
-gives the same bytes on every run; MP4 (H.264, yuv420p) goes through imageio-ffmpeg.
+once).  GIF (one palette for all frames) and WebP are encoded by Pillow (WebP through imageio) with
+fixed settings, so the same scene gives the same bytes on every run; MP4 (H.264, yuv420p) goes
+through imageio-ffmpeg.
 """
 from __future__ import annotations
 
@@ -133,17 +134,36 @@ def check_output(path: str) -> str:
     return ext
 
 
+def gif_palette(frames: list[np.ndarray]):
+    """One 256-colour palette for every frame (a Pillow "P" image): median cut over all frames, at
+    every k-th pixel both ways so that at most about a million pixels are looked at (k = 4 for 36
+    frames of 512x512, 1 for small ones).  One palette keeps a colour from flickering between frames,
+    and mapping each frame to it is several times faster than quantizing each frame on its own."""
+    from PIL import Image
+    total = sum(f.shape[0] * f.shape[1] for f in frames)
+    k = max(1, math.ceil(math.sqrt(total / 1e6)))
+    mosaic = np.concatenate([np.ascontiguousarray(f[::k, ::k]) for f in frames], axis=0)
+    return Image.fromarray(mosaic, "RGB").quantize(256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+
+
 def encode(frames: list[np.ndarray], ext: str, fps: float = 24.0) -> bytes:
-    """GIF or WebP bytes of the frames (looping forever, 1000 / fps ms a frame): Pillow through
-    imageio, with fixed settings (the same bytes for the same frames)."""
-    import imageio.v3 as iio
+    """GIF or WebP bytes of the frames (looping forever, 1000 / fps ms a frame), with fixed
+    settings (the same bytes for the same frames).  GIF: Pillow, one palette for all frames
+    (gif_palette), no dithering; WebP: Pillow through imageio, lossy, quality 90."""
     duration = int(round(1000.0 / fps))
-    stack = np.stack(frames)
     if ext == ".gif":
-        return iio.imwrite("<bytes>", stack, extension=".gif", plugin="pillow", duration=duration, loop=0)
+        import io
+        from PIL import Image
+        pal = gif_palette(frames)
+        ims = [Image.fromarray(np.ascontiguousarray(f), "RGB").quantize(palette=pal, dither=Image.Dither.NONE)
+               for f in frames]
+        buf = io.BytesIO()
+        ims[0].save(buf, format="GIF", save_all=True, append_images=ims[1:], duration=duration, loop=0)
+        return buf.getvalue()
     if ext == ".webp":
-        return iio.imwrite("<bytes>", stack, extension=".webp", plugin="pillow", duration=duration, loop=0,
-                           quality=90, method=4)
+        import imageio.v3 as iio
+        return iio.imwrite("<bytes>", np.stack(frames), extension=".webp", plugin="pillow", duration=duration,
+                           loop=0, quality=90, method=4)
     raise ValueError(ext)
 
 
@@ -241,5 +261,5 @@ def run(a) -> int:
     return 0
 
 
-__all__ = ["orbit", "angles", "turntable", "encode", "write", "check_output", "check_frames", "add_parser",
+__all__ = ["orbit", "angles", "turntable", "gif_palette", "encode", "write", "check_output", "check_frames", "add_parser",
            "FORMATS"]
