@@ -118,3 +118,12 @@ def test_course_notebook_runs_in_a_real_kernel(tmp_path, monkeypatch):
     assert first.shape == (256, 256, 3)              # the Scene's preview
     errors = [o for c in code for o in c.outputs if o.get("output_type") == "error"]
     assert errors == []
+    # the kernel's figures are this process's: the scene of the first cell, its shading grid
+    ns = {}
+    exec(code[0].source.rsplit("\nscene", 1)[0], ns)
+    from shadelab.grid import grid
+    cell = next(c for c in code if 'cols="shading=flat,gouraud,phong"' in c.source)
+    shown = _png(base64.b64decode(next(o["data"]["image/png"] for o in cell.outputs if "image/png" in o.get("data", {}))))
+    np.testing.assert_array_equal(shown, grid(ns["scene"], cols="shading=flat,gouraud,phong"))
+    probe_out = "".join(o.get("text", "") for c in code if "probe.probe" in c.source for o in c.outputs)
+    assert "angle(r,v)" in probe_out and "angle(n,h)" in probe_out
