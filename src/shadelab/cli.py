@@ -395,9 +395,10 @@ def build_parser() -> argparse.ArgumentParser:
     from . import cli_probe
     cli_probe.add_parser(sub)
     check.add_parser(sub)
-    __import__("shadelab.grid").grid.add_parser(sub)
-    __import__("shadelab.highlight").highlight.add_parser(sub)
-    __import__("shadelab.turntable").turntable.add_parser(sub)
+    from . import grid, highlight, turntable        # the teaching tools: grids, lobes, turntables
+    grid.add_parser(sub)
+    highlight.add_parser(sub)
+    turntable.add_parser(sub)
     p.subcommands = sub.choices      # (every subcommand, also those added after this line)
     for sub_parser in [p] + list(sub.choices.values()):
         sub_parser.root = p          # for did-you-mean across subcommands
