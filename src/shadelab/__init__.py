@@ -44,6 +44,13 @@ def render(scene, backend: str = "cpu", **overrides):
     return _render(scene, backend=backend, **overrides)
 
 
+def show(x, transfer: str = "linear", labels: bool = True):
+    """Wrap an image (ndarray), a dict of AOVs, a list of frames, a Scene or a matplotlib Figure
+    for inline display in Jupyter (an object with _repr_png_; .array holds the uint8 pixels)."""
+    from .notebook import show as _show
+    return _show(x, transfer=transfer, labels=labels)
+
+
 def save_png(image, path: str, transfer: str | None = None, scene=None) -> None:
     """Write a linear float (H, W, 3) image, as the command line does: the transfer curve, then
     floor(clamp(c, 0, 1) * 255 + 0.5), written atomically with the usual permissions.
@@ -73,5 +80,5 @@ def save_png(image, path: str, transfer: str | None = None, scene=None) -> None:
 
 save_image = save_png
 
-__all__ = ["render", "save_png", "save_image", "Scene", "Camera", "Light", "Material", "Object", "ImageSettings",
+__all__ = ["render", "show", "save_png", "save_image", "Scene", "Camera", "Light", "Material", "Object", "ImageSettings",
            "RenderSettings", "Mesh", "ShadelabError", "__version__"]
