@@ -29,9 +29,9 @@ What runs where:
   sample per pixel the fragment shader clamps (the uniform u_clamp_output) and the target is cleared to
   the clamped background, so the read-back rgb already is the image.
 - Per-term images (render_gl_aovs, ../shared/spec/teaching.md): `color` is a frame of the image's own
-  program (unclamped), each light<i> one of its `weighted` variant (u_terms, u_only_light), the five
-  terms one frame of its TERMS_OUT variant into six float targets, the geometry terms one frame of the
-  geometry program; box means in NumPy.
+  program (unclamped); the five terms one frame of its terms variant (TERMS_OUT, into six float
+  targets), each light<i> a frame of the same variant with the weights and the one light as uniforms
+  (u_terms, u_only_light); the geometry terms one frame of the geometry program; box means in NumPy.
 
 Lookup tables (lights per object, materials, views) are float32 rows repacked 4 fields to a texel, held
 in uniform arrays when they fit a small budget (else RGBA32F textures); the ShadingKey also compiles in
@@ -557,15 +557,15 @@ class _Resident:
         """Draw the image's program.  terms: the weights of emission, global ambient, ambient, diffuse
         and specular (kernels' params[TERMS:]); only_light: -1 every light, else that one alone (a
         light<i> image); clamp: the fragment shader clamps the colour to [0, 1] (one sample per pixel);
-        terms_out: the per-term images' variant, which writes the five terms to targets 1-5 too.  Other
-        weights than 1 or one light: the `weighted` variant, where they are uniforms."""
+        terms_out: the per-term images' variant, which writes the five terms to targets 1-5 too and
+        has the weights and the one light as uniforms (`weighted`: other weights or one light use it
+        too)."""
         import moderngl
         if self.vao is None:
             return
-        if terms_out:
-            prog, vao, uniforms = self._variant(terms=True)
-        elif tuple(terms) != (1, 1, 1, 1, 1) or only_light >= 0:
-            prog, vao, uniforms = self._variant(weighted=True)
+        if terms_out or tuple(terms) != (1, 1, 1, 1, 1) or only_light >= 0:
+            # one variant for the per-term and the per-light images: fewer programs to compile
+            prog, vao, uniforms = self._variant(terms=True, weighted=True)
         else:
             prog, vao, uniforms = self.prog, self.vao, self.uniforms
         self._bind(prog, uniforms)
@@ -807,8 +807,9 @@ def render_gl_aovs(scene, names) -> dict[str, np.ndarray]:
 
     Colour terms (C = 3, linear, unclamped), into RGBA32F targets cleared to 0 (the background is not a
     term), without the output clamp, each lit, held or interpolated exactly as the colour is in the
-    scene's shading mode: the five terms in one frame of the image program's TERMS_OUT variant
-    (targets 1-5); light<i> a frame of its `weighted` variant (weights 0, 0, 1, 1, 1 and only light i);
+    scene's shading mode: the five terms in one frame of the image program's terms variant
+    (TERMS_OUT: targets 1-5); light<i> a frame of the same variant with the weights 0, 0, 1, 1, 1 and
+    only light i as uniforms (WEIGHTED);
     `color` a frame of the image's own program, so with one sample per pixel clamping it gives
     render_gl's image bit for bit where covered.  Geometry terms (normal, position, depth, uv, face,
     object, coverage): one frame of the geometry program (fragment_geometry.glsl) into three targets,
