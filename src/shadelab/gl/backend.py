@@ -648,6 +648,9 @@ def _begin(ctx, fbo, resident: _Resident, clear) -> None:
     ctx.enable(moderngl.DEPTH_TEST)
     ctx.depth_func = "<"            # at equal depth the earlier triangle stays
     ctx.front_face = "ccw"
+    # flat varyings come from a triangle's last vertex: flat's face data rides on all three, but
+    # gouraud_geometry.glsl writes its flat outputs at the last vertex only
+    ctx.provoking_vertex = moderngl.LAST_VERTEX_CONVENTION
     fbo.clear(*(float(c) for c in clear), depth=1.0)
 
 
