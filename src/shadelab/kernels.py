@@ -1172,25 +1172,26 @@ def plane_bary(pl, px, py):
 
 
 @inlined
-def mix3(vtx, col, corners, b):
-    """sum_j b_j vtx[i_j, col:col + 3] over the corners (i0, i1, i2)."""
-    i0, i1, i2 = corners
-    return (b[0] * vtx[i0, col] + b[1] * vtx[i1, col] + b[2] * vtx[i2, col],
-            b[0] * vtx[i0, col + 1] + b[1] * vtx[i1, col + 1] + b[2] * vtx[i2, col + 1],
-            b[0] * vtx[i0, col + 2] + b[1] * vtx[i1, col + 2] + b[2] * vtx[i2, col + 2])
+def mix3(a, b_, c, b):
+    """b[0] a + b[1] b_ + b[2] c for three 3-vectors."""
+    return (b[0] * a[0] + b[1] * b_[0] + b[2] * c[0], b[0] * a[1] + b[1] * b_[1] + b[2] * c[1],
+            b[0] * a[2] + b[1] * b_[2] + b[2] * c[2])
 
 
 @inlined
-def gouraud_color(lit, corners, side, b, texel):
-    """Gouraud: the vertices' lit parts (side 1: the back's) interpolated by b, the texel factor
+def lit_corner(lit, i, side):
+    """Vertex i's lit parts (side 1: the back's): (untextured rgb, textured rgb)."""
+    return ((lit[i, side, 0], lit[i, side, 1], lit[i, side, 2]), (lit[i, side, 3], lit[i, side, 4], lit[i, side, 5]))
+
+
+@inlined
+def gouraud_color(g, b, texel):
+    """Gouraud: the corners' lit parts g = (lit_corner of each) interpolated by b, the texel factor
     multiplying the textured part."""
-    i0, i1, i2 = corners
-    return (b[0] * lit[i0, side, 0] + b[1] * lit[i1, side, 0] + b[2] * lit[i2, side, 0]
-            + texel[0] * (b[0] * lit[i0, side, 3] + b[1] * lit[i1, side, 3] + b[2] * lit[i2, side, 3]),
-            b[0] * lit[i0, side, 1] + b[1] * lit[i1, side, 1] + b[2] * lit[i2, side, 1]
-            + texel[1] * (b[0] * lit[i0, side, 4] + b[1] * lit[i1, side, 4] + b[2] * lit[i2, side, 4]),
-            b[0] * lit[i0, side, 2] + b[1] * lit[i1, side, 2] + b[2] * lit[i2, side, 2]
-            + texel[2] * (b[0] * lit[i0, side, 5] + b[1] * lit[i1, side, 5] + b[2] * lit[i2, side, 5]))
+    (u0, x0), (u1, x1), (u2, x2) = g
+    return (b[0] * u0[0] + b[1] * u1[0] + b[2] * u2[0] + texel[0] * (b[0] * x0[0] + b[1] * x1[0] + b[2] * x2[0]),
+            b[0] * u0[1] + b[1] * u1[1] + b[2] * u2[1] + texel[1] * (b[0] * x0[1] + b[1] * x1[1] + b[2] * x2[1]),
+            b[0] * u0[2] + b[1] * u1[2] + b[2] * u2[2] + texel[2] * (b[0] * x0[2] + b[1] * x1[2] + b[2] * x2[2]))
 
 
 @kernel
@@ -1210,6 +1211,14 @@ def color_samples(samples, count, frame, pts, out):
     tex = (look.tex_data, look.tex_info)
     mode, two_sided = params[SHADING], params[TWO_SIDED] != 0.0
     width = out.shape[1]
+    # the face's own numbers, read once per run of its samples (a tile's pixels come in runs)
+    last = np.uint64(0)
+    have = False
+    corners = (np.uint64(0), np.uint64(0), np.uint64(0))
+    mat, back, maps, side = np.uint64(0), False, False, np.uint64(0)
+    z3 = (0.0, 0.0, 0.0)
+    g = ((z3, z3), (z3, z3), (z3, z3))
+    q0 = q1 = q2 = (z3, z3, z3, 0.0, (0.0, 0.0))      # Phong: the corners as vertex_point gives them
     for j in range(count):
         f = np.uint64(samples[j, 0])                 # (unsigned: no negative-index tests)
         if mode == FLAT:
@@ -1218,25 +1227,33 @@ def color_samples(samples, count, frame, pts, out):
                 out[j, c] = lit[f, 0, c]
             continue
         b = (samples[j, 1], samples[j, 2], samples[j, 3])
-        corners = (np.uint64(fc[f, I0]), np.uint64(fc[f, I1]), np.uint64(fc[f, I2]))
-        mat, back = np.uint64(fc[f, FMAT]), two_sided and fc[f, FFRONT] == 0
+        if not have or f != last:
+            have, last = True, f
+            corners = (np.uint64(fc[f, I0]), np.uint64(fc[f, I1]), np.uint64(fc[f, I2]))
+            mat, back = np.uint64(fc[f, FMAT]), two_sided and fc[f, FFRONT] == 0
+            maps = mats[mat, DIFFUSE_MAP] >= 0 or mats[mat, NORMAL_MAP] >= 0
+            side = np.uint64(1 if back and lit.shape[1] == 2 else 0)
+            if mode == GOURAUD:
+                g = (lit_corner(lit, corners[0], side), lit_corner(lit, corners[1], side),
+                     lit_corner(lit, corners[2], side))
+            else:
+                q0, q1, q2 = vertex_point(vtx, corners[0]), vertex_point(vtx, corners[1]), vertex_point(vtx, corners[2])
         uv = (0.0, 0.0)
-        if mats[mat, DIFFUSE_MAP] >= 0 or mats[mat, NORMAL_MAP] >= 0:
+        if maps:
             i0, i1, i2 = corners
             uv = (b[0] * vtx[i0, VUV] + b[1] * vtx[i1, VUV] + b[2] * vtx[i2, VUV],
                   b[0] * vtx[i0, VUV + 1] + b[1] * vtx[i1, VUV + 1] + b[2] * vtx[i2, VUV + 1])
         if mode == GOURAUD:
-            texel = texel_factor(mats, mat, tex, uv[0], uv[1])
-            side = np.uint64(1 if back and lit.shape[1] == 2 else 0)
-            out[j, 0], out[j, 1], out[j, 2] = gouraud_color(lit, corners, side, b, texel)
+            texel = texel_factor(mats, mat, tex, uv[0], uv[1]) if maps else (1.0, 1.0, 1.0)
+            out[j, 0], out[j, 1], out[j, 2] = gouraud_color(g, b, texel)
             if width > LIT_FIELDS:
                 i0, i1, i2 = corners
                 for c in range(LIT_FIELDS, width):
                     out[j, c] = b[0] * lit[i0, side, c] + b[1] * lit[i1, side, c] + b[2] * lit[i2, side, c]
                 texture_terms(out, j, texel, look.lights.shape[1])
         else:
-            put_point(pts, j, (mix3(vtx, VP, corners, b), mix3(vtx, VN, corners, b), mix3(vtx, VT, corners, b),
-                               vtx[corners[0], VW], uv), (fc[f, FOBJ], mat, back))
+            put_point(pts, j, (mix3(q0[0], q1[0], q2[0], b), mix3(q0[1], q1[1], q2[1], b),
+                               mix3(q0[2], q1[2], q2[2], b), q0[3], uv), (fc[f, FOBJ], mat, back))
     if mode != PHONG:
         return
     shade_points(pts, count, look, out)
