@@ -154,6 +154,8 @@ def build_parser() -> argparse.ArgumentParser:
                        "(for containers and cluster workers), on every core")
     c.add_argument("-j", "--jobs", type=_positive_int, metavar="N", help="processes (default: one per core)")
     c.set_defaults(run=run_compile)
+    from .batch.cli import add_parser as add_batch_parser
+    add_batch_parser(sub)
     return p
 
 
