@@ -19,8 +19,9 @@ from ..errors import ShadelabError
 from .sweep import Job, Sweep, expand, load_sweep
 from .worker import clean_temp, init_local_worker, is_done, job_spec, render_chunk, write_json
 
-#: a local worker process is replaced after about this many jobs (memory a long run may gather)
-RECYCLE_JOBS = 256
+#: a local worker process is replaced after about this many jobs (whatever memory a long run gathers;
+#: its start-up, ~1.5 s here, is then ~1.5 ms a job)
+RECYCLE_JOBS = 1000
 #: the most jobs handed to a worker at once; fewer when the sweep is small (every worker busy to the end)
 MAX_CHUNK = 8
 
