@@ -257,3 +257,24 @@ def test_a_bad_job_is_reported_and_the_rest_finish(tmp_path, capsys):
     assert [j["index"] for j in failed] == list(range(6, 12)) and manifest["done"] == 12
     assert all("b_broken.obj" in j["error"] and "\n" not in j["error"] for j in failed)
     assert not list(out.glob("b_broken-*")) and len(list(out.glob("c_tet-*.png"))) == 6
+
+
+def test_per_term_images_as_shadelab_render_writes_them(tmp_path):
+    sweep = make_sweep(tmp_path, samples=1, sweep='base = "scene.toml"\nname = "{shading}"\n[axes]\n'
+                       '"render.shading" = ["gouraud", "phong"]\n')
+    out = tmp_path / "out"
+    with ThreadPoolExecutor(1) as ex:
+        m = batch.run(sweep, str(out), executor=ex, parallelism=1, aovs=["diffuse,depth"], aov_format="npy")
+    assert m["done"] == 2
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        [f"{s}.{x}" for s in ("gouraud", "phong") for x in ("png", "json", "diffuse.npy", "diffuse.png", "depth.npy")]
+        + ["manifest.json"])
+    side = json.loads((out / "gouraud.json").read_text())
+    (tmp_path / "job.json").write_text(json.dumps(side["scene"]))
+    assert main(["render", str(tmp_path / "job.json"), "-o", str(tmp_path / "job.png"), "--aov", "diffuse,depth",
+                 "--aov-format", "npy"]) == 0
+    for suffix in ("png", "diffuse.npy", "diffuse.png", "depth.npy"):
+        assert (tmp_path / f"job.{suffix}").read_bytes() == (out / f"gouraud.{suffix}").read_bytes(), suffix
+    # the per-term images are output options: in the key, so a resume without them renders again
+    with ThreadPoolExecutor(1) as ex:
+        assert batch.run(sweep, str(out), executor=ex, parallelism=1, resume=True).rendered == 2

@@ -101,24 +101,31 @@ def run_render(a: argparse.Namespace) -> int:
 
 def render_one(path: str, out: str, a: argparse.Namespace) -> None:
     """One scene (or mesh) file to the PNG `out`, with the command line's overrides."""
-    from .conventions import output_transfer, to_png_bytes
-    from .io.images import write_png
-    from .pipeline import render
     from .scene import Scene
     scene = Scene.load(path)
     scene = scene.with_overrides(shading=a.shading, lighting=a.lighting, viewer=a.viewer, space=a.space,
                                  flat_normal=a.flat_normal, size=a.size, samples=a.samples)
-    image = render(scene, backend=a.backend, max_memory=a.max_memory)
+    write_render(scene, out, a.backend, a.max_memory, getattr(a, "aov", None), getattr(a, "aov_format", "exr"))
+
+
+def write_render(scene, out: str, backend: str = "cpu", max_memory: int | None = None, aov=None,
+                 aov_format: str = "exr") -> None:
+    """Render a Scene to the PNG `out` (and its per-term images `aov`, names, beside it): what
+    `shadelab render` writes, also per job of `shadelab batch`."""
+    from .conventions import output_transfer, to_png_bytes
+    from .io.images import write_png
+    from .pipeline import render
+    image = render(scene, backend=backend, max_memory=max_memory)
     aovs = None
-    if getattr(a, "aov", None):
+    if aov:
         from .terms import check_aovs
-        names = check_aovs(",".join(a.aov), len(scene.lights), field="--aov")
-        aovs = render(scene, backend=a.backend, max_memory=a.max_memory, aovs=names)
+        names = check_aovs(",".join(aov), len(scene.lights), field="--aov")
+        aovs = render(scene, backend=backend, max_memory=max_memory, aovs=names)
     try:
         write_png(out, to_png_bytes(image, output_transfer(scene)), fast=True)
         if aovs is not None:
             from .io.aovs import write_aovs
-            write_aovs(os.path.splitext(out)[0], aovs, a.aov_format, output_transfer(scene))
+            write_aovs(os.path.splitext(out)[0], aovs, aov_format, output_transfer(scene))
     except (OSError, ValueError) as e:      # ValueError: a path with a NUL byte
         raise ShadelabError(f"cannot write image: {getattr(e, 'strerror', None) or e}", file=out) from None
 

@@ -33,6 +33,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="render only the jobs without a finished sidecar; "
                    "leave the finished ones untouched")
     p.add_argument("--backend", choices=("cpu", "gl"), default="cpu")
+    p.add_argument("--aov", action="append", metavar="NAME[,NAME...]",
+                   help="also write each job's per-term images, as `shadelab render --aov` does: NAME.TERM.exr "
+                   "(and a PNG preview of colour terms)")
+    p.add_argument("--aov-format", dest="aov_format", choices=("exr", "npy"), default="exr")
     p.set_defaults(run=run_batch)
     return p
 
@@ -42,7 +46,7 @@ def run_batch(a: argparse.Namespace) -> int:
     from ..cli import one_line
     from .engine import run
     m = run(a.sweep, a.out, workers=a.workers, scheduler=a.scheduler, retries=a.retries, resume=a.resume,
-            backend=a.backend)
+            backend=a.backend, aovs=a.aov or (), aov_format=a.aov_format)
     for job in m.failed:
         print(f"shadelab: error: job {job['name']}: {one_line(job['error'])}", file=sys.stderr)
     total = len(m["jobs"])

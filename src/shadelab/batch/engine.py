@@ -41,7 +41,7 @@ class Manifest(dict):
 
 def submit(jobs: list[Job], executor: Executor, out: str, *, file: str = "sweep", backend: str = "cpu",
            retries: int = 2, parallelism: int | None = None, chunk_size: int | None = None,
-           threads: int | None = None, skip_done: bool = False,
+           threads: int | None = None, skip_done: bool = False, aovs=(), aov_format: str = "exr",
            restart: Callable[[], Executor] | None = None,
            on_result: Callable[[Job, str | None], None] | None = None) -> dict[int, str | None]:
     """Render `jobs` into `out` on `executor`; returns {job index: None (done) or its one-line error}.
@@ -50,8 +50,11 @@ def submit(jobs: list[Job], executor: Executor, out: str, *, file: str = "sweep"
     kept in flight.  A job that fails for a reason other than a ShadelabError (which would fail the
     same way again), or whose worker died, is sent again up to `retries` times.  restart: when the
     executor breaks (BrokenExecutor), a new one from restart() takes over (the jobs that were in
-    flight and are not finished go again); without it the broken jobs fail."""
+    flight and are not finished go again); without it the broken jobs fail.  aovs, aov_format: the
+    per-term images each job writes (expand() must have been given the same: they are in the key)."""
     from ..threads import count
+    from .sweep import aov_names
+    aovs = aov_names(aovs, aov_format)
     parallelism = max(1, parallelism or count())
     if chunk_size is None:
         chunk_size = max(1, min(MAX_CHUNK, len(jobs) // (4 * parallelism)))
@@ -76,7 +79,7 @@ def submit(jobs: list[Job], executor: Executor, out: str, *, file: str = "sweep"
     def send(chunk: list[Job]) -> None:
         nonlocal executor
         again_ = skip_done or any(attempts[j.index] for j in chunk)
-        args = ([job_spec(j, file) for j in chunk], out, backend, threads, again_)
+        args = ([job_spec(j, file) for j in chunk], out, backend, threads, again_, aovs, aov_format)
         while True:
             try:
                 inflight[executor.submit(render_chunk, *args)] = chunk
@@ -182,18 +185,20 @@ def _takes_n_workers(client) -> bool:
 
 def run(sweep: "Sweep | str | os.PathLike", out: str, *, workers: int | None = None, scheduler: str | None = None,
         executor: Executor | None = None, parallelism: int | None = None, retries: int = 2,
-        resume: bool = False, backend: str = "cpu", progress: bool | None = None,
+        resume: bool = False, backend: str = "cpu", aovs=(), aov_format: str = "exr", progress: bool | None = None,
         chunk_size: int | None = None, recycle_jobs: int = RECYCLE_JOBS) -> Manifest:
     """Render a sweep into the folder `out` and write out/manifest.json; returns the manifest.
 
     Where: `executor` (any concurrent.futures.Executor, with `parallelism` jobs at once), or the
     Dask scheduler at `scheduler`, or a local pool of `workers` processes (default one per core).
     resume: jobs whose sidecar holds their key are left alone (their files are not touched).
+    aovs, aov_format: per-term images beside each PNG (NAME.TERM.exr or .npy, and .png previews of
+    the colour terms), as `shadelab render --aov` writes them.
     progress: a tqdm bar on stderr (default: when stderr is a terminal)."""
     start = time.perf_counter()
     if not isinstance(sweep, Sweep):
         sweep = load_sweep(sweep)
-    jobs = expand(sweep, backend=backend)
+    jobs = expand(sweep, backend=backend, aovs=aovs, aov_format=aov_format)
     try:
         os.makedirs(out, exist_ok=True)
     except OSError as e:
@@ -209,7 +214,8 @@ def run(sweep: "Sweep | str | os.PathLike", out: str, *, workers: int | None = N
         try:
             results = _fan_out(sweep, todo, out, workers=workers, scheduler=scheduler, executor=executor,
                                parallelism=parallelism, retries=retries, backend=backend, chunk_size=chunk_size,
-                               recycle_jobs=recycle_jobs, on_result=lambda job, error: bar.update(1))
+                               recycle_jobs=recycle_jobs, aovs=aovs, aov_format=aov_format,
+                               on_result=lambda job, error: bar.update(1))
         finally:
             bar.close()
     clean_temp(out)           # what a worker of an earlier, killed run wrote since the start
@@ -221,9 +227,10 @@ def run(sweep: "Sweep | str | os.PathLike", out: str, *, workers: int | None = N
 
 
 def _fan_out(sweep: Sweep, todo: list[Job], out: str, *, workers, scheduler, executor, parallelism, retries,
-             backend, chunk_size, recycle_jobs, on_result) -> dict[int, str | None]:
+             backend, chunk_size, recycle_jobs, aovs, aov_format, on_result) -> dict[int, str | None]:
     from ..threads import count
-    common = dict(file=sweep.file, backend=backend, retries=retries, on_result=on_result)
+    common = dict(file=sweep.file, backend=backend, retries=retries, aovs=aovs, aov_format=aov_format,
+                  on_result=on_result)
     if executor is not None:
         return submit(todo, executor, out, parallelism=parallelism, chunk_size=chunk_size, threads=1, **common)
     if scheduler is not None:

@@ -38,7 +38,7 @@ ORBIT, LIGHT_SETS = "camera.orbit", "lights"
 #: path parts that hold a file name: a value is a path relative to the sweep file ({part}: its stem)
 FILE_PARTS = ("mesh", "diffuse_map", "normal_map")
 #: PNG options: the same as `shadelab render` writes (io.images.write_png fast=True); part of the key
-OUTPUT = {"format": "png", "compress_level": 1}
+PNG = {"format": "png", "compress_level": 1}
 
 
 @dataclass(frozen=True)
@@ -321,32 +321,54 @@ def _set(node: Any, parts: list[str], value: Any, path: str) -> Any:
 
 # ----------------------------------------------------------------------------------------- expanding
 
-def expand(sweep: "Sweep | str | os.PathLike", backend: str = "cpu") -> list[Job]:
+def expand(sweep: "Sweep | str | os.PathLike", backend: str = "cpu", aovs=(), aov_format: str = "exr") -> list[Job]:
     """Every job of a sweep (a Sweep or a sweep file), in the contract's order, each job's scene
-    built (and so checked) and named; duplicate names are an error before anything renders."""
+    built (and so checked) and named; duplicate names are an error before anything renders.
+    backend, aovs (per-term image names, `--aov`), aov_format: the output options, in the key."""
     if not isinstance(sweep, Sweep):
         sweep = load_sweep(sweep)
     from .. import __version__
+    from ..terms import check_aovs
+    aovs = aov_names(aovs, aov_format)
+    output = dict(PNG, aovs=list(aovs), aov_format=aov_format) if aovs else dict(PNG)
     hashes: dict = {}
     jobs, seen = [], {}
     for index, combo in enumerate(itertools.product(*(range(len(a.values)) for a in sweep.axes))):
-        scene = sweep.base
-        values = {}
-        for axis, k in zip(sweep.axes, combo):
-            values[axis.path] = axis.values[k]
-            scene = apply_value(scene, axis.path, axis.applied[k], sweep.file)
+        values = {axis.path: axis.values[k] for axis, k in zip(sweep.axes, combo)}
         name = _name(sweep, index, combo)
         if name in seen:
             raise ShadelabError(f"jobs {seen[name]} and {index} are both named {name!r}; use more axes "
                                 "(or {index}) in the template", file=sweep.file, field="name")
         seen[name] = index
         try:
+            scene = sweep.base
+            for axis, k in zip(sweep.axes, combo):
+                scene = apply_value(scene, axis.path, axis.applied[k], sweep.file)
             tree = canonical(scene_tree(scene))
+            if aovs:
+                check_aovs(list(aovs), len(scene.lights), field="--aov")
         except ShadelabError as e:
-            raise ShadelabError(f"job {index}: {e}", file=sweep.file, field="axes") from None
+            raise ShadelabError(f"job {index} {_short(values)}: {e}", file=sweep.file, field="axes") from None
         jobs.append(Job(index=index, name=name, values=values, scene=tree,
-                        key=job_key(tree, __version__, backend, hashes)))
+                        key=job_key(tree, __version__, backend, hashes, output)))
     return jobs
+
+
+def aov_names(aovs, aov_format: str = "exr") -> tuple[str, ...]:
+    """The per-term image names asked for (a list of names or of comma-separated names, as
+    `--aov` takes them), and a check that `aov_format` can be written here."""
+    from ..io.aovs import FORMATS
+    names = tuple(n.strip() for a in ([aovs] if isinstance(aovs, str) else aovs or ()) for n in str(a).split(",")
+                  if n.strip())
+    if names and aov_format not in FORMATS:
+        raise ShadelabError(f"must be one of {', '.join(FORMATS)}, got {aov_format!r}", field="--aov-format")
+    if names and aov_format == "exr":
+        try:
+            import OpenEXR  # noqa: F401
+        except ImportError:
+            raise ShadelabError("writing .exr needs the openexr package (pip install openexr), or use "
+                                "--aov-format npy", field="--aov-format") from None
+    return names
 
 
 def _name(sweep: Sweep, index: int, combo: tuple) -> str:
@@ -439,7 +461,7 @@ def canonical(tree: Any) -> Any:
     return tree
 
 
-def job_key(tree: dict, version: str, backend: str, hashes: dict | None = None) -> str:
+def job_key(tree: dict, version: str, backend: str, hashes: dict | None = None, output: dict = PNG) -> str:
     """sha256 hex of the canonical JSON of the job's scene (mesh and map files by their content's
     sha256, not their paths), shadelab's version, the backend and the output options."""
     hashes = {} if hashes is None else hashes
@@ -451,7 +473,7 @@ def job_key(tree: dict, version: str, backend: str, hashes: dict | None = None) 
         for k in ("diffuse_map", "normal_map"):
             if isinstance(material.get(k), str):
                 material[k] = {"sha256": file_hash(material[k], hashes)}
-    blob = json.dumps({"scene": scene, "shadelab": version, "backend": backend, "output": OUTPUT},
+    blob = json.dumps({"scene": scene, "shadelab": version, "backend": backend, "output": output},
                       sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(blob.encode()).hexdigest()
 

@@ -15,7 +15,7 @@ import time
 
 from ..errors import ShadelabError
 
-#: the temporary files of a batch in DIR: io.images.write_png's prefix, also used for sidecars
+#: the temporary files of a batch in DIR: io.images.write_png's and io.aovs's prefix, also the sidecars'
 TEMP_PREFIX = ".shadelab-"
 #: how often a local worker checks that its client is still alive (seconds)
 PARENT_POLL = 0.25
@@ -41,23 +41,25 @@ def is_done(out: str, name: str, key: str) -> bool:
 
 
 def render_chunk(specs: list, out: str, backend: str = "cpu", threads: int | None = None,
-                 skip_done: bool = False) -> list[tuple[int, str | None, bool]]:
+                 skip_done: bool = False, aovs: tuple = (), aov_format: str = "exr") -> list[tuple[int, str | None, bool]]:
     """Render each job of `specs` (job_spec tuples) into `out`; returns (index, error, retry) per
     job: error None when done, else its one-line message; retry False for a user's mistake
     (ShadelabError: the same every time), True for anything else.  skip_done: a job already
-    finished (a chunk run again after its worker died) is not rendered again."""
+    finished (a chunk run again after its worker died) is not rendered again.  aovs, aov_format:
+    per-term images beside each PNG, as `shadelab render --aov` writes them."""
     if threads:
         os.environ["SHADELAB_THREADS"] = str(threads)      # threads.count() reads it per frame
-    return [render_job(spec, out, backend, skip_done) for spec in specs]
+    return [render_job(spec, out, backend, skip_done, aovs, aov_format) for spec in specs]
 
 
-def render_job(spec: tuple, out: str, backend: str, skip_done: bool = False) -> tuple[int, str | None, bool]:
+def render_job(spec: tuple, out: str, backend: str, skip_done: bool = False, aovs: tuple = (),
+               aov_format: str = "exr") -> tuple[int, str | None, bool]:
     from ..cli import one_line
     index, name, key, values, tree, file = spec
     if skip_done and is_done(out, name, key):
         return index, None, False
     try:
-        write_job(spec, out, backend)
+        write_job(spec, out, backend, aovs, aov_format)
     except ShadelabError as e:
         return index, one_line(str(e)), False
     except Exception as e:  # noqa: BLE001 - out of memory, a full disk, a bug: reported, retried
@@ -65,17 +67,14 @@ def render_job(spec: tuple, out: str, backend: str, skip_done: bool = False) -> 
     return index, None, False
 
 
-def write_job(spec: tuple, out: str, backend: str) -> None:
-    """Render one job as `shadelab render` does (the same scene, render(), PNG options) and write
-    NAME.png, then NAME.json {"index", "key", "values", "scene"}."""
-    from ..conventions import to_png_bytes
-    from ..io.images import write_png
-    from ..pipeline import render
+def write_job(spec: tuple, out: str, backend: str, aovs: tuple = (), aov_format: str = "exr") -> None:
+    """Render one job as `shadelab render` does (cli.write_render) and write NAME.png (and its
+    per-term images NAME.TERM.exr/.npy), then NAME.json {"index", "key", "values", "scene"}."""
+    from ..cli import write_render
     from ..scenefile import parse_tree
     index, name, key, values, tree, file = spec
     scene = parse_tree(tree, file, os.path.dirname(os.path.abspath(file)))
-    image = render(scene, backend=backend)
-    write_png(os.path.join(out, name + ".png"), to_png_bytes(image, scene.image.transfer), fast=True)
+    write_render(scene, os.path.join(out, name + ".png"), backend, None, list(aovs), aov_format)
     write_json(sidecar_path(out, name), {"index": index, "key": key, "values": values, "scene": tree})
 
 
@@ -103,7 +102,7 @@ def clean_temp(out: str) -> int:
     except OSError:
         return 0
     for entry in names:
-        if entry.startswith(TEMP_PREFIX) and entry.endswith((".png", ".json")):
+        if entry.startswith(TEMP_PREFIX) and entry.endswith((".png", ".json", ".exr", ".npy")):
             try:
                 os.unlink(os.path.join(out, entry))
                 n += 1
