@@ -55,6 +55,7 @@ def submit(jobs: list[Job], executor: Executor, out: str, *, file: str = "sweep"
     from ..threads import count
     from .sweep import aov_names
     aovs = aov_names(aovs, aov_format)
+    os.makedirs(out, exist_ok=True)
     parallelism = max(1, parallelism or count())
     if chunk_size is None:
         chunk_size = max(1, min(MAX_CHUNK, len(jobs) // (4 * parallelism)))
@@ -266,12 +267,26 @@ def _fan_out(sweep: Sweep, todo: list[Job], out: str, *, workers, scheduler, exe
         holder[0].shutdown(wait=True, cancel_futures=True)
 
 
+class _NoBar:
+    def update(self, n: int = 1) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
 def _progress(total: int, initial: int, on: bool | None):
-    from tqdm import tqdm
+    """A tqdm bar on stderr counting jobs (finished ones included), when `on` (default: stderr is a
+    terminal) and tqdm is installed."""
     if on is None:
         on = sys.stderr.isatty()
-    return tqdm(total=total, initial=initial, unit="job", desc="shadelab batch", disable=not on,
-                file=sys.stderr, dynamic_ncols=True)
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        on = False
+    if not on:
+        return _NoBar()
+    return tqdm(total=total, initial=initial, unit="job", desc="shadelab batch", file=sys.stderr, dynamic_ncols=True)
 
 
 def write_manifest(out: str, jobs: list[Job], results: dict[int, str | None]) -> Manifest:
