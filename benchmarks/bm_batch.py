@@ -12,7 +12,8 @@ Tables:
      executor): the work itself;
    - "pool": batch.submit() on a local pool (batch.local_executor) of N workers, one kernel thread
      each, the pool started and its kernels loaded before the clock starts (steady state);
-   - "pool, cold": batch.run() end to end (expand, the pool's start-up, manifest), as the command runs;
+   - "pool, cold": batch.run() end to end (expand, the pool's start-up, manifest), as the command runs
+     but with one kernel thread per worker (the command gives a lone worker every core);
    - "dask": batch.submit() on a Dask LocalCluster of N worker processes, one thread each, warmed.
    Efficiency = T(1 worker) / (N x T(N workers)) within a row kind; "vs serial" = serial time / time.
    CPU s: the CPU time the client and its workers spent (not the wall time): on a machine shared with
@@ -125,9 +126,8 @@ def pool_warm(jobs, file: str, out: str, workers: int) -> float:
 
 def pool_cold(sweep: str, out: str, workers: int) -> float:
     from shadelab import batch
-    os.environ.pop("SHADELAB_THREADS", None)
     start = time.perf_counter()
-    m = batch.run(sweep, out, workers=workers, progress=False)
+    m = batch.run(sweep, out, workers=workers, threads=1, progress=False)
     t = time.perf_counter() - start
     assert m["failed"] == 0
     return t

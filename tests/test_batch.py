@@ -278,3 +278,40 @@ def test_per_term_images_as_shadelab_render_writes_them(tmp_path):
     # the per-term images are output options: in the key, so a resume without them renders again
     with ThreadPoolExecutor(1) as ex:
         assert batch.run(sweep, str(out), executor=ex, parallelism=1, resume=True).rendered == 2
+
+
+class Flaky(ThreadPoolExecutor):
+    """A one-thread executor whose first submits fail with the given exceptions (a call that failed,
+    a broken pool), as a remote or process executor's futures can."""
+
+    def __init__(self, failures=()):
+        super().__init__(1)
+        self.failures = list(failures)
+
+    def submit(self, fn, *args, **kwargs):
+        from concurrent.futures import Future
+        if self.failures:
+            f = Future()
+            f.set_exception(self.failures.pop(0))
+            return f
+        return super().submit(fn, *args, **kwargs)
+
+
+def test_retries_and_a_broken_executor_replaced(tmp_path):
+    from concurrent.futures import BrokenExecutor
+    sweep = make_sweep(tmp_path, samples=1)
+    jobs = batch.expand(sweep)[:4]
+    out = tmp_path / "out"
+    with Flaky([RuntimeError("flaky"), RuntimeError("flaky")]) as ex:
+        assert batch.submit(jobs, ex, str(out), parallelism=1, chunk_size=1, retries=0) == \
+            {0: "RuntimeError: flaky", 1: "RuntimeError: flaky", 2: None, 3: None}
+    with Flaky([RuntimeError("flaky"), RuntimeError("flaky")]) as ex:
+        assert batch.submit(jobs, ex, str(tmp_path / "again"), parallelism=1, chunk_size=1, retries=1) == \
+            dict.fromkeys(range(4))
+    fresh = []
+    with Flaky([BrokenExecutor("a worker died")]) as ex:
+        res = batch.submit(jobs, ex, str(tmp_path / "broken"), parallelism=1, chunk_size=2, retries=0,
+                           restart=lambda: fresh.append(ThreadPoolExecutor(1)) or fresh[-1])
+    assert res == dict.fromkeys(range(4)) and len(fresh) == 1      # a lost job is not a retry
+    fresh[0].shutdown()
+    assert files(tmp_path / "broken") == files(tmp_path / "again")

@@ -22,6 +22,9 @@ from .worker import clean_temp, init_local_worker, is_done, job_spec, render_chu
 #: a local worker process is replaced after about this many jobs (whatever memory a long run gathers;
 #: its start-up, ~1.5 s here, is then ~1.5 ms a job)
 RECYCLE_JOBS = 1000
+#: a job whose worker died (killed, out of memory, a crash) this many times fails (as Dask's
+#: distributed.scheduler.allowed-failures); these tries are not counted against --retries
+LOST_LIMIT = 3
 #: the most jobs handed to a worker at once; fewer when the sweep is small (every worker busy to the end)
 MAX_CHUNK = 8
 
@@ -48,10 +51,12 @@ def submit(jobs: list[Job], executor: Executor, out: str, *, file: str = "sweep"
 
     parallelism: how many jobs can run at once (default: the cores here); 2 x that many chunks are
     kept in flight.  A job that fails for a reason other than a ShadelabError (which would fail the
-    same way again), or whose worker died, is sent again up to `retries` times.  restart: when the
+    same way again) is sent again up to `retries` times; one whose worker died, up to LOST_LIMIT
+    times (it may be the job that kills its worker).  restart: when the
     executor breaks (BrokenExecutor), a new one from restart() takes over (the jobs that were in
     flight and are not finished go again); without it the broken jobs fail.  aovs, aov_format: the
     per-term images each job writes (expand() must have been given the same: they are in the key)."""
+    from ..cli import one_line
     from ..threads import count
     from .sweep import aov_names
     aovs = aov_names(aovs, aov_format)
@@ -62,6 +67,7 @@ def submit(jobs: list[Job], executor: Executor, out: str, *, file: str = "sweep"
     by_index = {j.index: j for j in jobs}
     pending = deque(jobs)
     attempts = {j.index: 0 for j in jobs}
+    lost = {j.index: 0 for j in jobs}
     results: dict[int, str | None] = {}
     inflight: dict = {}
 
@@ -77,9 +83,16 @@ def submit(jobs: list[Job], executor: Executor, out: str, *, file: str = "sweep"
         else:
             finish(job, error)
 
+    def lost_(job: Job, error: str) -> None:
+        lost[job.index] += 1
+        if lost[job.index] < LOST_LIMIT:
+            pending.appendleft(job)
+        else:
+            finish(job, f"its worker died {LOST_LIMIT} times; the last time: {error}")
+
     def send(chunk: list[Job]) -> None:
         nonlocal executor
-        again_ = skip_done or any(attempts[j.index] for j in chunk)
+        again_ = skip_done or any(attempts[j.index] or lost[j.index] for j in chunk)
         args = ([job_spec(j, file) for j in chunk], out, backend, threads, again_, aovs, aov_format)
         while True:
             try:
@@ -94,12 +107,16 @@ def submit(jobs: list[Job], executor: Executor, out: str, *, file: str = "sweep"
         """Take a finished chunk's outcome; True when its worker died with the executor broken."""
         try:
             outcome = future.result()
-        except Exception as e:  # noqa: BLE001 - the worker died (BrokenProcessPool, KilledWorker)
+        except Exception as e:  # noqa: BLE001 - the worker died, or the call itself failed
+            died = isinstance(e, BrokenExecutor) or type(e).__name__ == "KilledWorker"   # pool / Dask
+            error = one_line(f"{type(e).__name__}: {e}")
             for job in reversed(chunk):
                 if is_done(out, job.name, job.key):
                     finish(job, None)
+                elif died:
+                    lost_(job, error)
                 else:
-                    again(job, f"the worker running it died ({type(e).__name__}: {e})", True)
+                    again(job, error, True)
             return isinstance(e, BrokenExecutor)
         for index, error, retry in reversed(outcome):
             job = by_index[index]
@@ -185,13 +202,14 @@ def _takes_n_workers(client) -> bool:
 
 
 def run(sweep: "Sweep | str | os.PathLike", out: str, *, workers: int | None = None, scheduler: str | None = None,
-        executor: Executor | None = None, parallelism: int | None = None, retries: int = 2,
+        executor: Executor | None = None, parallelism: int | None = None, threads: int | None = None, retries: int = 2,
         resume: bool = False, backend: str = "cpu", aovs=(), aov_format: str = "exr", progress: bool | None = None,
         chunk_size: int | None = None, recycle_jobs: int = RECYCLE_JOBS) -> Manifest:
     """Render a sweep into the folder `out` and write out/manifest.json; returns the manifest.
 
     Where: `executor` (any concurrent.futures.Executor, with `parallelism` jobs at once), or the
-    Dask scheduler at `scheduler`, or a local pool of `workers` processes (default one per core).
+    Dask scheduler at `scheduler`, or a local pool of `workers` processes (default one per core) of
+    `threads` kernel threads each (default cores / workers; 1 on Dask and given executors).
     resume: jobs whose sidecar holds their key are left alone (their files are not touched).
     aovs, aov_format: per-term images beside each PNG (NAME.TERM.exr or .npy, and .png previews of
     the colour terms), as `shadelab render --aov` writes them.
@@ -214,7 +232,7 @@ def run(sweep: "Sweep | str | os.PathLike", out: str, *, workers: int | None = N
         bar = _progress(len(jobs), len(jobs) - len(todo), progress)
         try:
             results = _fan_out(sweep, todo, out, workers=workers, scheduler=scheduler, executor=executor,
-                               parallelism=parallelism, retries=retries, backend=backend, chunk_size=chunk_size,
+                               parallelism=parallelism, threads=threads, retries=retries, backend=backend, chunk_size=chunk_size,
                                recycle_jobs=recycle_jobs, aovs=aovs, aov_format=aov_format,
                                on_result=lambda job, error: bar.update(1))
         finally:
@@ -227,13 +245,14 @@ def run(sweep: "Sweep | str | os.PathLike", out: str, *, workers: int | None = N
     return manifest
 
 
-def _fan_out(sweep: Sweep, todo: list[Job], out: str, *, workers, scheduler, executor, parallelism, retries,
+def _fan_out(sweep: Sweep, todo: list[Job], out: str, *, workers, scheduler, executor, parallelism, threads, retries,
              backend, chunk_size, recycle_jobs, aovs, aov_format, on_result) -> dict[int, str | None]:
     from ..threads import count
     common = dict(file=sweep.file, backend=backend, retries=retries, aovs=aovs, aov_format=aov_format,
                   on_result=on_result)
     if executor is not None:
-        return submit(todo, executor, out, parallelism=parallelism, chunk_size=chunk_size, threads=1, **common)
+        return submit(todo, executor, out, parallelism=parallelism, chunk_size=chunk_size, threads=threads or 1,
+                      **common)
     if scheduler is not None:
         client = dask_client(scheduler)
         try:
@@ -241,12 +260,13 @@ def _fan_out(sweep: Sweep, todo: list[Job], out: str, *, workers, scheduler, exe
                 warm_dask(client)
             slots = sum(client.nthreads().values()) or 1
             with client.get_executor(pure=False) as ex:
-                return submit(todo, ex, out, parallelism=slots, chunk_size=chunk_size, threads=1, **common)
+                return submit(todo, ex, out, parallelism=slots, chunk_size=chunk_size, threads=threads or 1,
+                              **common)
         finally:
             client.close()
     cores = count()
     workers = max(1, min(workers or cores, len(todo)))
-    threads = max(1, cores // workers)
+    threads = threads or max(1, cores // workers)
     if chunk_size is None:
         chunk_size = max(1, min(MAX_CHUNK, len(todo) // (4 * workers)))
 
