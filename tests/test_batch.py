@@ -315,3 +315,26 @@ def test_retries_and_a_broken_executor_replaced(tmp_path):
     assert res == dict.fromkeys(range(4)) and len(fresh) == 1      # a lost job is not a retry
     fresh[0].shutdown()
     assert files(tmp_path / "broken") == files(tmp_path / "again")
+
+
+def test_a_mesh_alone_as_base_framed_per_job_and_orbited(tmp_path):
+    make_sweep(tmp_path)
+    (tmp_path / "mesh.toml").write_text('base = "meshes/b_tet.obj"\nname = "{shading}"\n[axes]\n'
+                                        '"render.shading" = ["flat", "phong"]\n"image.width" = [48]\n')
+    out = tmp_path / "out"
+    with ThreadPoolExecutor(1) as ex:
+        assert batch.run(str(tmp_path / "mesh.toml"), str(out), executor=ex, parallelism=1)["done"] == 2
+    assert "camera" not in json.loads((out / "phong.json").read_text())["scene"]       # framed, as the file
+    assert main(["render", str(tmp_path / "meshes" / "b_tet.obj"), "--shading", "phong", "--size", "48x512",
+                 "-o", str(tmp_path / "cli.png")]) == 0
+    assert (tmp_path / "cli.png").read_bytes() == (out / "phong.png").read_bytes()
+    # each mesh is framed, and an orbit turns the camera that frames the job's mesh (its distance kept)
+    (tmp_path / "orbit.toml").write_text('base = "meshes/b_tet.obj"\n[axes]\n'
+                                         '"objects.0.mesh" = { glob = "meshes/*.obj" }\n"camera.orbit" = [0, 90]\n')
+    framed = batch.load_sweep(str(tmp_path / "orbit.toml")).base
+    jobs = batch.expand(str(tmp_path / "orbit.toml"))
+    cams = [j.scene["camera"] for j in jobs]
+    assert cams[2]["target"] == pytest.approx(list(framed.camera.target))
+    assert cams[2]["eye"] == pytest.approx(list(framed.camera.eye))
+    d = [sum((e - t) ** 2 for e, t in zip(c["eye"], c["target"])) for c in cams]
+    assert d[0] == pytest.approx(d[1]) and d[2] == pytest.approx(d[3]) and d[0] != pytest.approx(d[2])

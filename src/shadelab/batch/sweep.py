@@ -28,12 +28,12 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..errors import ShadelabError
-from ..scene import Camera, Material, Scene
+from ..scene import Scene
 
 #: the keys a sweep file may have
 SWEEP_KEYS = ("base", "name", "axes")
 DEFAULT_NAME = "{index:04d}"
-#: the axis kinds that are not a dotted path of the scene (handled here, not by overrides.apply)
+#: the axis kinds read here: the orbit (not a field of the scene) and light sets (a list of lists)
 ORBIT, LIGHT_SETS = "camera.orbit", "lights"
 #: path parts that hold a file name: a value is a path relative to the sweep file ({part}: its stem)
 FILE_PARTS = ("mesh", "diffuse_map", "normal_map")
@@ -245,27 +245,32 @@ def _short(value: Any) -> str:
 # ---------------------------------------------------------------------------------- applying values
 
 def apply_value(scene: Scene, path: str, value: Any, file: str | None = None) -> Scene:
-    """The scene with one axis value set: the one place where a sweep meets the scene.
-
-    camera.orbit turns the eye about the target, around the camera's up vector, by `value` degrees
-    (counter-clockwise seen from the tip of up; world space); lights replaces every light by a set
-    of light tables; any other path goes to overrides.apply (the grammar of --set)."""
-    if path == ORBIT:
-        return dataclasses.replace(scene, camera=orbit(scene.camera, value))
-    if path == LIGHT_SETS:
-        from ..scenefile import parse_tree
-        lights = parse_tree({"lights": value}, file or "sweep", scene.base_dir).lights
-        return dataclasses.replace(scene, lights=lights)
-    try:
-        from ..overrides import apply
-    except ImportError:      # overrides.py (issue 25) has not landed here yet
-        apply = _apply_fallback
-    return apply(scene, path, value)
+    """The scene with one axis value set: the one place where a sweep meets the scene
+    (overrides.apply, the grammar of --set; `lights` with a light set replaces every light)."""
+    return apply_values(scene, [(path, value)])
 
 
-def orbit(camera: Camera, degrees: float) -> Camera:
-    """The camera with its eye rotated about the target by `degrees` around its up vector
-    (Rodrigues' formula, world space); target and up stay."""
+def apply_values(scene: Scene, changes: list[tuple[str, Any]]) -> Scene:
+    """The scene with a job's axis values set: every path but camera.orbit by overrides.apply_many
+    (one rebuild of the scene), then the orbit, so that it turns the camera of the job's scene
+    (with a framed camera, the one that frames the job's objects)."""
+    from ..overrides import apply_many
+    plain = [(p, v) for p, v in changes if p != ORBIT]
+    if plain:
+        scene = apply_many(scene, plain)
+    for p, v in changes:
+        if p == ORBIT:
+            scene = orbit(scene, v)
+    return scene
+
+
+def orbit(scene: Scene, degrees: float) -> Scene:
+    """The scene with its camera's eye rotated about the target by `degrees` around the camera's up
+    vector (Rodrigues' formula, world space; counter-clockwise seen from the tip of up); target and
+    up stay, and so does the eye's distance.  A framed camera (a mesh alone, no [camera] table) is
+    then written out, with near and far fitted to the objects again, as --eye does."""
+    from ..overrides import _camera_tree, apply
+    camera = scene.camera
     t = [float(x) for x in camera.target]
     u = [float(x) for x in camera.up]
     n = math.sqrt(sum(x * x for x in u))
@@ -275,48 +280,14 @@ def orbit(camera: Camera, degrees: float) -> Camera:
     c, s = math.cos(a), math.sin(a)
     kv = sum(ki * vi for ki, vi in zip(k, v))
     kxv = (k[1] * v[2] - k[2] * v[1], k[2] * v[0] - k[0] * v[2], k[0] * v[1] - k[1] * v[0])
-    r = [v[i] * c + kxv[i] * s + k[i] * kv * (1 - c) for i in range(3)]
-    return dataclasses.replace(camera, eye=tuple(t[i] + r[i] for i in range(3)))
-
-
-def _apply_fallback(scene: Scene, path: str, value: Any) -> Scene:
-    """Temporary stand-in for overrides.apply until it lands: dotted paths over the dataclasses
-    ("render.shading", "objects.0.material.shininess", "objects.*.mesh", "lights.1.position")."""
-    parts = path.split(".")
-    if len(parts) == 2 and parts[0] in ("render", "image"):
-        return scene.with_overrides(**{parts[1]: value})
-    return _set(scene, parts, value, path)
-
-
-def _set(node: Any, parts: list[str], value: Any, path: str) -> Any:
-    if not parts:
-        return value
-    head, rest = parts[0], parts[1:]
-    if isinstance(node, tuple):
-        if head == "*":
-            picks = range(len(node))
-        else:
-            try:
-                picks = [int(head)]
-                node[picks[0]]
-            except (ValueError, IndexError):
-                raise ShadelabError(f"no item {head!r} (there are {len(node)})", field=path) from None
-        items = list(node)
-        for i in picks:
-            items[i] = _set(items[i], rest, value, path)
-        return tuple(items)
-    if not dataclasses.is_dataclass(node) or head not in {f.name for f in dataclasses.fields(node)}:
-        raise ShadelabError(f"unknown path part {head!r}", field=path)
-    current = getattr(node, head)
-    if current is None and head == "material" and rest:
-        current = Material()
-    new = _set(current, rest, value, path)
-    changes = {head: new}
-    if head == "mesh":
-        changes.update(primitive=None, params=())
-    elif head == "primitive":
-        changes.update(mesh=None)
-    return dataclasses.replace(node, **changes)
+    eye = [t[i] + v[i] * c + kxv[i] * s + k[i] * kv * (1 - c) for i in range(3)]
+    moved = dataclasses.replace(camera, eye=tuple(eye))
+    if scene.framed:
+        from ..framing import fit_depth, scene_box
+        box = scene_box(scene.objects, scene.base_dir)
+        if box is not None:
+            moved = fit_depth(moved, *box)
+    return apply(scene, "camera", _camera_tree(moved))
 
 
 # ----------------------------------------------------------------------------------------- expanding
@@ -341,9 +312,7 @@ def expand(sweep: "Sweep | str | os.PathLike", backend: str = "cpu", aovs=(), ao
                                 "(or {index}) in the template", file=sweep.file, field="name")
         seen[name] = index
         try:
-            scene = sweep.base
-            for axis, k in zip(sweep.axes, combo):
-                scene = apply_value(scene, axis.path, axis.applied[k], sweep.file)
+            scene = apply_values(sweep.base, [(axis.path, axis.applied[k]) for axis, k in zip(sweep.axes, combo)])
             tree = canonical(scene_tree(scene))
             if aovs:
                 check_aovs(list(aovs), len(scene.lights), field="--aov")
@@ -415,41 +384,14 @@ def _check_template(sweep: Sweep) -> None:
 # ------------------------------------------------------------------------------------ trees and keys
 
 def scene_tree(scene: Scene) -> dict:
-    """The scene as a tree of the contract's schema (absolute file paths, defaults filled in):
-    overrides.scene_to_tree, or until that lands a stand-in written here."""
-    try:
-        from ..overrides import scene_to_tree
-    except ImportError:
-        scene_to_tree = _tree_fallback
-    return scene_to_tree(scene)
-
-
-def _tree_fallback(scene: Scene) -> dict:
-    """Temporary stand-in for overrides.scene_to_tree: each dataclass's fields (None left out)."""
-    def plain(v):
-        if isinstance(v, tuple):
-            return [plain(x) for x in v]
-        return v
-
-    def table(obj, skip=()):
-        return {f.name: plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)
-                if f.compare and f.name not in skip and getattr(obj, f.name) is not None}
-
-    objects = []
-    for i, o in enumerate(scene.objects):
-        t = table(o, skip=("mesh", "params", "material"))
-        if o.mesh is not None:
-            mesh = o.mesh if isinstance(o.mesh, str) else getattr(o.mesh, "source", None)
-            if not isinstance(mesh, str) or not os.path.isfile(mesh):
-                raise ShadelabError("a mesh given in code has no file; a batch needs mesh files",
-                                    field=f"objects.{i}.mesh")
-            t["mesh"] = os.path.abspath(os.path.join(scene.base_dir, mesh))
-        t.update(dict(o.params))
-        if o.material is not None:
-            t["material"] = table(o.material)
-        objects.append(t)
-    return {"image": table(scene.image), "render": table(scene.render), "camera": table(scene.camera),
-            "lights": [table(light) for light in scene.lights], "objects": objects}
+    """The scene as a tree of the contract's schema (overrides.scene_to_tree: defaults filled in,
+    file paths absolute; no camera table when the camera frames the objects)."""
+    from ..overrides import scene_to_tree
+    tree = scene_to_tree(scene)
+    for i, obj in enumerate(tree.get("objects", [])):
+        if "mesh" in obj and not isinstance(obj["mesh"], str):
+            raise ShadelabError("a mesh held in memory; a batch needs mesh files", field=f"objects.{i}.mesh")
+    return tree
 
 
 def canonical(tree: Any) -> Any:
