@@ -66,10 +66,6 @@ class Sweep:
     name: str = DEFAULT_NAME
     axes: tuple[Axis, ...] = ()
 
-    @property
-    def size(self) -> int:
-        return math.prod(len(a.values) for a in self.axes)
-
 
 @dataclass(frozen=True)
 class Job:
@@ -167,7 +163,7 @@ def _axis(path: Any, spec: Any, base: Scene, file: str, folder: str) -> Axis:
     axis = Axis(path=path, values=values, labels=labels, applied=applied)
     for value, given in zip(axis.applied, axis.values):
         try:
-            apply_value(base, path, value, file)
+            apply_value(base, path, value)
         except ShadelabError as e:
             raise ShadelabError(f"value {_short(given)}: {e}", file=file, field=field) from None
     return axis
@@ -244,7 +240,7 @@ def _short(value: Any) -> str:
 
 # ---------------------------------------------------------------------------------- applying values
 
-def apply_value(scene: Scene, path: str, value: Any, file: str | None = None) -> Scene:
+def apply_value(scene: Scene, path: str, value: Any) -> Scene:
     """The scene with one axis value set: the one place where a sweep meets the scene
     (overrides.apply, the grammar of --set; `lights` with a light set replaces every light)."""
     return apply_values(scene, [(path, value)])
