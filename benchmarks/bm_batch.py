@@ -62,7 +62,8 @@ def make_sweep(folder: str, jobs: int, size: int, samples: int) -> str:
     shininess = ", ".join(str(4 + k) for k in range(jobs))
     path = os.path.join(folder, "sweep.toml")
     with open(path, "w") as f:
-        f.write(f'base = "scene.toml"\nname = "{{index:05d}}"\n[axes]\n"objects.0.material.shininess" = [{shininess}]\n')
+        f.write(f'base = "scene.toml"\nname = "{{index:05d}}"\n[axes]\n'
+                f'"objects.0.material.shininess" = [{shininess}]\n')
     return path
 
 

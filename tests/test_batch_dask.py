@@ -8,7 +8,8 @@ import time
 
 import pytest
 
-distributed = pytest.importorskip("distributed", reason="Dask distributed is not installed (pip install 'shadelab[dask]')")
+distributed = pytest.importorskip("distributed",
+                                  reason="Dask distributed is not installed (pip install 'shadelab[dask]')")
 
 from shadelab import batch  # noqa: E402
 from shadelab.cli import main  # noqa: E402

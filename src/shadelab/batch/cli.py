@@ -26,10 +26,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("sweep", metavar="SWEEP.toml", help="the sweep: a base scene and the axes to vary")
     p.add_argument("--out", required=True, metavar="DIR", help="the folder for NAME.png, NAME.json and manifest.json")
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=_positive_int, metavar="N", help="local worker processes (default: one per core)")
+    where.add_argument("--workers", type=_positive_int, metavar="N",
+                       help="local worker processes (default: one per core)")
     where.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler, e.g. tcp://host:8786 "
                        "(pip install 'shadelab[dask]')")
-    p.add_argument("--retries", type=_count, default=2, metavar="K", help="send a failed job again up to K times (default 2)")
+    p.add_argument("--retries", type=_count, default=2, metavar="K",
+                   help="send a failed job again up to K times (default 2)")
     p.add_argument("--resume", action="store_true", help="render only the jobs without a finished sidecar; "
                    "leave the finished ones untouched")
     p.add_argument("--backend", choices=("cpu", "gl"), default="cpu")

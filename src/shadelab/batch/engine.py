@@ -226,14 +226,11 @@ def run(sweep: "Sweep | str | os.PathLike", out: str, *, workers: int | None = N
     todo = [j for j in jobs if not (resume and is_done(out, j.name, j.key))]
     results: dict[int, str | None] = {}
     if todo:
-        if backend == "cpu":
-            from ..compile import ensure_compiled
-            ensure_compiled()         # the cache is built here, once, before any worker starts
         bar = _progress(len(jobs), len(jobs) - len(todo), progress)
         try:
             results = _fan_out(sweep, todo, out, workers=workers, scheduler=scheduler, executor=executor,
-                               parallelism=parallelism, threads=threads, retries=retries, backend=backend, chunk_size=chunk_size,
-                               recycle_jobs=recycle_jobs, aovs=aovs, aov_format=aov_format,
+                               parallelism=parallelism, threads=threads, retries=retries, backend=backend,
+                               chunk_size=chunk_size, recycle_jobs=recycle_jobs, aovs=aovs, aov_format=aov_format,
                                on_result=lambda job, error: bar.update(1))
         finally:
             bar.close()
@@ -250,6 +247,9 @@ def _fan_out(sweep: Sweep, todo: list[Job], out: str, *, workers, scheduler, exe
     from ..threads import count
     common = dict(file=sweep.file, backend=backend, retries=retries, aovs=aovs, aov_format=aov_format,
                   on_result=on_result)
+    if scheduler is None and backend == "cpu":
+        from ..compile import ensure_compiled
+        ensure_compiled()      # the kernel cache built here, once, before a local worker starts (Dask: warm_dask)
     if executor is not None:
         return submit(todo, executor, out, parallelism=parallelism, chunk_size=chunk_size, threads=threads or 1,
                       **common)

@@ -40,8 +40,8 @@ def is_done(out: str, name: str, key: str) -> bool:
     return done and os.path.isfile(os.path.join(out, name + ".png"))
 
 
-def render_chunk(specs: list, out: str, backend: str = "cpu", threads: int | None = None,
-                 skip_done: bool = False, aovs: tuple = (), aov_format: str = "exr") -> list[tuple[int, str | None, bool]]:
+def render_chunk(specs: list, out: str, backend: str = "cpu", threads: int | None = None, skip_done: bool = False,
+                 aovs: tuple = (), aov_format: str = "exr") -> list[tuple[int, str | None, bool]]:
     """Render each job of `specs` (job_spec tuples) into `out`; returns (index, error, retry) per
     job: error None when done, else its one-line message; retry False for a user's mistake
     (ShadelabError: the same every time), True for anything else.  skip_done: a job already
@@ -79,12 +79,16 @@ def write_job(spec: tuple, out: str, backend: str, aovs: tuple = (), aov_format:
 
 
 def write_json(path: str, data) -> None:
-    """JSON to a temporary file beside `path`, then renamed onto it (never a partial file)."""
+    """JSON to a temporary file beside `path`, then renamed onto it (never a partial file), with the
+    permissions the images get (io.images.new_file_mode)."""
+    from ..io.images import new_file_mode
     text = json.dumps(data, indent=1, allow_nan=False) + "\n"
+    mode = new_file_mode(path)
     fd, tmp = tempfile.mkstemp(prefix=TEMP_PREFIX, suffix=".json", dir=os.path.dirname(os.path.abspath(path)))
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(text)
+        os.chmod(tmp, mode)
         os.replace(tmp, path)
     except BaseException:
         try:
@@ -125,7 +129,7 @@ def init_local_worker(threads: int | None, backend: str) -> None:
 
 def warm_worker() -> str:
     """Load (or on a cold cache, compile) the CPU kernels in this process; returns the cache folder.
-    Run once per machine of a Dask cluster before the jobs (engine.dask_executor)."""
+    Run once per machine of a Dask cluster before the jobs (engine.warm_dask)."""
     from ..compile import cache_location, ensure_compiled
     ensure_compiled()
     return cache_location()
