@@ -405,6 +405,10 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_parser(sub)
     from .batch.cli import add_parser as add_batch_parser
     add_batch_parser(sub)
+    from . import grid, highlight, turntable        # the teaching tools: grids, lobes, turntables
+    grid.add_parser(sub)
+    highlight.add_parser(sub)
+    turntable.add_parser(sub)
     p.subcommands = sub.choices      # (every subcommand, also those added after this line)
     for sub_parser in [p] + list(sub.choices.values()):
         sub_parser.root = p          # for did-you-mean across subcommands
