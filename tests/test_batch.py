@@ -328,13 +328,14 @@ def test_a_mesh_alone_as_base_framed_per_job_and_orbited(tmp_path):
     assert main(["render", str(tmp_path / "meshes" / "b_tet.obj"), "--shading", "phong", "--size", "48x512",
                  "-o", str(tmp_path / "cli.png")]) == 0
     assert (tmp_path / "cli.png").read_bytes() == (out / "phong.png").read_bytes()
-    # each mesh is framed, and an orbit turns the camera that frames the job's mesh (its distance kept)
+    # each mesh is framed, and an orbit turns the camera that frames the job's mesh, as turntable does
     (tmp_path / "orbit.toml").write_text('base = "meshes/b_tet.obj"\n[axes]\n'
                                          '"objects.0.mesh" = { glob = "meshes/*.obj" }\n"camera.orbit" = [0, 90]\n')
-    framed = batch.load_sweep(str(tmp_path / "orbit.toml")).base
+    from shadelab import turntable
+    base = batch.load_sweep(str(tmp_path / "orbit.toml")).base
     jobs = batch.expand(str(tmp_path / "orbit.toml"))
-    cams = [j.scene["camera"] for j in jobs]
-    assert cams[2]["target"] == pytest.approx(list(framed.camera.target))
-    assert cams[2]["eye"] == pytest.approx(list(framed.camera.eye))
-    d = [sum((e - t) ** 2 for e, t in zip(c["eye"], c["target"])) for c in cams]
-    assert d[0] == pytest.approx(d[1]) and d[2] == pytest.approx(d[3]) and d[0] != pytest.approx(d[2])
+    assert ["camera" in j.scene for j in jobs] == [False, True, False, True]      # 0 degrees: still framed
+    turned = turntable.orbit(base, 90.0)
+    assert jobs[3].scene["camera"]["eye"] == pytest.approx(list(turned.camera.eye))
+    assert jobs[3].scene["lights"][0]["direction"] == pytest.approx(list(turned.lights[0].direction))
+    assert jobs[1].scene["camera"]["eye"] != pytest.approx(jobs[3].scene["camera"]["eye"])  # the quad's own

@@ -7,7 +7,7 @@ The contract is ../shared/spec/batch.md.  A sweep file (TOML or JSON) holds
     [axes]                     # each key a dotted path as overrides.apply takes it, in file order
     "render.shading" = ["flat", "phong"]                  # a list of values
     "objects.0.mesh" = { glob = "meshes/*.obj" }          # files, sorted by name ({mesh}: the stem)
-    "camera.orbit" = { frames = 8 }                       # the eye turned about the target (degrees)
+    "camera.orbit" = { frames = 8 }                       # shadelab turntable's frames (degrees)
     "lights" = [[{type = "point", position = [2, 2, 2]}], [...]]   # light sets (each replaces all lights)
 
 Jobs are the product of the axes in file order, the last axis fastest, ``index`` from 0.  Every
@@ -133,8 +133,9 @@ def _axis(path: Any, spec: Any, base: Scene, file: str, folder: str) -> Axis:
     if not isinstance(path, str) or not path:
         raise ShadelabError("expected a dotted path", file=file, field=field)
     if path == ORBIT:
-        values = _orbit_angles(spec, file, field)
-        labels = applied = values
+        values, lights = _orbit_angles(spec, file, field)
+        labels = values
+        applied = tuple((a, lights) for a in values)
     elif path == LIGHT_SETS:
         values, labels = _light_sets(spec, file, field)
         applied = values
@@ -169,22 +170,36 @@ def _axis(path: Any, spec: Any, base: Scene, file: str, folder: str) -> Axis:
     return axis
 
 
-def _orbit_angles(spec: Any, file: str, field: str) -> tuple[float, ...]:
-    """camera.orbit: a list of angles (degrees), or {frames = N, degrees = 360}: the N angles
-    k * degrees / N, k = 0 .. N-1 (a full turn without repeating 0)."""
+def _orbit_angles(spec: Any, file: str, field: str) -> tuple[tuple[float, ...], str]:
+    """camera.orbit: {frames = N} (the angles k * degrees / N, k = 0 .. N-1, degrees = 360 by
+    default: shadelab turntable's frames), {angles = [...]} or a plain list of angles (degrees);
+    lights = "camera" (default: they turn with the camera) or "world".  Returns (angles, lights)."""
+    from ..turntable import LIGHT_MODES
+    lights = "camera"
     if isinstance(spec, list):
         angles = spec
     elif isinstance(spec, dict):
-        unknown = set(spec) - {"frames", "degrees"}
-        if unknown or "frames" not in spec:
-            raise ShadelabError("expected {frames = N} (and optionally degrees = D) or a list of angles",
-                                file=file, field=field)
-        frames, total = spec["frames"], spec.get("degrees", 360.0)
-        if isinstance(frames, bool) or not isinstance(frames, int) or frames < 1:
-            raise ShadelabError(f"frames: expected a whole number >= 1, got {frames!r}", file=file, field=field)
-        if isinstance(total, bool) or not isinstance(total, (int, float)) or not math.isfinite(total):
-            raise ShadelabError(f"degrees: expected a number, got {total!r}", file=file, field=field)
-        angles = [k * total / frames for k in range(frames)]
+        unknown = set(spec) - {"frames", "degrees", "angles", "lights"}
+        if unknown or ("frames" in spec) == ("angles" in spec) or ("degrees" in spec and "frames" not in spec):
+            raise ShadelabError("expected {frames = N} (with degrees = D, lights = \"world\" if wanted), "
+                                "{angles = [...]} or a list of angles", file=file, field=field)
+        lights = spec.get("lights", "camera")
+        if lights not in LIGHT_MODES:
+            raise ShadelabError(f"lights: must be one of {', '.join(LIGHT_MODES)}; got {lights!r}", file=file,
+                                field=field)
+        if "angles" in spec:
+            angles = spec["angles"]
+            if not isinstance(angles, list):
+                raise ShadelabError(f"angles: expected a list of angles, got {_short(angles)}", file=file,
+                                    field=field)
+        else:
+            frames, total = spec["frames"], spec.get("degrees", 360.0)
+            if isinstance(frames, bool) or not isinstance(frames, int) or frames < 1:
+                raise ShadelabError(f"frames: expected a whole number >= 1, got {frames!r}", file=file,
+                                    field=field)
+            if isinstance(total, bool) or not isinstance(total, (int, float)) or not math.isfinite(total):
+                raise ShadelabError(f"degrees: expected a number, got {total!r}", file=file, field=field)
+            angles = [k * total / frames for k in range(frames)]
     else:
         raise ShadelabError(f"expected {{frames = N}} or a list of angles, got {_short(spec)}", file=file,
                             field=field)
@@ -195,7 +210,7 @@ def _orbit_angles(spec: Any, file: str, field: str) -> tuple[float, ...]:
         out.append(float(a))
     if not out:
         raise ShadelabError("expected at least one angle", file=file, field=field)
-    return tuple(out)
+    return tuple(out), lights
 
 
 def _light_sets(spec: Any, file: str, field: str) -> tuple[tuple, tuple]:
@@ -248,42 +263,19 @@ def apply_value(scene: Scene, path: str, value: Any) -> Scene:
 
 def apply_values(scene: Scene, changes: list[tuple[str, Any]]) -> Scene:
     """The scene with a job's axis values set: every path but camera.orbit by overrides.apply_many
-    (one rebuild of the scene), then the orbit, so that it turns the camera of the job's scene
-    (with a framed camera, the one that frames the job's objects)."""
+    (one rebuild of the scene), then the orbit (value: (degrees, lights)) by turntable.orbit, so
+    that it turns the camera of the job's scene (with a framed camera, the one that frames the
+    job's objects) exactly as `shadelab turntable` turns it."""
     from ..overrides import apply_many
+    from ..turntable import orbit
     plain = [(p, v) for p, v in changes if p != ORBIT]
     if plain:
         scene = apply_many(scene, plain)
     for p, v in changes:
         if p == ORBIT:
-            scene = orbit(scene, v)
+            angle, lights = v
+            scene = orbit(scene, angle, lights=lights)
     return scene
-
-
-def orbit(scene: Scene, degrees: float) -> Scene:
-    """The scene with its camera's eye rotated about the target by `degrees` around the camera's up
-    vector (Rodrigues' formula, world space; counter-clockwise seen from the tip of up); target and
-    up stay, and so does the eye's distance.  A framed camera (a mesh alone, no [camera] table) is
-    then written out, with near and far fitted to the objects again, as --eye does."""
-    from ..overrides import _camera_tree, apply
-    camera = scene.camera
-    t = [float(x) for x in camera.target]
-    u = [float(x) for x in camera.up]
-    n = math.sqrt(sum(x * x for x in u))
-    k = [x / n for x in u]
-    v = [e - c for e, c in zip(camera.eye, t)]
-    a = math.radians(degrees)
-    c, s = math.cos(a), math.sin(a)
-    kv = sum(ki * vi for ki, vi in zip(k, v))
-    kxv = (k[1] * v[2] - k[2] * v[1], k[2] * v[0] - k[0] * v[2], k[0] * v[1] - k[1] * v[0])
-    eye = [t[i] + v[i] * c + kxv[i] * s + k[i] * kv * (1 - c) for i in range(3)]
-    moved = dataclasses.replace(camera, eye=tuple(eye))
-    if scene.framed:
-        from ..framing import fit_depth, scene_box
-        box = scene_box(scene.objects, scene.base_dir)
-        if box is not None:
-            moved = fit_depth(moved, *box)
-    return apply(scene, "camera", _camera_tree(moved))
 
 
 # ----------------------------------------------------------------------------------------- expanding
