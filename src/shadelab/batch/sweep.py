@@ -16,7 +16,6 @@ value is a ShadelabError naming the sweep file, the axis and the value.
 """
 from __future__ import annotations
 
-import dataclasses
 import glob as globmod
 import hashlib
 import itertools
