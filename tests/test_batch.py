@@ -339,3 +339,16 @@ def test_a_mesh_alone_as_base_framed_per_job_and_orbited(tmp_path):
     assert jobs[3].scene["camera"]["eye"] == pytest.approx(list(turned.camera.eye))
     assert jobs[3].scene["lights"][0]["direction"] == pytest.approx(list(turned.lights[0].direction))
     assert jobs[1].scene["camera"]["eye"] != pytest.approx(jobs[3].scene["camera"]["eye"])  # the quad's own
+
+
+def test_resume_renders_again_what_a_changed_mesh_touches(tmp_path):
+    sweep = make_sweep(tmp_path, samples=1)
+    out = tmp_path / "out"
+    with ThreadPoolExecutor(1) as ex:
+        assert batch.run(sweep, str(out), executor=ex, parallelism=1)["done"] == 12
+        before = done_jobs(out)
+        (tmp_path / "meshes" / "b_tet.obj").write_text(TET.replace("v 0 1 0", "v 0 1.2 0"))
+        m = batch.run(sweep, str(out), executor=ex, parallelism=1, resume=True)
+    after = done_jobs(out)
+    assert (m.skipped, m.rendered, m["done"]) == (6, 6, 12)
+    assert [k for k in before if after[k] == before[k]] == [k for k in before if k.startswith("a_quad")]
