@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import threading
 import time
 
@@ -79,23 +78,15 @@ def write_job(spec: tuple, out: str, backend: str, aovs: tuple = (), aov_format:
 
 
 def write_json(path: str, data) -> None:
-    """JSON to a temporary file beside `path`, then renamed onto it (never a partial file), with the
-    permissions the images get (io.images.new_file_mode)."""
-    from ..io.images import new_file_mode
+    """JSON to a temporary file beside `path`, then renamed onto it (never a partial file): the
+    temporary-file-and-rename of the per-term images (io.aovs._atomic)."""
+    from ..io.aovs import _atomic
     text = json.dumps(data, indent=1, allow_nan=False) + "\n"
-    mode = new_file_mode(path)
-    fd, tmp = tempfile.mkstemp(prefix=TEMP_PREFIX, suffix=".json", dir=os.path.dirname(os.path.abspath(path)))
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
+
+    def write(tmp: str) -> None:
+        with open(tmp, "w", encoding="utf-8") as f:
             f.write(text)
-        os.chmod(tmp, mode)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    _atomic(path, ".json", write)
 
 
 def clean_temp(out: str) -> int:
