@@ -276,26 +276,12 @@ def render_one(path: str, out: str, a: argparse.Namespace) -> None:
     """One scene (or mesh) file to the image `out`, with the command line's options; warnings on stderr and a
     'wrote' line on stdout unless --quiet."""
     import time
-    from .conventions import output_transfer, to_png_bytes
-    from .io.images import image_format, write_image
-    from .pipeline import render
+    from .io.images import image_format
     start = time.perf_counter()
     image_format(out)                       # an unknown format is refused before rendering
     scene = cli_scene(path, a)
     quiet = getattr(a, "quiet", False)
-    image = render(scene, backend=a.backend, max_memory=a.max_memory)
-    aovs = None
-    if getattr(a, "aov", None):
-        from .terms import check_aovs
-        names = check_aovs(",".join(a.aov), len(scene.lights), field="--aov")
-        aovs = render(scene, backend=a.backend, max_memory=a.max_memory, aovs=names)
-    try:
-        write_image(out, to_png_bytes(image, output_transfer(scene)), fast=True)
-        if aovs is not None:
-            from .io.aovs import write_aovs
-            write_aovs(os.path.splitext(out)[0], aovs, a.aov_format, output_transfer(scene))
-    except (OSError, ValueError) as e:      # ValueError: a path with a NUL byte
-        raise ShadelabError(f"cannot write image: {getattr(e, 'strerror', None) or e}", file=out) from None
+    write_render(scene, out, a.backend, a.max_memory, getattr(a, "aov", None), getattr(a, "aov_format", "exr"))
     if not quiet:       # (after the render: a scene that fails gets its one error line only)
         from .diagnostics import check
         for line in check(scene):
@@ -303,6 +289,28 @@ def render_one(path: str, out: str, a: argparse.Namespace) -> None:
         im = scene.image
         print(f"wrote {one_line(out)} ({im.width}x{im.height}, {scene.render.shading} shading, "
               f"{scene.render.lighting} lighting, {a.backend}, {time.perf_counter() - start:.2f} s)")
+
+
+def write_render(scene, out: str, backend: str = "cpu", max_memory: int | None = None, aov=None,
+                 aov_format: str = "exr") -> None:
+    """Render a Scene to the image `out` (and its per-term images `aov`, names, beside it): what
+    `shadelab render` writes, also per job of `shadelab batch`."""
+    from .conventions import output_transfer, to_png_bytes
+    from .io.images import write_image
+    from .pipeline import render
+    image = render(scene, backend=backend, max_memory=max_memory)
+    aovs = None
+    if aov:
+        from .terms import check_aovs
+        names = check_aovs(",".join(aov), len(scene.lights), field="--aov")
+        aovs = render(scene, backend=backend, max_memory=max_memory, aovs=names)
+    try:
+        write_image(out, to_png_bytes(image, output_transfer(scene)), fast=True)
+        if aovs is not None:
+            from .io.aovs import write_aovs
+            write_aovs(os.path.splitext(out)[0], aovs, aov_format, output_transfer(scene))
+    except (OSError, ValueError) as e:      # ValueError: a path with a NUL byte
+        raise ShadelabError(f"cannot write image: {getattr(e, 'strerror', None) or e}", file=out) from None
 
 
 def run_demo(a: argparse.Namespace) -> int:
@@ -395,6 +403,8 @@ def build_parser() -> argparse.ArgumentParser:
     from . import cli_probe
     cli_probe.add_parser(sub)
     check.add_parser(sub)
+    from .batch.cli import add_parser as add_batch_parser
+    add_batch_parser(sub)
     from . import grid, highlight, turntable        # the teaching tools: grids, lobes, turntables
     grid.add_parser(sub)
     highlight.add_parser(sub)
