@@ -20,6 +20,9 @@ def __getattr__(name: str):
             v = "0.1.0"
         globals()["__version__"] = v
         return v
+    if name == "view":      # shadelab.view(scene): the viewer package, callable (view/__init__.py)
+        from . import view
+        return view
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
@@ -37,4 +40,4 @@ def save_png(image, path: str, transfer: str = "linear") -> None:
 
 
 __all__ = ["render", "save_png", "Scene", "Camera", "Light", "Material", "Object", "ImageSettings",
-           "RenderSettings", "Mesh", "ShadelabError", "__version__"]
+           "RenderSettings", "Mesh", "ShadelabError", "__version__", "view"]

@@ -154,6 +154,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "(for containers and cluster workers), on every core")
     c.add_argument("-j", "--jobs", type=_positive_int, metavar="N", help="processes (default: one per core)")
     c.set_defaults(run=run_compile)
+    from .view import add_parser as add_view_parser; add_view_parser(sub)  # noqa: E702 - shadelab view
     return p
 
 
