@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from ..conventions import output_transfer
 from ..errors import ShadelabError
 from ..scene import Scene
 from . import state as S
@@ -476,7 +477,7 @@ class Session:
             if term not in (self.server.features or {}).get("aovs", []):
                 raise ShadelabError(f"no such term {term!r} here", field="term")
             img = render(scene, backend=self.server.backend, aovs=[term])[term]
-        return scene, display_bytes(img, term, scene.image.transfer)
+        return scene, display_bytes(img, term, output_transfer(scene))
 
     def _frames(self, req: Request) -> list:
         st = S.check_state(req.state)
