@@ -22,6 +22,7 @@
   const shown = { a: { seq: -1, final: false, header: null, edges: null, png: null },
                   b: { seq: -1, final: false, header: null, edges: null, png: null } };
   let probeResult = null;
+  const openDetails = new Set();      // <details> kept open across rebuilds of the panel
   const exportWaiters = [];
 
   // ------------------------------------------------------------------ small vector helpers
@@ -493,7 +494,9 @@
     }
     const mistakes = V.features.mistakes || [];
     if (mistakes.length) {
-      const d = el("details", {}, el("summary", { text: "classic mistakes" }));
+      const did = idOf([...prefix, "mistakes"]);
+      const d = el("details", { id: did, open: openDetails.has(did) }, el("summary", { text: "classic mistakes" }));
+      d.addEventListener("toggle", () => { if (d.open) openDetails.add(did); else openDetails.delete(did); });
       const box = el("div", { class: "checks" });
       const path = [...prefix, "mistakes"];
       for (const name of mistakes) {
