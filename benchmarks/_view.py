@@ -22,8 +22,8 @@ def write_scene(folder: str, size: int = 512, freq: int = 22) -> str:
     pos, faces, nrm = geodesic_sphere(freq, sphere_radius())
     obj = os.path.join(folder, "sphere.obj")
     with open(obj, "w") as f:
-        f.writelines(f"v {x!r} {y!r} {z!r}\n" for x, y, z in pos)
-        f.writelines(f"vn {x!r} {y!r} {z!r}\n" for x, y, z in nrm)
+        f.writelines(f"v {float(x)!r} {float(y)!r} {float(z)!r}\n" for x, y, z in pos)
+        f.writelines(f"vn {float(x)!r} {float(y)!r} {float(z)!r}\n" for x, y, z in nrm)
         f.writelines(f"f {a}//{a} {b}//{b} {c}//{c}\n" for a, b, c in faces + 1)
 
     def v(t):

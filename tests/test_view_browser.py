@@ -149,33 +149,39 @@ def test_every_control_then_the_export_renders_the_same_bytes(page, viewer, scen
     open_view(page, viewer.url)
     page.click("#c-ab")                 # the B side's controls too
     settle(page)
-    page.evaluate("document.querySelectorAll('details').forEach(d => d.open = true)")
-    seen = 0
-
-    def frames():
-        return page.evaluate("window.__viewer.stats.framesShown")
-
-    selects = page.eval_on_selector_all("#controls select", "els => els.map(e => e.id)")
-    for sid in selects:
-        options = page.eval_on_selector_all(f"#{sid} option", "els => els.map(e => e.value)")
-        for value in options[1:] + options[:1]:         # every option, ending on the first
-            if page.eval_on_selector(f"#{sid}", "e => e.value") == value:
-                continue
-            before = frames()
-            page.select_option(f"#{sid}", value)
-            settle(page)
-            assert frames() > before, (sid, value)
-            seen += 1
-    boxes = page.eval_on_selector_all("#controls input[type=checkbox]", "els => els.map(e => e.id)")
-    for bid in boxes:
-        if bid in ("c-ab", "c-gizmo"):
-            continue
-        for _ in range(2 if "mistakes" in bid else 1):    # mistakes on, and off again (they may not combine)
-            before = frames()
-            page.click(f"#{bid}")
-            settle(page)
-            assert frames() > before, bid
-            seen += 1
+    # two by the mouse, the way a user does it ...
+    before = page.evaluate("window.__viewer.stats.framesShown")
+    page.select_option("#c-render-shading", "flat")
+    page.click("#c-render-two_sided")
+    settle(page)
+    assert page.evaluate("window.__viewer.stats.framesShown") > before
+    # ... then every option of every select and every checkbox through the same DOM events, in the
+    # page (a mouse round trip per control would take the test's time); each must bring a new frame
+    missed = page.evaluate("""async () => {
+        const v = window.__viewer, missed = [], ids = (q) => [...document.querySelectorAll(q)].map((e) => e.id);
+        const step = async (id, act) => {
+            const n = v.stats.framesShown; act(document.getElementById(id)); await v.whenSettled(60000);
+            if (v.stats.framesShown <= n) missed.push(id);
+        };
+        for (const id of ids('#controls select')) {
+            const values = [...document.getElementById(id).options].map((o) => o.value);
+            for (const value of values.slice(1).concat(values.slice(0, 1))) {
+                const el = document.getElementById(id);     // the panel may have been rebuilt
+                if (!el || el.value === value) continue;
+                await step(id, (e) => { e.value = value; e.dispatchEvent(new Event('change')); });
+            }
+        }
+        for (const id of ids('#controls input[type=checkbox]')) {
+            if (id === 'c-ab' || id === 'c-gizmo') continue;
+            // the B side's mistakes are the same controls as A's: one of them stands for all
+            if (id.startsWith('c-b-render-mistakes-') && id !== 'c-b-render-mistakes-reflect-sign') continue;
+            const twice = id.includes('mistakes');          // mistakes on and off again (one at a time)
+            for (let k = 0; k < (twice ? 2 : 1); k++) await step(id, (e) => e.click());
+        }
+        return missed;
+    }""")
+    assert missed == [], missed
+    seen = page.evaluate("window.__viewer.stats.framesShown")
     # sliders and number boxes: through their number fields; colours through their pickers
     for sid, value in (("c-materials-0-shininess-n", "250"), ("c-lights-0-spot_cutoff-n", "40"),
                        ("c-camera-fov_y-n", "35"), ("c-image-samples", "2"), ("c-image-width", "64")):
@@ -183,13 +189,11 @@ def test_every_control_then_the_export_renders_the_same_bytes(page, viewer, scen
             page.fill(f"#{sid}", value)
             page.dispatch_event(f"#{sid}", "change")
             settle(page)
-            seen += 1
     for cid in ("c-materials-1-diffuse", "c-lights-1-specular", "c-render-global_ambient"):
         page.eval_on_selector(f"#{cid}", "e => { e.value = '#3366cc'; e.dispatchEvent(new Event('input')); "
                                          "e.dispatchEvent(new Event('change')); }")
         settle(page)
-        seen += 1
-    assert seen > 40
+    assert seen > 50
     st = page.evaluate("window.__viewer.state")
     assert st["materials"][1]["diffuse"] == [0x33 / 255, 0x66 / 255, 0xcc / 255]
     assert st["materials"][0]["shininess"] == 250 and st["image"]["samples"] == 2 and st["b"] is not None

@@ -356,6 +356,7 @@ class Request:
     final: bool = False
     x: float = 0.0
     y: float = 0.0
+    received: float = 0.0       # time.perf_counter() when it arrived
 
 
 class Session:
@@ -406,7 +407,7 @@ class Session:
         self.received += 1
         self.server.stats["received"] += 1
         if msg["type"] == "state":
-            self.pending = Request("state", seq, st, final)     # the newest state wins
+            self.pending = Request("state", seq, st, final, received=time.perf_counter())  # the newest wins
         else:
             x, y = msg.get("x", 0), msg.get("y", 0)
             if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (x, y)):
@@ -506,6 +507,7 @@ class Session:
                       "clip_from_world": [float(x) for x in clip_from_world(scene).ravel()],
                       "server": {"in_flight_max": self.max_in_flight, "received": self.received,
                                  "rendered": self.rendered}}
+            header["server_ms"] = round((time.perf_counter() - req.received) * 1e3, 2)
             out.append(frame_message(header, data, extra))
         self.server.stats["frames"] += 1
         return out

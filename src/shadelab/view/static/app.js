@@ -8,10 +8,11 @@
   const V = window.__viewer = {
     ready: false, state: null, features: {}, scene: null,
     stats: { sent: 0, framesShown: 0, inFlight: 0, maxInFlight: 0, latencies: [], finalLatencies: [],
-             errors: [], lastFormat: null, lastSeq: -1, lastHeader: null, server: null, exports: 0 },
+             errors: [], renderMs: [], encodeMs: [], decodeMs: [], serverMs: [], roundTrips: [], lastFormat: null, lastSeq: -1, lastHeader: null, server: null, exports: 0 },
   };
   let ws = null;
   let ver = 0;                 // state version, bumped by every change
+  let sentAt = 0;              // when the state in flight was sent
   let sentVer = -1, sentFinal = false, inFlightSeq = null;
   let wantFinal = true;
   let finalShownVer = -1;
@@ -22,6 +23,7 @@
   const shown = { a: { seq: -1, final: false, header: null, edges: null, png: null },
                   b: { seq: -1, final: false, header: null, edges: null, png: null } };
   let probeResult = null;
+  let lastError = [-1, ""];           // [version, message] of the newest error answering a state
   const openDetails = new Set();      // <details> kept open across rebuilds of the panel
   const exportWaiters = [];
 
@@ -122,6 +124,7 @@
     V.stats.inFlight = 1;
     V.stats.maxInFlight = Math.max(V.stats.maxInFlight, V.stats.inFlight);
     V.stats.sent += 1;
+    sentAt = performance.now();
     ws.send(JSON.stringify({ type: "state", seq: ver, final: wantFinal, state: V.state }));
   }
   function frameDone(seq) {
@@ -147,6 +150,7 @@
       V.stats.errors.push(msg.message);
       if (V.stats.errors.length > 200) V.stats.errors.shift();
       showError(msg.message);
+      if (msg.seq === ver) lastError = [ver, msg.message];
       if (msg.seq !== null && msg.seq !== undefined) frameDone(msg.seq);
       const w = exportWaiters.find((x) => x.seq === msg.seq);
       if (w) { exportWaiters.splice(exportWaiters.indexOf(w), 1); w.reject(new Error(msg.message)); }
@@ -169,6 +173,12 @@
     const image = new Uint8Array(buf, start, header.image_bytes);
     const edges = header.extra_bytes ? new Float32Array(buf.slice(start + header.image_bytes,
                                                                   start + header.image_bytes + header.extra_bytes)) : null;
+    const arrived = performance.now();
+    if (header.last && header.seq === inFlightSeq) {
+      V.stats.roundTrips.push(arrived - sentAt);
+      if (V.stats.roundTrips.length > 20000) V.stats.roundTrips.splice(0, 10000);
+    }
+    header.arrived = arrived;
     if (header.last) frameDone(header.seq);
     V.stats.server = header.server;
     decodeChain = decodeChain.then(() => show(header, image, edges)).catch((e) => showError("could not show a frame: " + e));
@@ -192,6 +202,11 @@
     if (side === "a" || !V.state.b) {
       const now = performance.now();
       if (side === "a") {
+        V.stats.renderMs.push(header.render_ms);
+        V.stats.decodeMs.push(performance.now() - header.arrived);
+        V.stats.serverMs.push(header.server_ms);
+        V.stats.encodeMs.push(header.encode_ms);
+        if (V.stats.renderMs.length > 20000) { for (const k of ["renderMs", "encodeMs", "decodeMs", "serverMs"]) V.stats[k].splice(0, 10000); }
         const keep = [];
         for (const [v, t] of inputs) { if (v <= header.seq) V.stats.latencies.push(now - t); else keep.push([v, t]); }
         inputs = keep;
@@ -671,6 +686,7 @@
     const t0 = performance.now();
     const check = () => {
       if (V.settled()) resolve(ver);
+      else if (lastError[0] === ver && V.stats.inFlight === 0) reject(new Error(lastError[1]));
       else if (performance.now() - t0 > timeout) reject(new Error("no final frame in time"));
       else setTimeout(check, 5);
     };
