@@ -432,3 +432,27 @@ def test_cli_bad_scene_is_one_line_error(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("shadelab: error:") and "missing.toml" in err[0]
     assert cli.main(["view", str(tmp_path / "missing.toml"), "--port", "70000"]) == 2
+
+
+def test_in_a_notebook_the_viewer_shows_inline_and_the_kernel_stays_usable(scene_path):
+    nbformat = pytest.importorskip("nbformat", reason="the notebook test needs nbformat")
+    nbclient = pytest.importorskip("nbclient", reason="the notebook test needs nbclient")
+    pytest.importorskip("ipykernel", reason="the notebook test needs ipykernel")
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [nbformat.v4.new_code_cell(f"import shadelab\nv = shadelab.view({scene_path!r})\nv"),
+                nbformat.v4.new_code_cell("import urllib.request\nurllib.request.urlopen(v.url, timeout=30).status, 6 * 7"),
+                nbformat.v4.new_code_cell("v.close()")]
+    env_path = os.pathsep.join(p for p in (os.path.join(os.path.dirname(shadelab.__file__), ".."),
+                                           os.environ.get("PYTHONPATH")) if p)
+    old = os.environ.get("PYTHONPATH")
+    os.environ["PYTHONPATH"] = env_path           # the kernel imports this shadelab
+    try:
+        nbclient.NotebookClient(nb, timeout=120, kernel_name="python3").execute()
+    finally:
+        if old is None:
+            del os.environ["PYTHONPATH"]
+        else:
+            os.environ["PYTHONPATH"] = old
+    html = nb.cells[0].outputs[0]["data"]["text/html"]
+    assert "<iframe" in html and "/t/" in html
+    assert nb.cells[1].outputs[0]["data"]["text/plain"] == "(200, 42)"

@@ -21,8 +21,8 @@ def __getattr__(name: str):
         globals()["__version__"] = v
         return v
     if name == "view":      # shadelab.view(scene): the viewer package, callable (view/__init__.py)
-        from . import view
-        return view
+        import importlib
+        return importlib.import_module(".view", __name__)   # (`from . import view` would recurse here)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
