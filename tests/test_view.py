@@ -59,6 +59,11 @@ def scene_path(tmp_path):
     return str(p)
 
 
+def _write(path, text: str) -> str:
+    path.write_text(text)
+    return str(path)
+
+
 def unpack(data: bytes) -> tuple[dict, bytes, bytes]:
     (n,) = struct.unpack(">I", data[:4])
     header = json.loads(data[4:4 + n])
@@ -137,7 +142,10 @@ def test_state_changes_map_onto_the_scene_fields(scene_path):
     assert sc.lights[1].type == "spot" and sc.lights[1].spot_cutoff == 25.0
     assert sc.objects[1].material.shininess == 77.0
     assert sc.objects[1].material.diffuse == shadelab.Material().diffuse
-    assert sc.objects[0] is base.objects[0]
+    assert sc.objects[0] == base.objects[0]
+    assert S.state_changes(base, S.initial_state(base)) == []      # nothing changed, nothing said
+    assert ("lights.0.position", [0, 3, 1]) in S.state_changes(base, st)
+    assert ("lights.1", {k: v for k, v in st["lights"][1].items() if v is not None}) in S.state_changes(base, st)
     st["b"] = {"render": {"shading": "flat"}}
     assert S.scene_from_state(base, st, "b").render.shading == "flat"
     assert S.scene_from_state(base, st, "a").render.shading == "gouraud"
@@ -149,13 +157,13 @@ def test_state_changes_map_onto_the_scene_fields(scene_path):
     (lambda st: st["image"].update(samples=0), "image.samples"),
     (lambda st: st["render"].update(shading="toon"), "render.shading"),
     (lambda st: st["render"].update(mistakes=["no-such-mistake"]), "render.mistakes"),
-    (lambda st: st["lights"][1].update(type="spot"), "lights[1].position"),
-    (lambda st: st["lights"][0].update(attenuation=[0, 0, 0]), "lights[0].attenuation"),
-    (lambda st: st["lights"].append({"position": [1, 1, 1]}), "lights[2].type"),
+    (lambda st: st["lights"][1].update(type="spot"), "lights.1.position"),
+    (lambda st: st["lights"][0].update(attenuation=[0, 0, 0]), "lights.0.attenuation"),
+    (lambda st: st["lights"].append({"position": [1, 1, 1]}), "lights.2.type"),
     (lambda st: st["camera"].update(eye=[0, 0, 0], target=[0, 0, 0]), "camera.target"),
     (lambda st: st["camera"].update(fov_y="wide"), "camera.fov_y"),
     (lambda st: st["materials"].pop(), "materials"),
-    (lambda st: st.__setitem__("materials", [{"shininess": -1}, None]), "objects[0].material.shininess"),
+    (lambda st: st.__setitem__("materials", [{"shininess": -1}, None]), "objects.0.material.shininess"),
     (lambda st: st["render"].update(mesh="/etc/passwd"), "render.mesh"),
     (lambda st: st.__setitem__("objects", [{"mesh": "/etc/passwd"}]), "state.objects"),
 ])
@@ -165,7 +173,7 @@ def test_bad_states_are_refused_naming_the_field(scene_path, change, field):
     change(st)
     with pytest.raises(ShadelabError) as e:
         S.scene_from_state(base, st)
-    assert e.value.field == field, str(e.value)
+    assert str(e.value).startswith(f"{e.value.field}: ") and field in str(e.value), str(e.value)
 
 
 def test_export_reads_back_as_the_same_scene(scene_path, tmp_path):
@@ -193,11 +201,18 @@ def test_export_of_a_mesh_file_scene(tmp_path):
     out = tmp_path / "e.toml"
     out.write_text(S.export_toml(sc))
     assert np.array_equal(shadelab.render(Scene.load(str(out))), shadelab.render(sc))
-    # a size change on a mesh alone is not said by options (the framing is for its own size)
-    assert S.render_command(base, sc).endswith("shadelab-view.toml")
-    st["image"].update(width=base.image.width, height=base.image.height)
-    cmd = S.render_command(base, S.scene_from_state(base, st))
-    assert shlex.split(cmd) == ["shadelab", "render", str(mesh), "--shading", "gouraud"]
+    # the command: the mesh file with the same changes (a framed camera re-framed for the new size)
+    cmd = shlex.split(S.render_command(base, st))
+    assert cmd == ["shadelab", "render", str(mesh), "--set", "image.width=24", "--set", "image.height=20",
+                   "--set", 'render.shading="gouraud"']
+    out_png = str(tmp_path / "m.png")
+    from shadelab.conventions import to_png_bytes
+    assert cli_png(cmd[2:], out_png) == encode(to_png_bytes(shadelab.render(sc), "linear"), True)
+    # a camera moved in the viewer is given whole: the scene is not framed any more
+    st["camera"]["eye"] = [0.5, 0.5, 4.0]
+    sc2 = S.scene_from_state(base, st)
+    assert not sc2.framed and sc2.camera.eye == (0.5, 0.5, 4.0)
+    assert Scene.load(_write(tmp_path / "e2.toml", S.export_toml(sc2))) == sc2
 
 
 def test_an_in_memory_mesh_is_viewed_but_not_exported():
@@ -207,8 +222,8 @@ def test_an_in_memory_mesh_is_viewed_but_not_exported():
     assert sc == base
     with pytest.raises(ShadelabError) as e:
         S.export_toml(sc)
-    assert e.value.field == "objects[0].mesh"
-    assert S.render_command(base, sc) == "shadelab render shadelab-view.toml"
+    assert "objects.0.mesh" in str(e.value)
+    assert S.render_command(base, S.initial_state(base)) == "shadelab render shadelab-view.toml"
 
 
 # ---------------------------------------------------------------------------- http and websocket
@@ -288,9 +303,11 @@ def test_final_frame_is_the_png_of_shadelab_render_of_the_export(scene_path, tmp
     png, exp = run(with_client(server, body))
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
     (tmp_path / "shadelab-view.toml").write_text(exp["toml"])
-    assert shlex.split(exp["command"]) == ["shadelab", "render", "shadelab-view.toml"]
-    os.chdir(tmp_path)
-    assert cli_png(["shadelab-view.toml"], str(tmp_path / "cli.png")) == png
+    assert cli_png([str(tmp_path / "shadelab-view.toml")], str(tmp_path / "cli.png")) == png
+    args = shlex.split(exp["command"])       # the scene's own file with --set: the same bytes
+    assert args[:3] == ["shadelab", "render", scene_path] and "--set" in args
+    assert 'render.shading="gouraud"' in args and "lights.0.position=[1.5, -0.5, 2.5]" in args
+    assert cli_png(args[2:], str(tmp_path / "cli2.png")) == png
     # and the pixels are render()'s
     sc = Scene.load(str(tmp_path / "shadelab-view.toml"))
     from shadelab.conventions import to_png_bytes
@@ -335,7 +352,7 @@ def test_bad_messages_are_answered_and_the_server_goes_on(scene_path):
         # values the scene refuses: the error names the field, shown in the page; the next state renders
         for change, needle in ((lambda s: s["image"].update(width=10 ** 6), "image.width"),
                                (lambda s: s["image"].update(width=4096, height=4096, samples=16), "image"),
-                               (lambda s: s["lights"][0].update(position=None), "lights[0].position"),
+                               (lambda s: s["lights"][0].update(position=None), "lights.0.position"),
                                (lambda s: s["camera"].update(near=-1), "camera.near"),
                                (lambda s: s["render"].update(shading=["phong"] * 10), "render.shading"),
                                (lambda s: s.update(term="no-such-term"), "term")):

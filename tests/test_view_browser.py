@@ -303,7 +303,7 @@ def test_a_malformed_message_is_answered_and_the_server_goes_on(page, viewer):
     # a render error shows in the page, and the page goes on
     page.evaluate("window.__viewer.change(['lights', 0, 'attenuation'], [0, 0, 0], true)")
     page.wait_for_function("() => !document.getElementById('error').hidden")
-    assert "lights[0].attenuation" in page.inner_text("#error")
+    assert "lights.0.attenuation" in page.inner_text("#error")
     page.evaluate("window.__viewer.change(['lights', 0, 'attenuation'], [1, 0, 0], true)")
     settle(page)
     assert page.is_hidden("#error")

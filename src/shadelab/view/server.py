@@ -59,38 +59,22 @@ def _read_static(name: str) -> bytes:
         return f.read()
 
 
-def scene_bounds(scene: Scene) -> tuple[list[float], float]:
-    """Centre and radius (world space) of the sphere about the objects' bounding box."""
-    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
-    for obj in scene.objects:
-        try:
-            p = world_positions(obj)
-        except ShadelabError:
-            continue
-        if len(p):
-            lo, hi = np.minimum(lo, p.min(0)), np.maximum(hi, p.max(0))
-    if not np.all(np.isfinite(lo)):
-        return [0.0, 0.0, 0.0], 1.0
-    c = (lo + hi) / 2
-    return [float(x) for x in c], max(float(np.linalg.norm(hi - lo) / 2), 1e-6)
+def scene_bounds(scene: Scene) -> tuple[list[float], list[float]]:
+    """(lo, hi) world-space box of the objects (framing.scene_box), a unit box when there are none."""
+    from ..framing import scene_box
+    try:
+        box = scene_box(scene.objects, scene.base_dir)
+    except ShadelabError:
+        box = None
+    if box is None:
+        return [-1.0, -1.0, -1.0], [1.0, 1.0, 1.0]
+    return [float(x) for x in box[0]], [float(x) for x in box[1]]
 
 
-def object_mesh(obj):
-    """The Mesh (or trimesh) of an object, loaded as the renderer loads it (cached there)."""
-    if obj.primitive is not None:
-        from ..mesh import primitive
-        return primitive(obj.primitive, dict(obj.params))
-    if isinstance(obj.mesh, str):
-        from ..io.meshes import load_mesh
-        return load_mesh(obj.mesh)
-    return obj.mesh
-
-
-def world_positions(obj) -> np.ndarray:
-    from ..transforms import apply_point, world_from_object
-    mesh = object_mesh(obj)
-    p = np.asarray(mesh.positions if hasattr(mesh, "positions") else mesh.vertices, np.float64)
-    return apply_point(world_from_object(obj), p)
+def object_mesh(scene: Scene, obj):
+    """The Mesh of an object, as the renderer resolves it (cached there)."""
+    from ..prepare import resolve_mesh
+    return resolve_mesh(obj, scene.base_dir)
 
 
 def _edges(mesh) -> np.ndarray:
@@ -124,8 +108,8 @@ def wire_segments(scene: Scene) -> np.ndarray:
     out = []
     total = 0
     for obj in scene.objects:
-        mesh = object_mesh(obj)
-        p = np.asarray(mesh.positions if hasattr(mesh, "positions") else mesh.vertices, np.float64)
+        mesh = object_mesh(scene, obj)
+        p = np.asarray(mesh.positions, np.float64)
         pid = getattr(mesh, "position_id", None)
         e = _edges(mesh)
         if pid is not None:      # edges name position ids: the first vertex of each id stands for it
@@ -274,11 +258,14 @@ class ViewServer:
         for i, obj in enumerate(self.base.objects):
             name = obj.primitive or os.path.basename(obj.mesh if isinstance(obj.mesh, str)
                                                      else (getattr(obj.mesh, "source", None) or f"mesh {i}"))
-            objects.append({"name": name, "material": S.material_fields(S.shown_material(obj)),
+            objects.append({"name": name, "material": S.material_fields(S.shown_material(self.base, i)),
                             "own": obj.material is not None})
+        lo, hi = self.bounds
+        center = [(a + b) / 2 for a, b in zip(lo, hi)]
+        radius = max(float(np.linalg.norm(np.subtract(hi, lo)) / 2), 1e-6)
         return {"type": "init", "state": S.initial_state(self.base), "features": self.features or {},
                 "scene": {"name": os.path.basename(self.base.source or "scene"), "objects": objects,
-                          "center": self.bounds[0], "radius": self.bounds[1]},
+                          "lo": lo, "hi": hi, "center": center, "radius": radius, "framed": self.base.framed},
                 "limits": {"max_side": S.MAX_SIDE, "max_samples_total": S.MAX_SAMPLES_TOTAL,
                            "max_message": MAX_MESSAGE, "max_lights": S.MAX_LIGHTS}}
 
@@ -514,33 +501,23 @@ class Session:
 
     def _export(self, req: Request) -> str:
         st = S.check_state(req.state)
-        base = self.server.base
-        scene = S.scene_from_state(base, st)
-        msg = {"type": "export", "seq": req.seq, "toml": S.export_toml(scene),
-               "command": S.render_command(base, scene, self.server.backend)}
-        if st.get("b"):
-            scene_b = S.scene_from_state(base, st, "b")
-            msg["toml_b"] = S.export_toml(scene_b)
-            msg["command_b"] = S.render_command(base, scene_b, self.server.backend, "shadelab-view-b.toml")
+        base, backend = self.server.base, self.server.backend
+        msg = {"type": "export", "seq": req.seq}
+        for side, suffix in (("a", ""), ("b", "_b")):
+            if side == "b" and not st.get("b"):
+                break
+            scene = S.scene_from_state(base, st, side)
+            msg["toml" + suffix] = S.export_toml(scene)
+            msg["command" + suffix] = S.render_command(base, st, side, backend,
+                                                       "shadelab-view.toml" if side == "a" else "shadelab-view-b.toml")
         return json.dumps(msg)
 
     def _probe(self, req: Request) -> str:
         if not (self.server.features or {}).get("probe"):
             raise ShadelabError("this shadelab has no probe", field="probe")
-        from .. import probe as P   # type: ignore[attr-defined]
+        from .. import probe as P
         scene = S.scene_from_state(self.server.base, S.check_state(req.state))
-        result = P.probe(scene, req.x, req.y)
-
-        def plain(v):
-            if isinstance(v, dict):
-                return {str(k): plain(x) for k, x in v.items()}
-            if isinstance(v, (list, tuple)):
-                return [plain(x) for x in v]
-            if isinstance(v, np.ndarray):
-                return plain(v.tolist())
-            if isinstance(v, (np.floating, np.integer)):
-                return v.item()
-            if dataclasses.is_dataclass(v) and not isinstance(v, type):
-                return plain(dataclasses.asdict(v))
-            return v if isinstance(v, (int, float, str, bool, type(None))) else str(v)
-        return json.dumps({"type": "probe", "seq": req.seq, "x": req.x, "y": req.y, "result": plain(result)})
+        x, y = int(req.x), int(req.y)
+        result = P.probe(scene, x, y)
+        table = P.format_table(result) if hasattr(P, "format_table") else json.dumps(result, indent=1)
+        return json.dumps({"type": "probe", "seq": req.seq, "x": x, "y": y, "result": result, "text": table})

@@ -1,4 +1,4 @@
-"""The viewer's state (a JSON tree the page sends whole) <-> Scene, and its export.
+"""The viewer's state (a JSON tree the page sends whole) -> Scene, and its export.
 
 A state is the part of a scene the page can change, in the contract's schema and units
 (world space, degrees, linear colours):
@@ -10,14 +10,15 @@ A state is the part of a scene the page can change, in the contract's schema and
      "materials": [one per object of the scene: null (the object's own) or
                    {"ambient", "diffuse", "specular", "emission": [r, g, b], "shininess": s}],
      "term": "color" | an AOV name (terms.py),
-     "b": null | {"render": {...}, "term": ...}      # the B side of the split view
-     "wire": false, "gizmo": true}                   # overlays wanted (wireframe, light handles)
+     "b": null | {"render": {...}, "term": ...},     # the B side of the split view
+     "wire": false, "gizmo": true}                  # overlays wanted (wireframe, light handles)
 
-Meshes, transforms, maps, background and transfer stay those of the scene the server
-was started with: the page cannot name a file.  scene_from_state() applies a state to
-that scene with dataclasses.replace; errors are ShadelabError naming the state's field.
-export_toml() writes the scene a state gives as a scene file that ``shadelab render``
-reads back to the same image.
+Meshes, transforms, maps, background and transfer stay those of the scene the server was started
+with: the page cannot name a file.  A state is turned into the list of changes it makes to that
+scene, as overrides paths and values (state_changes: only what differs), and applied by
+overrides.apply_many, so every check and message of the scene format applies and the export is
+exact: the scene file (overrides.scene_to_tree / tree_to_toml) and the command
+``shadelab render SCENE --set PATH=VALUE ...``, which applies the same changes to the same file.
 """
 from __future__ import annotations
 
@@ -27,8 +28,9 @@ import os
 import shlex
 from typing import Any
 
+from .. import overrides as ov
 from ..errors import ShadelabError
-from ..scene import Camera, Light, Material, Object, RenderSettings, Scene
+from ..scene import Camera, Light, Material, RenderSettings, Scene
 
 #: largest image side, and the most samples (width * height * samples^2) one frame may have
 MAX_SIDE = 4096
@@ -43,8 +45,6 @@ _MATERIAL_FIELDS = _MATERIAL_COLOURS + ("shininess",)
 _TOP = ("image", "render", "camera", "lights", "materials", "term", "b", "wire", "gizmo")
 #: keys of the state that only the overlays read (they do not change the pixels)
 OVERLAY_KEYS = ("wire", "gizmo")
-#: the [render]/[image] fields `shadelab render` has options for
-_CLI_RENDER = ("shading", "lighting", "viewer", "space", "flat_normal")
 
 
 def _jsonable(v: Any) -> Any:
@@ -57,20 +57,22 @@ def material_fields(m: Material) -> dict:
     return {k: _jsonable(getattr(m, k)) for k in _MATERIAL_FIELDS}
 
 
-def shown_material(obj: Object) -> Material:
-    """The material the page shows for an object: its own, else its mesh's first, else the default."""
+def shown_material(scene: Scene, i: int) -> Material:
+    """The material object i renders with: the scene's, else its mesh's own (the first face's, as
+    overrides starts from), else the defaults."""
+    obj = scene.objects[i]
     if obj.material is not None:
         return obj.material
-    mats = getattr(obj.mesh, "materials", ()) if obj.mesh is not None and not isinstance(obj.mesh, str) else ()
-    if isinstance(obj.mesh, str):
+    if obj.primitive is None:
         try:
-            from ..io.meshes import load_mesh
-            mats = load_mesh(obj.mesh).materials
+            from ..prepare import resolve_mesh
+            mesh = resolve_mesh(obj, scene.base_dir)
+            if mesh.materials and len(mesh.faces):
+                m = mesh.materials[int(mesh.face_material[0])]
+                if m is not None:
+                    return m
         except ShadelabError:
-            mats = ()
-    for m in mats or ():
-        if m is not None:
-            return m
+            pass
     return Material()
 
 
@@ -98,22 +100,6 @@ def _table(value: Any, allowed: tuple[str, ...], where: str) -> dict:
     return value
 
 
-def _relabel(e: ShadelabError, where: str) -> ShadelabError:
-    """A dataclass's error ("lights.position") with the state's path ("lights[1].position")."""
-    last = (e.field or "").split(".")[-1]
-    return ShadelabError(e.reason, field=f"{where}.{last}" if last else where)
-
-
-def _render_settings(base: RenderSettings, table: Any, where: str) -> RenderSettings:
-    table = dict(_table(table, _RENDER_FIELDS, where))
-    if "mistakes" in table and isinstance(table["mistakes"], list):
-        table["mistakes"] = tuple(table["mistakes"])
-    try:
-        return dataclasses.replace(base, **table)
-    except ShadelabError as e:
-        raise _relabel(e, where) from None
-
-
 def _whole(v: Any, where: str, hi: int) -> int:
     if isinstance(v, float) and v.is_integer():
         v = int(v)
@@ -127,70 +113,89 @@ def check_state(state: Any) -> dict:
     return _table(state, _TOP, "state")
 
 
-def scene_from_state(base: Scene, state: Any, side: str = "a") -> Scene:
-    """`base` with the state's values (side "b": with its B render settings).  Raises ShadelabError."""
+def _plain(v: Any) -> Any:
+    """A state value as the scene tree holds it (tuples as lists, ints in float fields kept: the
+    reader converts)."""
+    return _jsonable(v)
+
+
+def _differs(a: Any, b: Any) -> bool:
+    return json.dumps(_plain(a), sort_keys=True) != json.dumps(_plain(b), sort_keys=True)
+
+
+def state_changes(base: Scene, state: Any, side: str = "a") -> list[tuple[str, Any]]:
+    """The (overrides path, value) changes the state makes to `base` (side "b": with the B side's
+    render settings), only what differs, in an order in which each can be applied alone (what
+    ``shadelab render --set`` does).  Raises ShadelabError for a state that is not one."""
     state = check_state(state)
-    scene = base
-    if "image" in state:
-        im = _table(state["image"], ("width", "height", "samples"), "image")
-        w = _whole(im.get("width", base.image.width), "image.width", MAX_SIDE)
-        h = _whole(im.get("height", base.image.height), "image.height", MAX_SIDE)
-        s = _whole(im.get("samples", base.image.samples), "image.samples", 16)
-        if w * h * s * s > MAX_SAMPLES_TOTAL:
-            raise ShadelabError(f"{w}x{h} with {s}x{s} samples is {w * h * s * s} samples; the viewer renders at "
-                                f"most {MAX_SAMPLES_TOTAL}", field="image")
-        scene = dataclasses.replace(scene, image=dataclasses.replace(base.image, width=w, height=h, samples=s))
-    if "render" in state:
-        scene = dataclasses.replace(scene, render=_render_settings(base.render, state["render"], "render"))
+    out: list[tuple[str, Any]] = []
+    im = _table(state.get("image", {}), ("width", "height", "samples"), "image")
+    w = _whole(im.get("width", base.image.width), "image.width", MAX_SIDE)
+    h = _whole(im.get("height", base.image.height), "image.height", MAX_SIDE)
+    n = _whole(im.get("samples", base.image.samples), "image.samples", 16)
+    if w * h * n * n > MAX_SAMPLES_TOTAL:
+        raise ShadelabError(f"{w}x{h} with {n}x{n} samples is {w * h * n * n} samples; the viewer renders at "
+                            f"most {MAX_SAMPLES_TOTAL}", field="image")
+    for k, v in (("width", w), ("height", h), ("samples", n)):
+        if v != getattr(base.image, k):
+            out.append((f"image.{k}", v))
+    renders = [("render", state.get("render", {}))]
     if side == "b":
         b = state.get("b")
         if not isinstance(b, dict):
             raise ShadelabError("no B side in this state", field="b")
-        _table(b, ("render", "term"), "b")
-        if "render" in b:
-            scene = dataclasses.replace(scene, render=_render_settings(scene.render, b["render"], "b.render"))
+        renders.append(("b.render", _table(b, ("render", "term"), "b").get("render", {})))
+    wanted = {}
+    for where, table in renders:
+        wanted.update(_table(table, _RENDER_FIELDS, where))
+    for k, v in wanted.items():
+        if _differs(v, getattr(base.render, k)):
+            out.append((f"render.{k}", _plain(v)))
     if "camera" in state:
         cam = _table(state["camera"], _CAMERA_FIELDS, "camera")
-        try:
-            camera = dataclasses.replace(base.camera, **cam)
-        except ShadelabError as e:
-            raise _relabel(e, "camera") from None
-        scene = dataclasses.replace(scene, camera=camera)
+        if any(_differs(v, getattr(base.camera, k)) for k, v in cam.items()):
+            # the whole table: a framed camera (Scene.framed) becomes this one, whatever the size
+            out.append(("camera", {**{k: _plain(getattr(base.camera, k)) for k in _CAMERA_FIELDS}, **cam}))
     if "lights" in state:
-        lights_in = state["lights"]
-        if not isinstance(lights_in, list) or len(lights_in) > MAX_LIGHTS:
+        lights = state["lights"]
+        if not isinstance(lights, list) or len(lights) > MAX_LIGHTS:
             raise ShadelabError(f"expected a list of at most {MAX_LIGHTS} lights", field="lights")
-        lights = []
-        for i, lt in enumerate(lights_in):
-            lt = _table(lt, _LIGHT_FIELDS, f"lights[{i}]")
-            lt = {k: v for k, v in lt.items() if v is not None}
-            if "type" not in lt:
-                raise ShadelabError("required: one of directional, point, spot", field=f"lights[{i}].type")
-            try:
-                lights.append(Light(**lt))
-            except ShadelabError as e:
-                raise _relabel(e, f"lights[{i}]") from None
-        scene = dataclasses.replace(scene, lights=tuple(lights))
+        tables, cleared = [], []
+        for i, lt in enumerate(lights):
+            lt = _table(lt, _LIGHT_FIELDS, f"lights.{i}")
+            tables.append({k: _plain(v) for k, v in lt.items() if v is not None})
+            cleared.append({k for k, v in lt.items() if v is None})
+        if len(tables) != len(base.lights):
+            out.append(("lights", tables))
+        else:
+            for i, (t, old) in enumerate(zip(tables, base.lights)):
+                if t.get("type", old.type) != old.type or any(getattr(old, k) is not None for k in cleared[i]):
+                    out.append((f"lights.{i}", t))       # another type, or a field taken away: the whole table
+                    continue
+                for k in _LIGHT_FIELDS:
+                    if k in t and _differs(t[k], getattr(old, k)):
+                        out.append((f"lights.{i}.{k}", t[k]))
     if "materials" in state:
         mats = state["materials"]
         if not isinstance(mats, list) or len(mats) != len(base.objects):
             raise ShadelabError(f"expected a list of {len(base.objects)} materials (one per object, or null)",
                                 field="materials")
-        objects = []
-        for i, (obj, m) in enumerate(zip(base.objects, mats)):
+        for i, m in enumerate(mats):
             if m is None:
-                objects.append(obj)
                 continue
-            m = _table(m, _MATERIAL_FIELDS, f"objects[{i}].material")
-            keep = shown_material(obj)       # the maps stay those of the material it replaces
-            try:
-                mat = Material(**{**material_fields(keep), **m}, diffuse_map=keep.diffuse_map,
-                               normal_map=keep.normal_map, source=keep.source)
-            except ShadelabError as e:
-                raise _relabel(e, f"objects[{i}].material") from None
-            objects.append(obj if mat == obj.material else dataclasses.replace(obj, material=mat))
-        scene = dataclasses.replace(scene, objects=tuple(objects))
-    return scene
+            m = _table(m, _MATERIAL_FIELDS, f"objects.{i}.material")
+            shown = shown_material(base, i)
+            for k in _MATERIAL_FIELDS:
+                if k in m and _differs(m[k], getattr(shown, k)):
+                    out.append((f"objects.{i}.material.{k}", _plain(m[k])))
+    return out
+
+
+def scene_from_state(base: Scene, state: Any, side: str = "a") -> Scene:
+    """`base` with the state's changes (side "b": with its B render settings).  Raises ShadelabError
+    naming the field (as an overrides path)."""
+    changes = state_changes(base, state, side)
+    return ov.apply_many(base, changes) if changes else base
 
 
 def term_of(state: dict, side: str = "a") -> str:
@@ -202,110 +207,39 @@ def term_of(state: dict, side: str = "a") -> str:
 
 # ---------------------------------------------------------------------------------------- export
 
-def scene_tree(scene: Scene) -> dict:
-    """A scene as a tree in the contract's schema, every field written (mesh and map paths absolute)."""
-    im, rs, cam = scene.image, scene.render, scene.camera
-    tree: dict[str, Any] = {
-        "image": {k: _jsonable(getattr(im, k)) for k in ("width", "height", "background", "samples", "transfer")},
-        "render": {k: _jsonable(getattr(rs, k)) for k in _RENDER_FIELDS},
-        "camera": {k: _jsonable(getattr(cam, k)) for k in _CAMERA_FIELDS},
-        "lights": [{k: _jsonable(getattr(lt, k)) for k in _LIGHT_FIELDS if getattr(lt, k) is not None}
-                   for lt in scene.lights],
-        "objects": [],
-    }
-    for i, obj in enumerate(scene.objects):
-        o: dict[str, Any] = {}
-        if obj.primitive is not None:
-            o["primitive"] = obj.primitive
-            for k, v in obj.params:
-                o[k] = int(v) if k in ("rings", "segments") else v
-        else:
-            path = obj.mesh if isinstance(obj.mesh, str) else getattr(obj.mesh, "source", None)
-            if not isinstance(path, str):
-                raise ShadelabError("an in-memory mesh (no file) cannot be written to a scene file; save it as "
-                                    "a mesh file and view that", field=f"objects[{i}].mesh")
-            o["mesh"] = os.path.abspath(path)
-        if obj.matrix is not None:
-            o["matrix"] = _jsonable(obj.matrix)
-        else:
-            o.update(translate=list(obj.translate), rotate=list(obj.rotate), scale=list(obj.scale))
-        o["weld"] = obj.weld
-        if obj.material is not None:
-            m = material_fields(obj.material)
-            for k in ("diffuse_map", "normal_map"):
-                if getattr(obj.material, k):
-                    m[k] = os.path.abspath(getattr(obj.material, k))
-            o["material"] = m
-        tree["objects"].append(o)
-    return tree
+def export_toml(scene: Scene) -> str:
+    """The scene file of a scene: Scene.load reads it back to an equal Scene (mesh and map paths
+    absolute).  ShadelabError for a mesh held in memory with no file."""
+    return "# written by shadelab view\n" + ov.tree_to_toml(ov.scene_to_tree(scene))
 
 
 def _toml_value(v: Any) -> str:
+    """A value in TOML syntax, as ``--set PATH=VALUE`` reads it (overrides.parse_value)."""
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, int):
         return str(v)
     if isinstance(v, float):
-        return repr(v)          # shortest text that reads back to the same double
+        return repr(v)          # the shortest text that reads back to the same double
     if isinstance(v, str):
         return json.dumps(v)    # a TOML basic string (\uXXXX escapes are TOML too)
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + "}"
     raise TypeError(f"no TOML for {type(v).__name__}")
 
 
-def tree_toml(tree: dict) -> str:
-    """The tree of scene_tree() as TOML text."""
-    out: list[str] = []
-
-    def table(header: str, t: dict) -> None:
-        out.append(header)
-        out.extend(f"{k} = {_toml_value(v)}" for k, v in t.items() if not isinstance(v, dict))
-        out.append("")
-
-    for name in ("image", "render", "camera"):
-        table(f"[{name}]", tree[name])
-    for lt in tree["lights"]:
-        table("[[lights]]", lt)
-    for o in tree["objects"]:
-        table("[[objects]]", o)
-        if "material" in o:
-            table("[objects.material]", o["material"])
-    return "\n".join(out)
-
-
-def export_toml(scene: Scene) -> str:
-    """The scene file of a scene (try overrides.scene_to_tree/tree_to_toml first when they exist)."""
-    try:
-        from .. import overrides as ov       # issue 25's shared writer, once it is on main
-        return ov.tree_to_toml(ov.scene_to_tree(scene))
-    except ImportError:
-        pass
-    return "# written by shadelab view\n" + tree_toml(scene_tree(scene))
-
-
-def render_command(base: Scene, scene: Scene, backend: str = "cpu", export_name: str = "shadelab-view.toml") -> str:
-    """The `shadelab render` command for `scene`: the original file with options when the options
-    say everything that changed, else the exported scene file."""
+def render_command(base: Scene, state: dict, side: str = "a", backend: str = "cpu",
+                   export_name: str = "shadelab-view.toml") -> str:
+    """The `shadelab render` command for a state: the scene's own file with one ``--set`` per change
+    (the same changes, applied by the same code, so the same PNG), or, for a scene given in memory,
+    the exported scene file."""
     args = ["shadelab", "render"]
-    scene_file = base.source is not None and os.path.splitext(base.source)[1].lower() in (".toml", ".json")
-    mesh_file = base.source is not None and not scene_file
-    size_changed = (scene.image.width, scene.image.height) != (base.image.width, base.image.height)
-    same_rest = (scene_file or (mesh_file and not size_changed)) \
-        and scene.camera == base.camera and scene.lights == base.lights \
-        and len(scene.objects) == len(base.objects) \
-        and all(a is b or a.material == b.material for a, b in zip(scene.objects, base.objects)) \
-        and scene.image.background == base.image.background and scene.image.transfer == base.image.transfer \
-        and all(getattr(scene.render, k) == getattr(base.render, k) for k in _RENDER_FIELDS if k not in _CLI_RENDER)
-    if same_rest:
+    if base.source is not None and os.path.isfile(base.source):
         args.append(base.source)
-        for k in _CLI_RENDER:
-            if getattr(scene.render, k) != getattr(base.render, k):
-                args += ["--" + k.replace("_", "-"), getattr(scene.render, k)]
-        if size_changed:
-            args += ["--size", f"{scene.image.width}x{scene.image.height}"]
-        if scene.image.samples != base.image.samples:
-            args += ["--samples", str(scene.image.samples)]
+        for path, value in state_changes(base, state, side):
+            args += ["--set", f"{path}={_toml_value(value)}"]
     else:
         args.append(export_name)
     if backend != "cpu":

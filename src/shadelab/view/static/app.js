@@ -163,7 +163,7 @@
       if (w) { exportWaiters.splice(exportWaiters.indexOf(w), 1); w.resolve(msg); }
       return;
     }
-    if (msg.type === "probe") { probeResult = msg; showProbe(msg); drawOverlay("a"); }
+    if (msg.type === "probe") { probeResult = msg; V.lastProbe = msg; showProbe(msg); drawOverlay("a"); }
   }
   function onFrame(buf) {
     const dv = new DataView(buf);
@@ -283,21 +283,28 @@
     }
     if (side === "a" && probeResult && probeResult.result) drawProbe(g, header, probeResult);
   }
-  function drawProbe(g, header, pr) {
+  function drawProbe(g, header, pr) {  // the probe's world-space vectors at its point (probe.py)
     const r = pr.result, m = header.clip_from_world, W = header.width, H = header.height;
-    g.strokeStyle = "#fff"; g.beginPath(); g.arc(pr.x, pr.y, 4, 0, 2 * Math.PI); g.stroke();
-    const p = r.position || r.p;
-    if (!Array.isArray(p) || p.length !== 3) return;
-    const colours = { n: "#4f4", l: "#ff4", v: "#4cf", r: "#f6f", h: "#f84" };
-    const scale = 0.25 * V.scene.radius;
-    for (const k of Object.keys(colours)) {
-      const d = r[k];
+    g.strokeStyle = "#fff"; g.lineWidth = 1; g.beginPath(); g.arc(pr.x + 0.5, pr.y + 0.5, 4, 0, 2 * Math.PI); g.stroke();
+    const w = r.world;
+    if (!w || !Array.isArray(w.p)) return;
+    const arrows = [["n", w.n, "#4f4"], ["v", w.v, "#4cf"]];
+    (r.lights || []).forEach((lt, i) => {
+      if (!lt.world) return;
+      const tag = r.lights.length > 1 ? String(i) : "";
+      arrows.push(["l" + tag, lt.world.l, "#ff4"], ["r" + tag, lt.world.r, "#f6f"], ["h" + tag, lt.world.h, "#f84"]);
+    });
+    const scale = 0.3 * V.scene.radius, a = project(m, w.p);
+    if (!(a[3] > 0)) return;
+    const ax = (a[0] + 1) * W / 2, ay = (1 - a[1]) * H / 2;
+    g.font = "11px sans-serif";
+    for (const [name, d, colour] of arrows) {
       if (!Array.isArray(d) || d.length !== 3) continue;
-      const a = project(m, p), b = project(m, add(p, mul(norm(d), scale)));
-      if (!(a[3] > 0 && b[3] > 0)) continue;
-      const ax = (a[0] + 1) * W / 2, ay = (1 - a[1]) * H / 2, bx = (b[0] + 1) * W / 2, by = (1 - b[1]) * H / 2;
-      g.strokeStyle = colours[k]; g.lineWidth = 2; g.beginPath(); g.moveTo(ax, ay); g.lineTo(bx, by); g.stroke();
-      g.fillStyle = colours[k]; g.fillText(k, bx + 3, by);
+      const b = project(m, add(w.p, mul(norm(d), scale)));
+      if (!(b[3] > 0)) continue;
+      const bx = (b[0] + 1) * W / 2, by = (1 - b[1]) * H / 2;
+      g.strokeStyle = colour; g.lineWidth = 2; g.beginPath(); g.moveTo(ax, ay); g.lineTo(bx, by); g.stroke();
+      g.fillStyle = colour; g.fillText(name, bx + 3, by);
     }
   }
 
@@ -306,10 +313,15 @@
     const r = ov.getBoundingClientRect();
     return [(ev.clientX - r.left) * ov.width / r.width, (ev.clientY - r.top) * ov.height / r.height];
   }
-  function fitClipRange() {            // near/far around the scene's bounds after the camera moved
-    const cam = V.state.camera, d = len(sub(cam.eye, V.scene.center)), R = V.scene.radius;
-    cam.near = Math.max(d - 1.5 * R, d * 1e-3);
-    cam.far = Math.max(d + 1.5 * R, cam.near * 1.001);
+  function fitClipRange() {            // near/far enclosing the objects' box, as framing.fit_depth does
+    const cam = V.state.camera, lo = V.scene.lo, hi = V.scene.hi, f = norm(sub(cam.target, cam.eye));
+    const depths = [];
+    for (const x of [lo[0], hi[0]]) for (const y of [lo[1], hi[1]]) for (const z of [lo[2], hi[2]])
+      depths.push(dot(sub([x, y, z], cam.eye), f));
+    const farthest = Math.max(...depths);
+    if (!(farthest > 0)) return;
+    cam.near = Math.max(Math.min(...depths) * 0.5, farthest * 1e-5);
+    cam.far = Math.max(farthest * 1.5, cam.near * 2);
   }
   function orbit(dx, dy) {
     const cam = V.state.camera, up = norm(cam.up);
@@ -638,7 +650,7 @@
   function showProbe(msg) {
     const out = $("probe-out");
     out.hidden = false;
-    out.textContent = `probe at (${msg.x.toFixed(1)}, ${msg.y.toFixed(1)}):\n` + JSON.stringify(msg.result, null, 1);
+    out.textContent = `probe at pixel (${msg.x}, ${msg.y}):\n` + (msg.text || JSON.stringify(msg.result, null, 1));
   }
   function showError(text) { const e = $("error"); e.textContent = text; e.hidden = false; }
   function hideError() { $("error").hidden = true; }
@@ -680,6 +692,12 @@
     for (let k = 0; k < d.length; k += 0x8000) bin += String.fromCharCode.apply(null, d.subarray(k, k + 0x8000));
     return btoa(bin);
   };
+  V.probe = (x, y) => new Promise((resolve) => {     // the probe at image pixel (x, y); resolves with its answer
+    const before = V.lastProbe;
+    ws.send(JSON.stringify({ type: "probe", seq: ver, state: V.state, x, y }));
+    const check = () => (V.lastProbe !== before ? resolve(V.lastProbe) : setTimeout(check, 5));
+    check();
+  });
   V.handles = (side = "a") => (shown[side].header ? handles(shown[side].header) : []);
   V.settled = () => V.ready && V.stats.inFlight === 0 && finalShownVer === ver;
   V.whenSettled = (timeout = 30000) => new Promise((resolve, reject) => {
