@@ -473,3 +473,10 @@ def test_in_a_notebook_the_viewer_shows_inline_and_the_kernel_stays_usable(scene
     html = nb.cells[0].outputs[0]["data"]["text/html"]
     assert "<iframe" in html and "/t/" in html
     assert nb.cells[1].outputs[0]["data"]["text/plain"] == "(200, 42)"
+
+
+def test_numbers_as_the_page_writes_them_are_no_change(scene_path):
+    base = Scene.load(scene_path)
+    st = json.loads(json.dumps(S.initial_state(base)).replace(".0,", ",").replace(".0]", "]"))
+    assert st["lights"][0]["ambient"] == [0, 0, 0]            # ints, as JSON.stringify writes 0.0
+    assert S.state_changes(base, st) == []

@@ -337,3 +337,24 @@ def test_soak(browser, scene_path):
     assert r["max_in_flight"] == 1 and r["server_in_flight_max"] == 1
     assert r["growth_mb"] <= 50, r
     assert r["frames"] > 0
+
+
+def test_probe_and_terms_when_this_shadelab_has_them(page, viewer, scene_path):
+    open_view(page, viewer.url)
+    features = page.evaluate("window.__viewer.features")
+    base = Scene.load(scene_path)
+    if features["probe"]:
+        w, h = page.evaluate("[window.__viewer.state.image.width, window.__viewer.state.image.height]")
+        r = page.evaluate(f"window.__viewer.probe({w // 2}, {h // 2})")
+        from shadelab.probe import probe
+        assert r["result"] == json.loads(json.dumps(probe(base, w // 2, h // 2)))
+        assert page.is_visible("#probe-out") and "n.l" in page.inner_text("#probe-out")
+    else:
+        assert page.is_hidden("#probe-hint")
+    if features["aovs"]:
+        page.select_option("#c-term", "diffuse")
+        settle(page)
+        img = shadelab.render(base, aovs=["diffuse"])["diffuse"]
+        assert shown_png(page) == encode(to_png_bytes(img, "linear"), True)
+    else:
+        assert page.locator("#c-term").count() == 0

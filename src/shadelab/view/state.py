@@ -119,8 +119,21 @@ def _plain(v: Any) -> Any:
     return _jsonable(v)
 
 
+def _canon(v: Any) -> Any:
+    """A value to compare by: numbers as floats (the page's 2 is the scene's 2.0), sequences as lists."""
+    if isinstance(v, bool) or v is None or isinstance(v, str):
+        return v
+    if isinstance(v, (int, float)):
+        return float(v)
+    if isinstance(v, (list, tuple)):
+        return [_canon(x) for x in v]
+    if isinstance(v, dict):
+        return {k: _canon(x) for k, x in v.items()}
+    return v
+
+
 def _differs(a: Any, b: Any) -> bool:
-    return json.dumps(_plain(a), sort_keys=True) != json.dumps(_plain(b), sort_keys=True)
+    return _canon(a) != _canon(b)
 
 
 def state_changes(base: Scene, state: Any, side: str = "a") -> list[tuple[str, Any]]:
