@@ -8,6 +8,7 @@ import dataclasses
 import importlib
 import json
 import os
+import pathlib
 import shlex
 import struct
 import urllib.request
@@ -480,3 +481,38 @@ def test_numbers_as_the_page_writes_them_are_no_change(scene_path):
     st = json.loads(json.dumps(S.initial_state(base)).replace(".0,", ",").replace(".0]", "]"))
     assert st["lights"][0]["ambient"] == [0, 0, 0]            # ints, as JSON.stringify writes 0.0
     assert S.state_changes(base, st) == []
+
+
+def test_loopback_names():
+    from shadelab.view.server import is_loopback
+    assert all(is_loopback(h) for h in ("127.0.0.1", "127.0.0.2", "localhost", "::1", "[::1]"))
+    assert not any(is_loopback(h) for h in ("0.0.0.0", "::", "192.168.1.2", "evil.example", "127.0.0.1.evil.example"))
+
+
+def test_gl_backend_frames_are_shadelab_render_gl(scene_path, tmp_path):
+    """`shadelab view --backend gl` in its own process (the GL context is the process's), its final
+    frame against `shadelab render --backend gl` in another."""
+    import subprocess
+    import sys
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "benchmarks"))
+    from _view import Server
+    with Server(scene_path, ("--backend", "gl")) as server:
+        async def body():
+            import aiohttp
+            host = server.url.split("/")[2]
+            async with aiohttp.ClientSession() as s:
+                async with s.ws_connect(server.url + "ws", headers={"Origin": f"http://{host}"}) as ws:
+                    init = await ws.receive_json(timeout=60)
+                    await ws.send_json({"type": "state", "seq": 1, "final": True, "state": init["state"]})
+                    return await next_frame(ws)
+        got = run(body())
+    if isinstance(got, dict):
+        if "no OpenGL context" in got["message"]:
+            pytest.skip(f"no OpenGL context here: {got['message']}")
+        raise AssertionError(got)
+    header, png, _ = got
+    out = tmp_path / "gl.png"
+    env = dict(os.environ, PYTHONPATH=os.path.dirname(os.path.dirname(shadelab.__file__)))
+    subprocess.run([sys.executable, "-m", "shadelab", "render", scene_path, "--backend", "gl", "-o", str(out), "-q"],
+                   check=True, env=env, timeout=120)
+    assert header["format"] == "png" and out.read_bytes() == png

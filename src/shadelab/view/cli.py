@@ -36,9 +36,9 @@ def run(a: argparse.Namespace) -> int:
     except ImportError:
         raise ShadelabError("needs aiohttp: pip install 'shadelab[view]'", field="view") from None
     scene = Scene.load(a.scene)
-    from .server import ViewServer
+    from .server import ViewServer, is_loopback
     server = ViewServer(scene, backend=a.backend, host=a.host, port=a.port)
-    if a.host not in ("127.0.0.1", "localhost", "::1"):
+    if not is_loopback(a.host):
         print(f"shadelab: warning: listening on {a.host}: other machines can reach this viewer "
               "(the token in its URL is all that keeps them out)", file=sys.stderr)
 

@@ -50,7 +50,16 @@ HARD_MAX_MESSAGE = 4 * MAX_MESSAGE
 MAX_EDGES = 400_000
 STATIC = os.path.join(os.path.dirname(__file__), "static")
 ASSETS = {"app.js": "text/javascript", "app.css": "text/css"}
-LOOPBACK = ("127.0.0.1", "localhost", "::1", "[::1]")
+def is_loopback(host: str) -> bool:
+    """Whether a host name or address (IPv6 with or without brackets) is this machine's loopback."""
+    import ipaddress
+    host = host.strip("[]")
+    if host.lower() == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
 JPEG_QUALITY = 85
 
 
@@ -303,9 +312,9 @@ class ViewServer:
         host = request.headers.get("Host", "")
         if not origin or origin != f"http://{host}":
             return False
-        if self.host in LOOPBACK:
-            name = host.rsplit(":", 1)[0] if not host.startswith("[") else host.split("]")[0] + "]"
-            return name in LOOPBACK
+        if is_loopback(self.host):
+            name = host.split("]")[0] + "]" if host.startswith("[") else host.rsplit(":", 1)[0]
+            return is_loopback(name)
         return True
 
     async def _ws_handler(self, request):
