@@ -516,3 +516,22 @@ def test_gl_backend_frames_are_shadelab_render_gl(scene_path, tmp_path):
     subprocess.run([sys.executable, "-m", "shadelab", "render", scene_path, "--backend", "gl", "-o", str(out), "-q"],
                    check=True, env=env, timeout=120)
     assert header["format"] == "png" and out.read_bytes() == png
+
+
+def test_a_huge_message_closes_only_its_connection(scene_path):
+    server = ViewServer(scene_path)
+
+    async def body(client):
+        ws, init = await connect(client, server.token)
+        import aiohttp
+        try:
+            await ws.send_str("x" * (5 * 1024 * 1024))
+            msg = await ws.receive(timeout=30)
+            assert msg.type in (aiohttp.WSMsgType.CLOSE, aiohttp.WSMsgType.CLOSED, aiohttp.WSMsgType.ERROR), msg
+        except (ConnectionError, aiohttp.ClientError):
+            pass                                    # the server closed it while it was being sent
+        ws2, init2 = await connect(client, server.token)            # the server goes on
+        await ws2.send_json({"type": "state", "seq": 1, "final": True, "state": init2["state"]})
+        h, png, _ = await next_frame(ws2)
+        assert png[:4] == b"\x89PNG"
+    run(with_client(server, body))
