@@ -21,6 +21,11 @@ class Viewer:
                  width: int | str = "100%", height: int = 720):
         import asyncio
         import threading
+        try:
+            import aiohttp  # noqa: F401
+        except ImportError:
+            from ..errors import ShadelabError
+            raise ShadelabError("needs aiohttp: pip install 'shadelab[view]'", field="view") from None
         from .server import ViewServer
         self.server = ViewServer(scene, backend=backend, host=host, port=port)
         self.width, self.height = width, height
@@ -59,7 +64,12 @@ class Viewer:
         return IFrame(self.url, width=self.width, height=self.height)
 
     def _repr_html_(self) -> str:
-        return self.iframe()._repr_html_()
+        try:
+            return self.iframe()._repr_html_()
+        except ImportError:             # no IPython: the same element
+            import html
+            return (f'<iframe src="{html.escape(self.url)}" width="{html.escape(str(self.width))}" '
+                    f'height="{html.escape(str(self.height))}" frameborder="0"></iframe>')
 
     def __repr__(self) -> str:
         return f"<shadelab viewer at {self.url}>"
