@@ -237,7 +237,7 @@
     (V.state.lights || []).forEach((lt, i) => {
       let p = null, kind = lt.type;
       if ((lt.type === "point" || lt.type === "spot") && lt.position) p = lt.position;
-      else if (lt.type === "directional" && lt.direction) p = sub(c, mul(norm(lt.direction), 1.3 * R));
+      else if (lt.type === "directional" && lt.direction) p = sub(c, mul(norm(lt.direction), R));   // on the bounding sphere: in view when framed
       if (!p) return;
       const q = project(m, p);
       if (!(q[3] > 0)) return;
