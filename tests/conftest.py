@@ -15,4 +15,4 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 def pytest_configure(config):
     config.addinivalue_line("markers", "slow: compiles the kernels from nothing in a fresh process (tens of seconds); "
                                        "-m 'not slow' leaves them out")
-    config.addinivalue_line("markers", "soak: the viewer's soak (SHADELAB_SOAK_SECONDS, default 5; CI runs 60)")
+    config.addinivalue_line("markers", "soak: the viewer's soak (SHADELAB_SOAK_SECONDS, default 3; CI runs 60)")

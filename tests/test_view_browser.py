@@ -329,9 +329,9 @@ def _soak_module():
 
 @pytest.mark.soak
 def test_soak(browser, scene_path):
-    """Random input for SHADELAB_SOAK_SECONDS (default 5; CI sets 60): no error, memory flat (at most
+    """Random input for SHADELAB_SOAK_SECONDS (default 3; CI sets 60): no error, memory flat (at most
     50 MB growth after the warm-up), never more than one frame in flight."""
-    seconds = float(os.environ.get("SHADELAB_SOAK_SECONDS", "5"))
+    seconds = float(os.environ.get("SHADELAB_SOAK_SECONDS", "3"))
     r = _soak_module().soak(scene_path, seconds, browser=browser)
     assert r["errors"] == [], r["errors"][:5]
     assert r["max_in_flight"] == 1 and r["server_in_flight_max"] == 1
