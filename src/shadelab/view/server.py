@@ -104,6 +104,9 @@ def _edges(mesh) -> np.ndarray:
 
 
 def clip_from_world(scene: Scene) -> np.ndarray:
+    """(4, 4) clip_from_world of the scene's camera for its image's aspect (column vectors; the page
+    projects world points with it: NDC = clip.xy / clip.w, pixel x = (ndc.x + 1) W / 2,
+    y = (1 - ndc.y) H / 2)."""
     from ..transforms import clip_from_view, view_from_world
     return clip_from_view(scene.camera, scene.image.width / scene.image.height) @ view_from_world(scene.camera)
 
