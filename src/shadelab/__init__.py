@@ -20,6 +20,9 @@ def __getattr__(name: str):
             v = "0.1.0"
         globals()["__version__"] = v
         return v
+    if name == "view":      # shadelab.view(scene): the viewer package, callable (view/__init__.py)
+        import importlib
+        return importlib.import_module(".view", __name__)   # (`from . import view` would recurse here)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
@@ -81,4 +84,4 @@ def save_png(image, path: str, transfer: str | None = None, scene=None) -> None:
 save_image = save_png
 
 __all__ = ["render", "show", "save_png", "save_image", "Scene", "Camera", "Light", "Material", "Object", "ImageSettings",
-           "RenderSettings", "Mesh", "ShadelabError", "__version__"]
+           "RenderSettings", "Mesh", "ShadelabError", "__version__", "view"]

@@ -409,6 +409,7 @@ def build_parser() -> argparse.ArgumentParser:
     grid.add_parser(sub)
     highlight.add_parser(sub)
     turntable.add_parser(sub)
+    from .view import add_parser as add_view_parser; add_view_parser(sub)  # noqa: E702 - shadelab view
     p.subcommands = sub.choices      # (every subcommand, also those added after this line)
     for sub_parser in [p] + list(sub.choices.values()):
         sub_parser.root = p          # for did-you-mean across subcommands
