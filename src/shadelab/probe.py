@@ -180,7 +180,11 @@ def format_table(r: dict) -> str:
 def write_svg(r: dict, path: str) -> None:
     """The vectors n, l, v, r, h of the probe's first light (every light's l, r, h), drawn in the
     plane of n and v (n up), with angle(r, v) and angle(n, h) marked: an SVG file (matplotlib)."""
-    import matplotlib
+    try:
+        import matplotlib
+    except ImportError:
+        raise ShadelabError("drawing the figure needs matplotlib: pip install 'shadelab[lab]'",
+                            field="--svg") from None
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from .io.aovs import _atomic
