@@ -175,3 +175,13 @@ shininess = 16
     before = set(tmp_path.iterdir())
     assert main(["render", str(sc_path), "-o", str(tmp_path / "p.png"), "--aov", "difuse"]) == 2
     assert set(tmp_path.iterdir()) == before
+
+
+@pytest.mark.skipif(not SCENES, reason="../shared/conformance is not here")
+@pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
+def test_identities_on_every_conformance_scene_gl(shading):
+    """The same identities through the OpenGL backend (skips without an EGL context)."""
+    from contract_numpy import require_backend
+    require_backend("gl")
+    for path in SCENES:
+        check_identities(small(Scene.load(path), shading), backend="gl")
