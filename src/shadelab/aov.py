@@ -26,7 +26,7 @@ def render_cpu_aovs(scene: Scene, names: tuple[str, ...], max_memory: int | None
 
     Colour terms: linear, unclamped, 0 where uncovered; with samples N the plain mean of the N x N
     samples.  Geometry terms: see terms.GEOMETRY_TERMS and teaching.md.  With one sample the colour
-    terms are views (H, W, 3) of one (columns, H, W) buffer, not C-contiguous arrays."""
+    terms are views (H, W, 3) of one (H, W, columns) buffer, not C-contiguous arrays."""
     from .pipeline import rasterize, render_frame
     from .workspace import fresh
     L = len(scene.lights)
@@ -46,15 +46,15 @@ def render_cpu_aovs(scene: Scene, names: tuple[str, ...], max_memory: int | None
         return a.reshape(H // n, n, W // n, n, C).mean(axis=(1, 3), dtype=np.float64).astype(np.float32)
 
     if need_terms:
-        t = target.terms                                         # (columns, H, W) planes
+        t = target.terms.reshape(covered.shape + (-1,))          # (H, W, columns)
         first = {"emission": K.TERM_E, "global_ambient": K.TERM_G, "ambient": K.TERM_A, "diffuse": K.TERM_D,
                  "specular": K.TERM_S}
         for name in names:
             i = T.light_index(name)
             if i is not None:
                 first[name] = K.TERM_LIGHTS + K.TERM_PER_LIGHT * i + K.TL_T
-            if name in first:               # (H, W, 3) views of the planes: no copies
-                out[name] = mean(np.moveaxis(t[first[name]:first[name] + 3], 0, -1))
+            if name in first:               # (H, W, 3) views of the columns: no copies
+                out[name] = mean(t[..., first[name]:first[name] + 3])
             elif name == "color":
                 out[name] = mean(np.where(covered[..., None], target.color, np.float32(0.0)))
 
@@ -134,7 +134,7 @@ def _geometry(scene, prep, target, names, rasterize, mean, n) -> dict:
     if "normal" in names:
         if scene.render.shading == "phong":
             c = K.TERM_LIGHTS + K.TERM_PER_LIGHT * len(scene.lights)
-            nf = np.moveaxis(target.terms[c:c + 3], 0, -1).astype(np.float64)
+            nf = target.terms.reshape(face.shape + (-1,))[..., c:c + 3].astype(np.float64)
         else:
             nf = interp(K.VN, 3)
             if scene.render.two_sided:

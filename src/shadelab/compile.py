@@ -34,7 +34,7 @@ _lock = threading.Lock()
 
 
 #: Target.terms of a plain render: no columns
-NO_TERMS = np.zeros((0, 1, 1), np.float32)
+NO_TERMS = np.zeros((1, 0), np.float32)
 
 
 def _examples() -> dict:

@@ -91,8 +91,9 @@ LIT_FIELDS = 6
 # diffuse and specular summed over the lights, then per light i at TERM_LIGHTS + TERM_PER_LIGHT i
 # its textured part ambient_i + diffuse_i (TL_T) and untextured part specular_i (TL_U), then the
 # unit shading normal (in the lighting frame; eye space for tangent space): term_columns(L) in
-# all.  texture_terms applies the diffuse map's texel to the textured ones and folds each light's
-# parts into TL_T = light<i>.  A plain render's are LIT_FIELDS wide: no terms are written.
+# all.  Where the material has a diffuse map, texture_terms applies its texel to the textured ones
+# and folds each light's parts into TL_T = light<i>; without one shade_points writes TL_T folded.
+# A plain render's are LIT_FIELDS wide: no terms are written.
 TERM_E, TERM_G, TERM_A, TERM_D, TERM_S, TERM_LIGHTS, TERM_PER_LIGHT = 0, 3, 6, 9, 12, 15, 6
 TL_T, TL_U = 0, 3
 # the probe's columns, after the terms (an out wider still; ../shared/spec/teaching.md "The probe"):
@@ -192,9 +193,9 @@ class Bins(NamedTuple):
 class Target(NamedTuple):
     """Where render_tiles writes: color (H, W, 3) float32; face (H, W) int32 (-1: empty); background
     (3,); final: one sample per pixel, so colours are clamped and the background written, and face
-    is not written; else raw sample colours and face ids for resolve.  terms (term_columns(L), H, W)
-    float32, a plane per column: every covered sample's terms (TERM_E...), unclamped; (0, 1, 1)
-    for none."""
+    is not written; else raw sample colours and face ids for resolve.  terms (H * W,
+    term_columns(L)) float32, row y W + x: every covered sample's terms (TERM_E...), unclamped, 0
+    where uncovered; (1, 0) for none."""
     color: np.ndarray
     face: np.ndarray
     background: np.ndarray
@@ -568,6 +569,7 @@ def shade_points(pts, count, look, out):
             v = to_frame(tbn, eye[0], eye[1], eye[2]) if rotate else eye
         at = (0.0, 0.0, 0.0) if rotate else p
         alpha = mats[mat, SHININESS]
+        untextured = mats[mat, DIFFUSE_MAP] < 0      # wide: no texel to come, light<i> folded here
         ar = ag = ab = dr = dg = db = sr = sg = sb = 0.0
         for i in range(L):
             if only >= 0 and i != only:
@@ -612,8 +614,10 @@ def shade_points(pts, count, look, out):
             if wide:
                 c = LIT_FIELDS + TERM_LIGHTS + TERM_PER_LIGHT * i
                 for k in range(3):
-                    out[j, c + TL_T + k] = mats[mat, KA + k] * lt[r, AMB + k] * fa + mats[mat, KD + k] * lt[r, DIF + k] * fd
-                    out[j, c + TL_U + k] = mats[mat, KS + k] * lt[r, SPE + k] * fs
+                    spec = mats[mat, KS + k] * lt[r, SPE + k] * fs
+                    out[j, c + TL_T + k] = (mats[mat, KA + k] * lt[r, AMB + k] * fa + mats[mat, KD + k] * lt[r, DIF + k] * fd
+                                            + (spec if untextured else 0.0))
+                    out[j, c + TL_U + k] = spec
         if wide:
             c = LIT_FIELDS
             for k in range(3):
@@ -740,7 +744,7 @@ def light_points(geom, look, side, lit, share):
             if per_face:                 # the face's texel is known: bake it in
                 tr, tg, tb = texel_factor(mats, int(pts[j, PMAT]), tex, pts[j, PUV], pts[j, PUV + 1])
                 ur, ug, ub, xr, xg, xb = ur + tr * xr, ug + tg * xg, ub + tb * xb, 0.0, 0.0, 0.0
-                if width > LIT_FIELDS:
+                if width > LIT_FIELDS and mats[int(pts[j, PMAT]), DIFFUSE_MAP] >= 0:
                     texture_terms(out, j, (tr, tg, tb), look.lights.shape[1])
             elif clamp:                  # the mistake gl-vertex-clamp: OpenGL's per-vertex clamp
                 ur, ug, ub = min(max(ur + xr, 0.0), 1.0), min(max(ug + xg, 0.0), 1.0), min(max(ub + xb, 0.0), 1.0)
@@ -1250,7 +1254,8 @@ def color_samples(samples, count, frame, pts, out):
                 i0, i1, i2 = corners
                 for c in range(LIT_FIELDS, width):
                     out[j, c] = b[0] * lit[i0, side, c] + b[1] * lit[i1, side, c] + b[2] * lit[i2, side, c]
-                texture_terms(out, j, texel, look.lights.shape[1])
+                if maps and mats[mat, DIFFUSE_MAP] >= 0:
+                    texture_terms(out, j, texel, look.lights.shape[1])
         else:
             put_point(pts, j, (mix3(q0[0], q1[0], q2[0], b), mix3(q0[1], q1[1], q2[1], b),
                                mix3(q0[2], q1[2], q2[2], b), q0[3], uv), (fc[f, FOBJ], mat, back))
@@ -1260,7 +1265,7 @@ def color_samples(samples, count, frame, pts, out):
     for j in range(count):
         tr, tg, tb = texel_factor(mats, int(pts[j, PMAT]), tex, pts[j, PUV], pts[j, PUV + 1])
         out[j, 0], out[j, 1], out[j, 2] = out[j, 0] + tr * out[j, 3], out[j, 1] + tg * out[j, 4], out[j, 2] + tb * out[j, 5]
-        if width > LIT_FIELDS:
+        if width > LIT_FIELDS and mats[int(pts[j, PMAT]), DIFFUSE_MAP] >= 0:
             texture_terms(out, j, (tr, tg, tb), look.lights.shape[1])
 
 
@@ -1273,11 +1278,12 @@ def _flush(batch, count, frame, target):
     samples, pts, out = batch
     color, face_out, bg, final, terms = target
     color_samples(samples, count, frame, pts, out)
-    if terms.shape[0] > 0:
+    if terms.shape[1] > 0:
+        width = color.shape[1]
         for j in range(count):
-            y, x = int(samples[j, 4]), int(samples[j, 5])
-            for c in range(terms.shape[0]):
-                terms[c, y, x] = out[j, LIT_FIELDS + c]
+            row = np.uint64(int(samples[j, 4]) * width + int(samples[j, 5]))
+            for c in range(terms.shape[1]):
+                terms[row, c] = out[j, LIT_FIELDS + c]
     for j in range(count):
         y, x = int(samples[j, 4]), int(samples[j, 5])
         r, g, b = out[j, 0], out[j, 1], out[j, 2]
@@ -1314,6 +1320,8 @@ def _render_tile(k, frame, grid, target, buffers):
                     color[y, x, 0], color[y, x, 1], color[y, x, 2] = bg[0], bg[1], bg[2]
                 else:
                     face_out[y, x] = -1
+                    for c in range(terms.shape[1]):          # (terms of uncovered samples are 0)
+                        terms[y * width + x, c] = 0.0
                 continue
             b = (0.0, 0.0, 0.0)
             if not flat:                                     # (flat needs no barycentrics)
@@ -1334,7 +1342,7 @@ def render_tiles(frame, screen, bins, target, share):
     """Every tile: raster, then colour (frame = (geom, look, lit)), the tiles of bins.order shared
     by the workers (claim); each tile writes only its own pixels."""
     buffers = (np.empty(TILE * TILE), np.empty(TILE * TILE, np.int32), np.empty((BATCH, 6)),
-               np.empty((BATCH, POINT_FIELDS)), np.empty((BATCH, LIT_FIELDS + target.terms.shape[0])))
+               np.empty((BATCH, POINT_FIELDS)), np.empty((BATCH, LIT_FIELDS + target.terms.shape[1])))
     tiles = bins.order.reshape(-1)
     i = claim(share, tiles.shape[0])
     while i >= 0:

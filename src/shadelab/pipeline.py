@@ -91,7 +91,7 @@ def render_cpu(scene: Scene, max_memory: int | None = None) -> np.ndarray:
 def render_frame(scene: Scene, ws, max_memory: int | None = None, terms: bool = False, raw: bool = False):
     """The stages of render_cpu: (the image (height, width, 3) float32, prep, target).
 
-    terms: also every covered sample's terms (kernels.Target.terms: (term_columns(L), H, W)
+    terms: also every covered sample's terms (kernels.Target.terms: (H * W, term_columns(L))
     float32 at the raster size, 0 where uncovered, for aov.py).  raw (implied by terms): the
     target keeps the raw sample colours and face ids (its color and face, at the raster size)
     whatever the sample count."""
@@ -111,7 +111,7 @@ def render_frame(scene: Scene, ws, max_memory: int | None = None, terms: bool = 
     target = K.Target(color=out if final else ws.get("color", (H, W, 3), np.float32),
                       face=ws.get("frag.face", (H, W) if not final else (1, 1), np.int32),
                       background=np.clip(prep.background, 0.0, 1.0), final=final,   # a sample, clamped
-                      terms=np.zeros((columns, H, W), np.float32) if terms else NO_TERMS)
+                      terms=np.empty((H * W, columns), np.float32) if terms else NO_TERMS)   # (all written)
     threads.run(K.render_tiles, ((prep.geometry, prep.look, lit), screen, bins, target), len(bins.order))
     if not final:
         threads.run(K.resolve, (target.color, target.face, prep.background, prep.samples, out),

@@ -53,7 +53,7 @@ def _shade_one(prep, lit, face: int, bary, columns: int) -> np.ndarray:
 def probe(scene: Scene, x: int, y: int) -> dict:
     """Everything at pixel (x, y) (row 0 at the top) as the JSON object of teaching.md."""
     from .aov import _world_from_frame
-    from .compile import KERNELS, ensure_compiled
+    from .compile import FRAGMENT_KERNELS, RENDER_KERNELS, ensure_compiled
     from .pipeline import light, rasterize
     from .prepare import prepare
     from . import transforms as tf
@@ -61,7 +61,10 @@ def probe(scene: Scene, x: int, y: int) -> dict:
     if not (0 <= x < im.width and 0 <= y < im.height):
         raise ShadelabError(f"({x}, {y}) is outside the {im.width}x{im.height} image", file=scene.source,
                             field="--pixel")
-    ensure_compiled(KERNELS)         # with the Fragments ones, which the probe uses
+    # the vertex stage, set-up and the Fragments kernels (not the tile renderer: a probe shades one
+    # fragment); light_points for flat and Gouraud
+    skip = ("render_tiles", "resolve") + (("light_points",) if scene.render.shading == "phong" else ())
+    ensure_compiled(tuple(n for n in RENDER_KERNELS if n not in skip) + FRAGMENT_KERNELS)
     one = dataclasses.replace(scene, image=dataclasses.replace(im, samples=1))   # the pixel's centre
     prep = prepare(one)
     frags = rasterize(prep)
