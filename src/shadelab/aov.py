@@ -52,7 +52,7 @@ def render_cpu_aovs(scene: Scene, names: tuple[str, ...], max_memory: int | None
         for name in names:
             i = T.light_index(name)
             if i is not None:
-                first[name] = K.TERM_LIGHTS + K.TERM_PER_LIGHT * i + K.TL_T
+                first[name] = K.TERM_LIGHTS + 3 * i
             if name in first:               # (H, W, 3) views of the columns: no copies
                 out[name] = mean(t[..., first[name]:first[name] + 3])
             elif name == "color":
@@ -133,7 +133,7 @@ def _geometry(scene, prep, target, names, rasterize, mean, n) -> dict:
         out["uv"] = mean(np.where(mask, interp(K.VUV, 2), 0.0))
     if "normal" in names:
         if scene.render.shading == "phong":
-            c = K.TERM_LIGHTS + K.TERM_PER_LIGHT * len(scene.lights)
+            c = K.TERM_LIGHTS + 3 * len(scene.lights)
             nf = target.terms.reshape(face.shape + (-1,))[..., c:c + 3].astype(np.float64)
         else:
             nf = interp(K.VN, 3)

@@ -86,17 +86,29 @@ OBJ_FIELDS = 4
 LIT_FIELDS = 6
 
 # per-term images (../shared/spec/teaching.md): a wide `out` of shade_points (and a wide `lit`,
-# color_samples' out, Target.terms) carries, after its first LIT_FIELDS columns, TERM columns (rgb
-# each): TERM_E emission k_e, TERM_G k_a global ambient, TERM_A, TERM_D, TERM_S the ambient,
-# diffuse and specular summed over the lights, then per light i at TERM_LIGHTS + TERM_PER_LIGHT i
-# its textured part ambient_i + diffuse_i (TL_T) and untextured part specular_i (TL_U), then the
-# unit shading normal (in the lighting frame; eye space for tangent space): term_columns(L) in
-# all.  Where the material has a diffuse map, texture_terms applies its texel to the textured ones
-# and folds each light's parts into TL_T = light<i>; without one shade_points writes TL_T folded.
-# A plain render's are LIT_FIELDS wide: no terms are written.
-TERM_E, TERM_G, TERM_A, TERM_D, TERM_S, TERM_LIGHTS, TERM_PER_LIGHT = 0, 3, 6, 9, 12, 15, 6
-TL_T, TL_U = 0, 3
-# the probe's columns, after the terms (an out wider still; ../shared/spec/teaching.md "The probe"):
+# color_samples' out) carries, after its first LIT_FIELDS columns, TERM columns (rgb each): TERM_E
+# emission k_e, TERM_G k_a global ambient, TERM_A, TERM_D, TERM_S the ambient, diffuse and specular
+# summed over the lights, then per light i at TERM_LIGHTS + 3 i its textured part ambient_i +
+# diffuse_i, then the unit shading normal (in the lighting frame; eye space for tangent space):
+# term_columns(L) in all, what Target.terms keeps; then each light's untextured part specular_i
+# (term_columns(L) + 3 i): wide_columns(L) in all.  Where the material has a diffuse map,
+# texture_terms applies its texel to the textured ones and folds each light's parts into its
+# TERM_LIGHTS column (= light<i>); without one shade_points writes them folded.  A plain render's
+# are LIT_FIELDS wide: no terms are written.
+TERM_E, TERM_G, TERM_A, TERM_D, TERM_S, TERM_LIGHTS = 0, 3, 6, 9, 12, 15
+
+
+def term_columns(n_lights: int) -> int:
+    """How many TERM columns Target.terms has for n_lights lights (Python only)."""
+    return TERM_LIGHTS + 3 * n_lights + 3
+
+
+def wide_columns(n_lights: int) -> int:
+    """How many TERM columns a wide out or lit has (the untextured parts too; Python only)."""
+    return TERM_LIGHTS + 6 * n_lights + 3
+
+
+# the probe's columns, after the wide terms (an out wider still; ../shared/spec/teaching.md "The probe"):
 # per point PR_P the point, PR_N the shading normal, PR_V v, all in the frame the lighting was
 # evaluated in (tangent space: T, B, N, the point at its origin), PR_TBN that frame's axes T, B, N
 # in the lighting frame (rows; the identity but in tangent space); then per light at PR_LIGHTS +
@@ -108,13 +120,8 @@ PL_L, PL_D, PL_A, PL_SPOT, PL_R, PL_H, PL_NL, PL_RV, PL_NH = 0, 3, 4, 5, 6, 9, 1
 PL_AMB, PL_DIF, PL_SPE = 15, 18, 21
 
 
-def term_columns(n_lights: int) -> int:
-    """How many TERM columns a frame of n_lights lights has (Python only)."""
-    return TERM_LIGHTS + TERM_PER_LIGHT * n_lights + 3
-
-
 def probe_columns(n_lights: int) -> int:
-    """How many probe columns (PR_P...) follow the terms (Python only)."""
+    """How many probe columns (PR_P...) follow the wide terms (Python only)."""
     return PR_LIGHTS + PR_PER_LIGHT * n_lights
 
 MAX_PIECES = 7         # a triangle clipped by 6 planes has at most 9 vertices: 7 fan triangles
@@ -525,7 +532,8 @@ def shade_points(pts, count, look, out):
     we, wg, wa = params[TERMS + EMISSION_TERM], params[TERMS + GLOBAL_TERM], params[TERMS + AMBIENT_TERM]
     wd, ws = params[TERMS + DIFFUSE_TERM], params[TERMS + SPECULAR_TERM]
     wide = out.shape[1] > LIT_FIELDS
-    pr = LIT_FIELDS + TERM_LIGHTS + TERM_PER_LIGHT * L + 3        # the probe's first column
+    pr = LIT_FIELDS + TERM_LIGHTS + 6 * L + 3                     # the probe's first column
+    nrm = LIT_FIELDS + TERM_LIGHTS + 3 * L                        # the normal's
     probe = out.shape[1] > pr
     for j in range(count):
         # (unsigned row numbers: no test for Python's negative indices at each read)
@@ -574,8 +582,9 @@ def shade_points(pts, count, look, out):
         for i in range(L):
             if only >= 0 and i != only:
                 if wide:
-                    for c in range(TERM_PER_LIGHT):
-                        out[j, LIT_FIELDS + TERM_LIGHTS + TERM_PER_LIGHT * i + c] = 0.0
+                    for c in range(3):
+                        out[j, LIT_FIELDS + TERM_LIGHTS + 3 * i + c] = 0.0
+                        out[j, nrm + 3 + 3 * i + c] = 0.0
                 continue
             r = np.uint64(obj * np.uint64(L) + np.uint64(i))
             pos = (lt[r, POS], lt[r, POS + 1], lt[r, POS + 2])
@@ -612,12 +621,12 @@ def shade_points(pts, count, look, out):
                     out[j, c + PL_DIF + k] = mats[mat, KD + k] * lt[r, DIF + k] * fd
                     out[j, c + PL_SPE + k] = mats[mat, KS + k] * lt[r, SPE + k] * fs
             if wide:
-                c = LIT_FIELDS + TERM_LIGHTS + TERM_PER_LIGHT * i
+                c, cu = LIT_FIELDS + TERM_LIGHTS + 3 * i, nrm + 3 + 3 * i
                 for k in range(3):
                     spec = mats[mat, KS + k] * lt[r, SPE + k] * fs
-                    out[j, c + TL_T + k] = (mats[mat, KA + k] * lt[r, AMB + k] * fa + mats[mat, KD + k] * lt[r, DIF + k] * fd
-                                            + (spec if untextured else 0.0))
-                    out[j, c + TL_U + k] = spec
+                    out[j, c + k] = (mats[mat, KA + k] * lt[r, AMB + k] * fa + mats[mat, KD + k] * lt[r, DIF + k] * fd
+                                     + (spec if untextured else 0.0))
+                    out[j, cu + k] = spec
         if wide:
             c = LIT_FIELDS
             for k in range(3):
@@ -638,8 +647,7 @@ def shade_points(pts, count, look, out):
                 tf, bf, nf = tbn
                 s = normalize3(s[0] * tf[0] + s[1] * bf[0] + s[2] * nf[0], s[0] * tf[1] + s[1] * bf[1] + s[2] * nf[1],
                                s[0] * tf[2] + s[1] * bf[2] + s[2] * nf[2])
-            c = LIT_FIELDS + TERM_LIGHTS + TERM_PER_LIGHT * L
-            out[j, c], out[j, c + 1], out[j, c + 2] = s[0], s[1], s[2]
+            out[j, nrm], out[j, nrm + 1], out[j, nrm + 2] = s[0], s[1], s[2]
         # untextured: emission + specular; textured: global ambient + ambient + diffuse
         out[j, 0] = we * mats[mat, KE] + ws * mats[mat, KS] * sr
         out[j, 1] = we * mats[mat, KE + 1] + ws * mats[mat, KS + 1] * sg
@@ -657,8 +665,9 @@ def texture_terms(out, j, texel, L):
     """A wide row j of out (TERM_E..., L lights): the texel factor multiplies its textured terms
     (the global ambient, the ambient and diffuse, each light's textured part, and the probe's
     ambient_i and diffuse_i where out has its columns), as it multiplies the textured part of the
-    colour; each light's TL_T becomes light<i> = textured + untextured part."""
-    pr = LIT_FIELDS + TERM_LIGHTS + TERM_PER_LIGHT * L + 3
+    colour; each light's TERM_LIGHTS column becomes light<i> = textured + untextured part."""
+    pr = LIT_FIELDS + TERM_LIGHTS + 6 * L + 3
+    nrm = LIT_FIELDS + TERM_LIGHTS + 3 * L
     if out.shape[1] > pr:
         for i in range(L):
             c = pr + PR_LIGHTS + PR_PER_LIGHT * i
@@ -670,8 +679,8 @@ def texture_terms(out, j, texel, L):
         out[j, LIT_FIELDS + TERM_A + k] *= texel[k]
         out[j, LIT_FIELDS + TERM_D + k] *= texel[k]
         for i in range(L):
-            c = LIT_FIELDS + TERM_LIGHTS + TERM_PER_LIGHT * i
-            out[j, c + TL_T + k] = texel[k] * out[j, c + TL_T + k] + out[j, c + TL_U + k]
+            c = LIT_FIELDS + TERM_LIGHTS + 3 * i
+            out[j, c + k] = texel[k] * out[j, c + k] + out[j, nrm + 3 + 3 * i + k]
 
 
 # ------------------------------------------------------------------------------------------------
@@ -1342,7 +1351,8 @@ def render_tiles(frame, screen, bins, target, share):
     """Every tile: raster, then colour (frame = (geom, look, lit)), the tiles of bins.order shared
     by the workers (claim); each tile writes only its own pixels."""
     buffers = (np.empty(TILE * TILE), np.empty(TILE * TILE, np.int32), np.empty((BATCH, 6)),
-               np.empty((BATCH, POINT_FIELDS)), np.empty((BATCH, LIT_FIELDS + target.terms.shape[1])))
+               np.empty((BATCH, POINT_FIELDS)), np.empty((BATCH, LIT_FIELDS + (target.terms.shape[1] + 3 * frame[1].lights.shape[1]
+                                                   if target.terms.shape[1] > 0 else 0))))
     tiles = bins.order.reshape(-1)
     i = claim(share, tiles.shape[0])
     while i >= 0:

@@ -104,7 +104,7 @@ def render_frame(scene: Scene, ws, max_memory: int | None = None, terms: bool = 
     columns = K.term_columns(len(scene.lights)) if terms else 0
     check_memory(scene, max_memory, len(prep.clip), len(prep.draw), columns)
     screen, bins = set_up(prep, ws)
-    lit = light(prep, ws, K.LIT_FIELDS + columns)
+    lit = light(prep, ws, K.LIT_FIELDS + (K.wide_columns(len(scene.lights)) if terms else 0))
     H, W = prep.height, prep.width
     out = np.empty((scene.image.height, scene.image.width, 3), np.float32)
     final = prep.samples == 1 and not (terms or raw)

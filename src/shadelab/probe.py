@@ -73,7 +73,7 @@ def probe(scene: Scene, x: int, y: int) -> dict:
         return {"pixel": [x, y], "covered": False}
     bary = frags.bary[y, x].astype(np.float64)
     L = len(scene.lights)
-    terms = K.term_columns(L)
+    terms = K.wide_columns(L)
     # the point lit per pixel with every other setting as the scene's
     phong = prep if scene.render.shading == "phong" else prepare(
         dataclasses.replace(one, render=dataclasses.replace(one.render, shading="phong")))
