@@ -451,13 +451,22 @@ class _FailingFile:
 
 
 def _fail_writes(monkeypatch, error=None):
-    """PNG writes (the command's encoder and Pillow's alike) fail half-way through the file."""
-    real = os.fdopen
+    """Image writes (the command's encoder and Pillow's alike, by file descriptor or by the temporary
+    file's name) fail half-way through the file."""
+    import builtins
+    real_fdopen, real_open = os.fdopen, builtins.open
+    error = error or OSError(28, "No space left on device")
 
     def fdopen(fd, mode="r", *args, **kwargs):
-        f = real(fd, mode, *args, **kwargs)
-        return _FailingFile(f, error or OSError(28, "No space left on device")) if "w" in mode else f
+        f = real_fdopen(fd, mode, *args, **kwargs)
+        return _FailingFile(f, error) if "w" in mode else f
+
+    def open_(file, mode="r", *args, **kwargs):
+        f = real_open(file, mode, *args, **kwargs)
+        named = isinstance(file, (str, os.PathLike)) and os.path.basename(os.fspath(file)).startswith(".shadelab-")
+        return _FailingFile(f, error) if ("w" in mode and named) else f
     monkeypatch.setattr(os, "fdopen", fdopen)
+    monkeypatch.setattr(builtins, "open", open_)
 
 
 def test_failed_save_leaves_old_file_and_no_temporary(tmp_path, monkeypatch):

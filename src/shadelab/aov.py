@@ -29,7 +29,6 @@ def render_cpu_aovs(scene: Scene, names: tuple[str, ...], max_memory: int | None
     terms are views (H, W, 3) of one (H, W, columns) buffer, not C-contiguous arrays."""
     from .pipeline import rasterize, render_frame
     from .workspace import fresh
-    L = len(scene.lights)
     phong = scene.render.shading == "phong"
     need_terms = any(T.is_color_term(n) for n in names) or ("normal" in names and phong)
     ws = fresh()

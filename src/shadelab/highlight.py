@@ -195,26 +195,14 @@ def plot(shininess: Sequence[float], rows: Sequence[Row] | None = None):
 def save(fig, base: str) -> list[str]:
     """BASE.png and BASE.svg, each written to a temporary file and renamed, with the usual
     permissions (the SVG without a date and with fixed ids, so its bytes repeat)."""
-    import tempfile
     from matplotlib import rc_context
-    from .io.images import new_file_mode
+    from .io.images import replacing
     written = []
     for ext in (".png", ".svg"):
         path = base + ext
-        folder = os.path.dirname(os.path.abspath(path))
-        mode = new_file_mode(path)
-        fd, tmp = tempfile.mkstemp(prefix=".shadelab-", suffix=ext, dir=folder)
-        try:
-            with os.fdopen(fd, "wb") as f, rc_context({"svg.hashsalt": "shadelab", "svg.fonttype": "path"}):
-                fig.savefig(f, format=ext[1:], dpi=110, metadata={"Date": None} if ext == ".svg" else None)
-            os.chmod(tmp, mode)
-            os.replace(tmp, path)
-        except BaseException:
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
-            raise
+        with replacing(path) as tmp, open(tmp, "wb") as f, \
+                rc_context({"svg.hashsalt": "shadelab", "svg.fonttype": "path"}):
+            fig.savefig(f, format=ext[1:], dpi=110, metadata={"Date": None} if ext == ".svg" else None)
         written.append(path)
     return written
 

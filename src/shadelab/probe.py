@@ -56,7 +56,6 @@ def probe(scene: Scene, x: int, y: int) -> dict:
     from .compile import FRAGMENT_KERNELS, RENDER_KERNELS, ensure_compiled
     from .pipeline import light, rasterize
     from .prepare import prepare
-    from . import transforms as tf
     im = scene.image
     if not (0 <= x < im.width and 0 <= y < im.height):
         raise ShadelabError(f"({x}, {y}) is outside the {im.width}x{im.height} image", file=scene.source,
@@ -110,8 +109,7 @@ def probe(scene: Scene, x: int, y: int) -> dict:
             "specular": _vec(row[c + K.PL_SPE:c + K.PL_SPE + 3]),
             "world": {"l": world_dir(l), "r": world_dir(r), "h": world_dir(h)},
         })
-    frame_p = p if not tangent else p                            # (tangent: p is the eye-space point)
-    world_p = world_from_frame[:3, :3] @ frame_p + world_from_frame[:3, 3]
+    world_p = world_from_frame[:3, :3] @ p + world_from_frame[:3, 3]      # (tangent: p is in eye space)
     result = {
         "pixel": [x, y], "covered": True, "object": obj, "face": int(face - starts[obj]), "bary": _vec(bary),
         "space": scene.render.space, "p": _vec(p_eval), "n": _vec(n), "v": _vec(v),
@@ -190,7 +188,7 @@ def write_svg(r: dict, path: str) -> None:
                             field="--svg") from None
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from .io.aovs import _atomic
+    from .io.images import replacing
     n, v = np.array(r["n"]), np.array(r["v"])
     e1 = _unit(n)
     e2 = v - (v @ e1) * e1
@@ -235,10 +233,9 @@ def write_svg(r: dict, path: str) -> None:
     ax.set_title(f"pixel {tuple(r['pixel'])} ({r['space']} space; the plane of n and v)", fontsize=10)
     fig.text(0.02, 0.02, "\n".join(notes), fontsize=8, va="bottom")
 
-    def write(tmp):
-        fig.savefig(tmp, format="svg")
     try:
-        _atomic(path, ".svg", write)
+        with replacing(path) as tmp:
+            fig.savefig(tmp, format="svg")
     finally:
         plt.close(fig)
 

@@ -171,28 +171,15 @@ def write(path: str, frames: list[np.ndarray], fps: float = 24.0) -> None:
     """Write the frames to `path` (.gif, .webp or .mp4): to a temporary file in the same folder,
     then renamed, so a failure never leaves a partial file; the usual permissions (the umask's, or
     the replaced file's)."""
-    import tempfile
-    from .io.images import new_file_mode
+    from .io.images import replacing
     ext = check_output(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    mode = new_file_mode(path)
-    fd, tmp = tempfile.mkstemp(prefix=".shadelab-", suffix=ext, dir=folder)
-    try:
+    with replacing(path) as tmp:
         if ext == ".mp4":
-            os.close(fd)
             _write_mp4(tmp, frames, fps)
         else:
             data = encode(frames, ext, fps)
-            with os.fdopen(fd, "wb") as f:
+            with open(tmp, "wb") as f:
                 f.write(data)
-        os.chmod(tmp, mode)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
 
 
 def _write_mp4(path: str, frames: list[np.ndarray], fps: float) -> None:

@@ -79,14 +79,11 @@ def write_job(spec: tuple, out: str, backend: str, aovs: tuple = (), aov_format:
 
 def write_json(path: str, data) -> None:
     """JSON to a temporary file beside `path`, then renamed onto it (never a partial file): the
-    temporary-file-and-rename of the per-term images (io.aovs._atomic)."""
-    from ..io.aovs import _atomic
+    temporary-file-and-rename of every file shadelab writes (io.images.replacing)."""
+    from ..io.images import replacing
     text = json.dumps(data, indent=1, allow_nan=False) + "\n"
-
-    def write(tmp: str) -> None:
-        with open(tmp, "w", encoding="utf-8") as f:
-            f.write(text)
-    _atomic(path, ".json", write)
+    with replacing(path) as tmp, open(tmp, "w", encoding="utf-8") as f:
+        f.write(text)
 
 
 def clean_temp(out: str) -> int:

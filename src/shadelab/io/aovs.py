@@ -3,9 +3,6 @@ terms a PNG preview BASE.NAME.png (clamped, with the scene's output transfer), a
 ../shared/spec/teaching.md names them.  Each file is written whole, then renamed into place."""
 from __future__ import annotations
 
-import os
-import tempfile
-
 import numpy as np
 
 from ..errors import ShadelabError
@@ -13,30 +10,6 @@ from ..errors import ShadelabError
 FORMATS = ("exr", "npy")
 #: EXR channel names by channel count
 _CHANNELS = {1: ("Y",), 2: ("U", "V"), 3: ("R", "G", "B")}
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def _atomic(path: str, suffix: str, write) -> None:
-    """write(tmp_path) into a temporary file beside path, then rename it to path (mode 0666 less
-    the umask, as open() would give)."""
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".shadelab-", suffix=suffix, dir=folder)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
 
 
 def write_exr(path: str, a: np.ndarray) -> None:
@@ -51,10 +24,9 @@ def write_exr(path: str, a: np.ndarray) -> None:
     channels = {"RGB": a} if a.shape[2] == 3 else {n: np.ascontiguousarray(a[..., i]) for i, n in enumerate(names)}
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
 
-    def write(tmp):
-        with OpenEXR.File(header, channels) as f:
-            f.write(tmp)
-    _atomic(path, ".exr", write)
+    from .images import replacing
+    with replacing(path) as tmp, OpenEXR.File(header, channels) as f:
+        f.write(tmp)
 
 
 def read_exr(path: str) -> np.ndarray:
@@ -74,7 +46,7 @@ def write_aovs(base: str, aovs: dict, fmt: str, transfer: str) -> list[str]:
     """Write each AOV as BASE.NAME.<fmt> and each colour term's PNG preview; the paths written."""
     from ..conventions import to_png_bytes
     from ..terms import is_color_term
-    from .images import write_png
+    from .images import replacing, write_png
     if fmt not in FORMATS:
         raise ShadelabError(f"must be one of {', '.join(FORMATS)}, got {fmt!r}", field="--aov-format")
     written = []
@@ -83,10 +55,8 @@ def write_aovs(base: str, aovs: dict, fmt: str, transfer: str) -> list[str]:
         if fmt == "exr":
             write_exr(path, a)
         else:
-            def write(tmp, a=a):
-                with open(tmp, "wb") as f:
-                    np.save(f, np.ascontiguousarray(a, np.float32))
-            _atomic(path, ".npy", write)
+            with replacing(path) as tmp, open(tmp, "wb") as f:
+                np.save(f, np.ascontiguousarray(a, np.float32))
         written.append(path)
         if is_color_term(name):
             preview = f"{base}.{name}.png"

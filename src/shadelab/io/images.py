@@ -1,6 +1,7 @@
 """Images through Pillow: textures in (decoded per the contract) and PNGs out (atomically)."""
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 
@@ -122,6 +123,29 @@ def new_file_mode(path: str) -> int:
         return 0o666 & ~_umask()
 
 
+@contextlib.contextmanager
+def replacing(path: str):
+    """Write a file whole, then rename it into place: yields a temporary path beside `path` (same
+    extension) to write to; when the block ends without an error that file gets the usual
+    permissions (new_file_mode) and replaces `path`, else it is removed.  So an interrupted or failed
+    write never leaves a partial file, and an existing file is replaced only by a complete one."""
+    path = os.fspath(path)
+    mode = new_file_mode(path)
+    fd, tmp = tempfile.mkstemp(prefix=".shadelab-", suffix=os.path.splitext(path)[1],
+                               dir=os.path.dirname(os.path.abspath(path)))
+    os.close(fd)
+    try:
+        yield tmp
+        os.chmod(tmp, mode)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
 def write_image(path: str, rgb8: np.ndarray, fast: bool = False) -> None:
     """Write an (H, W, 3) uint8 image in the format its extension names (image_format): to a temporary file
     in the same folder, then rename, so an interrupted or failed write never leaves a partial file and an
@@ -133,20 +157,8 @@ def write_image(path: str, rgb8: np.ndarray, fast: bool = False) -> None:
     options = dict(IMAGE_FORMATS[os.path.splitext(path)[1].lower()][1])
     if fmt == "PNG":
         options["compress_level"] = 1 if fast else 6
-    folder = os.path.dirname(os.path.abspath(path))
-    mode = new_file_mode(path)
-    fd, tmp = tempfile.mkstemp(prefix=".shadelab-", suffix=os.path.splitext(path)[1], dir=folder)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            Image.fromarray(np.ascontiguousarray(rgb8), "RGB").save(f, format=fmt, **options)
-        os.chmod(tmp, mode)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    with replacing(path) as tmp:
+        Image.fromarray(np.ascontiguousarray(rgb8), "RGB").save(tmp, format=fmt, **options)
 
 
 def write_png(path: str, rgb8: np.ndarray, fast: bool = False) -> None:
@@ -157,17 +169,5 @@ def write_png(path: str, rgb8: np.ndarray, fast: bool = False) -> None:
     Pillow's default level 6, for a file ~1.5x larger); the pixels are the same either way.
     """
     from PIL import Image
-    folder = os.path.dirname(os.path.abspath(path))
-    mode = new_file_mode(path)
-    fd, tmp = tempfile.mkstemp(prefix=".shadelab-", suffix=".png", dir=folder)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            Image.fromarray(np.ascontiguousarray(rgb8), "RGB").save(f, format="PNG", compress_level=1 if fast else 6)
-        os.chmod(tmp, mode)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    with replacing(os.fspath(path)) as tmp:
+        Image.fromarray(np.ascontiguousarray(rgb8), "RGB").save(tmp, format="PNG", compress_level=1 if fast else 6)
