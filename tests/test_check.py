@@ -351,3 +351,18 @@ def test_cli_folder_writes_csv(files, capsys, tmp_path):
     assert rows[0]["best"] == "mistake:reflect-sign" and rows[0]["explained"] == "yes"
     assert float(rows[2]["frac_off"]) == 0.0
     assert sorted(p.name for p in (tmp_path / "diffs").iterdir()) == ["bad.diff.png", "good.diff.png"]
+
+
+def test_cli_takes_the_scene_options_of_render(files, capsys, tmp_path):
+    """The scene as the image was made, with render's options: an image made at another size or with
+    another setting is graded against the scene with those options (cli.add_scene_args)."""
+    d, good, _ = files
+    from PIL import Image
+    small = tmp_path / "small.png"
+    main(["render", str(d / "scene.toml"), "-o", str(small), "--size", "24x20", "--shading", "gouraud", "-q"])
+    capsys.readouterr()
+    code, out, err = run(capsys, small, d / "scene.toml")
+    assert code == 2 and "size" in err                    # the scene's own size: refused, one line
+    code, out, err = run(capsys, small, d / "scene.toml", "--size", "24x20", "--shading", "gouraud")
+    assert code == 0 and ": PASS" in out, out + err
+    assert Image.open(small).size == (24, 20)

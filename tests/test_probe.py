@@ -164,3 +164,21 @@ def test_cli_table_json_svg_and_errors(tmp_path, capsys):
     assert main(["probe", str(path), "--pixel", "99,1"]) == 2
     assert "--pixel" in capsys.readouterr().err
     assert main(["probe", str(path), "--pixel", "a,b"]) == 2
+
+
+def test_cli_takes_the_scene_options_of_render(tmp_path, capsys):
+    """--shading, --set, --mistake: the same options (cli.add_scene_args) as shadelab render."""
+    path = tmp_path / "s.toml"
+    path.write_text('[image]\nwidth = 32\nheight = 32\n[[lights]]\ntype = "point"\nposition = [1, 2, 3]\n'
+                    '[[objects]]\nprimitive = "sphere"\n[objects.material]\nspecular = [0.5, 0.5, 0.5]\n'
+                    'shininess = 16\n')
+    assert main(["probe", str(path), "--pixel", "16,16", "--json", "--shading", "gouraud",
+                 "--set", "objects.0.material.shininess=4", "--mistake", "reflect-sign"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    sc = Scene.load(str(path))
+    sc = dataclasses.replace(sc, render=dataclasses.replace(sc.render, shading="gouraud", mistakes=("reflect-sign",)),
+                             objects=(dataclasses.replace(sc.objects[0], material=dataclasses.replace(
+                                 sc.objects[0].material, shininess=4.0)),))
+    assert r == json.loads(json.dumps(probe(sc, 16, 16)))
+    assert main(["probe", str(path), "--pixel", "16,16", "--set", "objects.0.material.shininess=abc"]) == 2
+    assert "--set objects.0.material.shininess" in capsys.readouterr().err

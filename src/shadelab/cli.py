@@ -102,16 +102,11 @@ def _crease(text: str) -> float:
     return v
 
 
-def add_render_args(p: argparse.ArgumentParser) -> None:
+def add_scene_args(p: argparse.ArgumentParser) -> None:
+    """The options that change the scene (cli_scene applies them), shared by render, probe, check and
+    turntable: the [render]/[image] settings, --mistake, the short forms and --set."""
     from .framing import VIEWS
     from .scene import MISTAKES
-    p.add_argument("scene", nargs="+", help="a .toml/.json scene or a mesh file (.obj .ply .stl .off .glb .gltf); "
-                   "several, or a quoted glob, are rendered in one process, each to its own image")
-    p.add_argument("-o", "--output", help="output image; its extension picks the format (.png, .jpg/.jpeg, .webp, "
-                   ".tif/.tiff), or a folder for SCENE's base name with .png (default: SCENE's base name with "
-                   ".png, in the current folder; with several scenes, a folder for them)")
-    p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors: no warnings, no "
-                   "'wrote ...' line (default: both)")
     g = p.add_argument_group("render and image settings (default: the scene's [render]/[image] values; for a "
                              "mesh alone, the contract's defaults)")
     g.add_argument("--shading", choices=("flat", "gouraud", "phong"), help="where the lighting is evaluated: per "
@@ -155,6 +150,17 @@ def add_render_args(p: argparse.ArgumentParser) -> None:
                    "by its dotted path, with a TOML value (repeatable, applied last, in order): "
                    "objects.0.material.shininess=64, 'lights.0.position=[2, 3, 1]', camera.fov_y=30, "
                    "'lights+={type=\"point\", position=[0, 3, 0]}', objects.*.weld=true, render.shading=flat (default: none)")
+
+
+def add_render_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scene", nargs="+", help="a .toml/.json scene or a mesh file (.obj .ply .stl .off .glb .gltf); "
+                   "several, or a quoted glob, are rendered in one process, each to its own image")
+    p.add_argument("-o", "--output", help="output image; its extension picks the format (.png, .jpg/.jpeg, .webp, "
+                   ".tif/.tiff), or a folder for SCENE's base name with .png (default: SCENE's base name with "
+                   ".png, in the current folder; with several scenes, a folder for them)")
+    p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors: no warnings, no "
+                   "'wrote ...' line (default: both)")
+    add_scene_args(p)
     p.add_argument("--backend", choices=("cpu", "gl"), default="cpu", help="cpu (NumPy + Numba) or gl "
                    "(OpenGL via moderngl) (default: cpu)")
     p.add_argument("--max-memory", dest="max_memory", type=_gib, metavar="GIB",
@@ -245,15 +251,17 @@ def cli_scene(path: str, a: argparse.Namespace):
                               ("--target", "camera.target", getattr(a, "target", None))):
         if value is not None:
             step(opt, apply, path_, value)
-    if framed and (a.eye or a.target):
+    if framed and (getattr(a, "eye", None) or getattr(a, "target", None)):
         # the framed camera moved: its near and far enclose the objects again
         from .framing import fit_depth, scene_box
         from .overrides import _camera_tree
         box = scene_box(scene.objects, scene.base_dir)
         if box is not None:
-            step("--eye" if a.eye else "--target", lambda s: apply(s, "camera", _camera_tree(fit_depth(s.camera, *box))))
+            step("--eye" if getattr(a, "eye", None) else "--target",
+                 lambda s: apply(s, "camera", _camera_tree(fit_depth(s.camera, *box))))
     from .scenefile import MESH_EXTENSIONS
-    if os.path.splitext(path)[1].lower() in MESH_EXTENSIONS and (a.view or a.eye or a.target):
+    if os.path.splitext(path)[1].lower() in MESH_EXTENSIONS and any(
+            getattr(a, k, None) for k in ("view", "eye", "target")):
         # a mesh alone: its default light stays over the (new) viewer's shoulder
         import dataclasses
         from .framing import default_lights

@@ -23,24 +23,17 @@ def add_parser(sub) -> None:
     p.add_argument("--pixel", type=_pixel, required=True, metavar="X,Y", help="the pixel (row 0 at the top)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     p.add_argument("--svg", metavar="OUT.svg", help="also draw the vectors in the plane of n and v")
-    p.add_argument("--shading", choices=("flat", "gouraud", "phong"), help="override [render] shading")
-    p.add_argument("--lighting", choices=("phong", "blinn-phong"), help="override [render] lighting")
-    p.add_argument("--viewer", choices=("local", "infinite"), help="override [render] viewer")
-    p.add_argument("--space", choices=("object", "world", "eye", "tangent"), help="override [render] space")
-    p.add_argument("--mistake", action="append", metavar="NAME", help="render with a classic mistake (repeatable)")
+    from .cli import add_scene_args
+    add_scene_args(p)
     p.set_defaults(run=run)
 
 
 def run(a) -> int:
     import json
     import sys
+    from .cli import cli_scene
     from .probe import format_table, probe, write_svg
-    from .scene import Scene
-    scene = Scene.load(a.scene)
-    over = {k: getattr(a, k) for k in ("shading", "lighting", "viewer", "space")}
-    if a.mistake:
-        over["mistakes"] = tuple(scene.render.mistakes) + tuple(a.mistake)
-    scene = scene.with_overrides(**over)
+    scene = cli_scene(a.scene, a)
     result = probe(scene, *a.pixel)
     if a.svg:
         if not result["covered"]:

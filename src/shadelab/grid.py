@@ -363,6 +363,7 @@ def run(a) -> int:
         write_image(out, image)
     except (OSError, ValueError) as e:
         raise ShadelabError(f"cannot write image: {getattr(e, 'strerror', None) or e}", file=out) from None
+    print(f"wrote {out} ({image.shape[1]}x{image.shape[0]})")
     return 0
 
 

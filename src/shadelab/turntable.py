@@ -201,7 +201,7 @@ def _write_mp4(path: str, frames: list[np.ndarray], fps: float) -> None:
 
 
 def add_parser(subparsers) -> None:
-    from .cli import _positive_int, _size
+    from .cli import add_scene_args
     p = subparsers.add_parser(
         "turntable", help="orbit the camera about its target and write an animation (GIF, WebP, MP4)",
         description="Render SCENE with the camera turned by k * 360 / N degrees about the vertical axis (+Y) "
@@ -215,11 +215,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--lights", choices=LIGHT_MODES, default="camera",
                    help="camera: the lights turn with the camera, as if the object spun on a turntable "
                    "(default); world: they stay where the scene puts them")
-    p.add_argument("--size", type=_size, metavar="WxH")
-    p.add_argument("--samples", type=_positive_int, metavar="N")
-    p.add_argument("--shading", choices=("flat", "gouraud", "phong"))
-    p.add_argument("--lighting", choices=("phong", "blinn-phong"))
-    p.add_argument("--backend", choices=("cpu", "gl"), default="cpu")
+    p.add_argument("--backend", choices=("cpu", "gl"), default="cpu", help="cpu or gl (default: cpu)")
+    add_scene_args(p)
     p.set_defaults(run=run)
 
 
@@ -238,13 +235,14 @@ def run(a) -> int:
     check_output(out)
     n = check_frames(a.frames)
     fps = _fps(a.fps)
-    scene = Scene.load(a.scene)
-    scene = scene.with_overrides(size=a.size, samples=a.samples, shading=a.shading, lighting=a.lighting)
+    from .cli import cli_scene
+    scene = cli_scene(a.scene, a)
     frames = turntable(scene, n, backend=a.backend, lights=a.lights)
     try:
         write(out, frames, fps)
     except (OSError, ValueError) as e:
         raise ShadelabError(f"cannot write animation: {getattr(e, 'strerror', None) or e}", file=out) from None
+    print(f"wrote {out} ({len(frames)} frames of {scene.image.width}x{scene.image.height}, {fps:g} frames/s)")
     return 0
 
 

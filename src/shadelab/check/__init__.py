@@ -36,6 +36,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    "(with a folder: a folder for one NAME.diff.png per image)")
     p.add_argument("--json", action="store_true", help="print one JSON object (a folder: one per line)")
     p.add_argument("--csv", metavar="OUT.csv", help="folder mode: the summary's path (default: check.csv here)")
+    from ..cli import add_scene_args
+    add_scene_args(p)      # the scene as the image was made: --size, --set, ... as for render
     p.set_defaults(run=run_check)
     return p
 
@@ -49,9 +51,9 @@ def _write_png(path: str, rgb8: np.ndarray) -> None:
 
 
 def run_check(a: argparse.Namespace) -> int:
-    from ..scene import Scene
+    from ..cli import cli_scene
     from .grade import Grader, difference_image, read_image, report
-    scene = Scene.load(a.scene)
+    scene = cli_scene(a.scene, a)
     if os.path.isdir(a.image):
         return _run_folder(a, scene)
     if a.csv:
