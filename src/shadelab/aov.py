@@ -26,14 +26,28 @@ def render_cpu_aovs(scene: Scene, names: tuple[str, ...], max_memory: int | None
 
     Colour terms: linear, unclamped, 0 where uncovered; with samples N the plain mean of the N x N
     samples.  Geometry terms: see terms.GEOMETRY_TERMS and teaching.md.  With one sample the colour
-    terms are views (H, W, 3) of one (H, W, columns) buffer, not C-contiguous arrays."""
-    from .pipeline import rasterize, render_frame
+    terms are views (H, W, 3) of one (H, W, columns) buffer, not C-contiguous arrays.  A frame is
+    rendered only for the colour terms (and Phong's normal, the kernels' own); the geometry terms
+    take the fragments of one rasterization (the frame's faces where there is one)."""
+    from .compile import KERNELS, ensure_compiled
+    from .pipeline import check_memory, rasterize, render_frame
+    from .prepare import prepare
     from .workspace import fresh
     phong = scene.render.shading == "phong"
     need_terms = any(T.is_color_term(n) for n in names) or ("normal" in names and phong)
     ws = fresh()
-    _, prep, target = render_frame(scene, ws, max_memory, terms=need_terms, raw=True)
-    covered = target.face >= 0                                   # (H, W) at the raster size
+    target = None
+    if need_terms:
+        _, prep, target = render_frame(scene, ws, max_memory, terms=True)
+    else:
+        prep = prepare(scene, ws)
+        check_memory(scene, max_memory, len(prep.clip), len(prep.draw))
+    frags = None
+    if target is None or any(n_ in ("normal", "position", "depth", "uv") for n_ in names):
+        ensure_compiled(KERNELS)
+        frags = rasterize(prep, ws)
+    face = target.face if target is not None else frags.face      # (H, W) at the raster size, -1 uncovered
+    covered = face >= 0
     n = prep.samples
     out: dict[str, np.ndarray] = {}
 
@@ -59,24 +73,20 @@ def render_cpu_aovs(scene: Scene, names: tuple[str, ...], max_memory: int | None
 
     geometry = [n_ for n_ in names if n_ in T.GEOMETRY_TERMS]
     if geometry:
-        out.update(_geometry(scene, prep, target, geometry, rasterize, mean, n))
+        normal = None
+        if "normal" in names and phong:     # the shading normal the kernels lit with (lighting frame)
+            c = K.TERM_LIGHTS + 3 * len(scene.lights)
+            normal = target.terms.reshape(face.shape + (-1,))[..., c:c + 3]
+        out.update(_geometry(scene, prep, face, frags, normal, geometry, mean))
     return {name: out[name] for name in names}
 
 
-def _world_from_frame(scene: Scene, obj_index: int) -> np.ndarray:
-    """(4, 4) world_from_frame of object obj_index's lighting frame (eye space for tangent)."""
-    space = scene.render.space
-    if space == "world":
-        return np.eye(4)
-    if space == "object":
-        return tf.world_from_object(scene.objects[obj_index])
-    return np.linalg.inv(tf.view_from_world(scene.camera))
-
-
-def _geometry(scene, prep, target, names, rasterize, mean, n) -> dict:
-    """The geometry AOVs (terms.GEOMETRY_TERMS) asked for."""
+def _geometry(scene, prep, face, frags, normal, names, mean) -> dict:
+    """The geometry AOVs (terms.GEOMETRY_TERMS) asked for, from the face ids (H, W) and, for normal,
+    position, depth and uv, the fragments' barycentrics; normal: Phong's shading normals (H, W, 3)
+    in the lighting frame, else None (then the interpolated vertex normals)."""
+    n = prep.samples
     out = {}
-    face = target.face                                           # global face ids, -1 uncovered
     covered = face >= 0
     fc = prep.geometry.fc
     f = np.where(covered, face, 0)
@@ -104,9 +114,6 @@ def _geometry(scene, prep, target, names, rasterize, mean, n) -> dict:
     rest = [x for x in names if x in ("normal", "position", "depth", "uv")]
     if not rest:
         return out
-    from .compile import KERNELS, ensure_compiled
-    ensure_compiled(KERNELS)
-    frags = rasterize(prep)                                      # the same faces as the frame's
     b = frags.bary.astype(np.float64)
     vtx = prep.geometry.vtx
     corners = fc[f, :3]                                          # (H, W, 3) vertex rows
@@ -117,8 +124,7 @@ def _geometry(scene, prep, target, names, rasterize, mean, n) -> dict:
 
     frame_p = interp(K.VP, 3)
     objs = np.maximum(obj, 0)
-    mats = np.stack([_world_from_frame(scene, i) for i in range(len(scene.objects))]) if scene.objects \
-        else np.zeros((1, 4, 4))
+    mats = np.stack(tf.world_from_frames(scene)) if scene.objects else np.zeros((1, 4, 4))
     m = mats[objs]                                               # (H, W, 4, 4)
     world_p = np.einsum("hwij,hwj->hwi", m[..., :3, :3], frame_p) + m[..., :3, 3]
     mask = covered[..., None]
@@ -131,17 +137,10 @@ def _geometry(scene, prep, target, names, rasterize, mean, n) -> dict:
     if "uv" in names:
         out["uv"] = mean(np.where(mask, interp(K.VUV, 2), 0.0))
     if "normal" in names:
-        if scene.render.shading == "phong":
-            c = K.TERM_LIGHTS + 3 * len(scene.lights)
-            nf = target.terms.reshape(face.shape + (-1,))[..., c:c + 3].astype(np.float64)
-        else:
-            nf = interp(K.VN, 3)
+        if normal is None:
+            normal = interp(K.VN, 3)
             if scene.render.two_sided:
                 back = fc[f, K.FFRONT] == 0
-                nf = np.where(back[..., None], -nf, nf)
-        normal_mats = np.stack([np.linalg.inv(x[:3, :3]).T for x in mats])
-        nw = np.einsum("hwij,hwj->hwi", normal_mats[objs], nf)
-        length = np.linalg.norm(nw, axis=-1, keepdims=True)
-        nw = np.divide(nw, length, out=np.zeros_like(nw), where=length > 0)
-        out["normal"] = mean(np.where(mask, nw, 0.0))
+                normal = np.where(back[..., None], -normal, normal)
+        out["normal"] = mean(np.where(mask, tf.normals_to_world(scene, normal, obj), 0.0))
     return out

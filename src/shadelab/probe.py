@@ -52,7 +52,7 @@ def _shade_one(prep, lit, face: int, bary, columns: int) -> np.ndarray:
 
 def probe(scene: Scene, x: int, y: int) -> dict:
     """Everything at pixel (x, y) (row 0 at the top) as the JSON object of teaching.md."""
-    from .aov import _world_from_frame
+    from .transforms import world_from_frames
     from .compile import FRAGMENT_KERNELS, RENDER_KERNELS, ensure_compiled
     from .pipeline import light, rasterize
     from .prepare import prepare
@@ -81,7 +81,7 @@ def probe(scene: Scene, x: int, y: int) -> dict:
     fc = prep.geometry.fc
     obj = int(fc[face, K.FOBJ])
     starts = np.searchsorted(fc[:, K.FOBJ], np.arange(len(scene.objects)))
-    world_from_frame = _world_from_frame(scene, obj)
+    world_from_frame = world_from_frames(scene)[obj]
     tbn = row[pr + K.PR_TBN:pr + K.PR_TBN + 9].reshape(3, 3)          # rows T, B, N in the frame
     # a direction of the evaluation frame in world space; positions likewise
     lin = world_from_frame[:3, :3] @ tbn.T

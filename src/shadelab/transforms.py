@@ -90,3 +90,31 @@ def normal_matrix(m4: np.ndarray) -> np.ndarray:
 def apply_point(m4: np.ndarray, p: np.ndarray) -> np.ndarray:
     """(N, 3) points -> (N, 3) through an affine 4x4."""
     return p @ m4[:3, :3].T + m4[:3, 3]
+
+
+def world_from_frames(scene) -> list[np.ndarray]:
+    """Per object, the (4, 4) matrix from its lighting frame (prepare's, by render.space; eye space
+    for "tangent") to world space."""
+    space = scene.render.space
+    if space == "world":
+        return [np.eye(4)] * len(scene.objects)
+    if space == "object":
+        return [world_from_object(obj) for obj in scene.objects]
+    world_from_view = np.linalg.inv(view_from_world(scene.camera))
+    return [world_from_view] * len(scene.objects)
+
+
+def normals_to_world(scene, normal: np.ndarray, obj: np.ndarray) -> np.ndarray:
+    """Normals (H, W, 3) in each sample's object's lighting frame -> unit world-space normals, float64
+    (by the inverse transpose of world_from_frames; 0 stays 0); obj (H, W) the object (< 0: none)."""
+    mats = world_from_frames(scene)
+    n = normal.astype(np.float64)
+    if not mats:
+        return n
+    if all(m is mats[0] for m in mats):
+        w = n @ normal_matrix(mats[0]).T
+    else:
+        nm = np.stack([normal_matrix(m) for m in mats])
+        w = np.einsum("hwij,hwj->hwi", nm[np.clip(obj, 0, len(mats) - 1)], n)
+    length = np.linalg.norm(w, axis=2, keepdims=True)
+    return np.divide(w, length, out=np.zeros_like(w), where=length > 0)

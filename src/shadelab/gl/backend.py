@@ -248,21 +248,6 @@ def _vertex_attributes(prep, viewport: tuple[int, int, int, int]) -> dict[str, t
             "in_mat": per_face_int(prep.face_mat[prep.draw]), "in_back": per_face_int(back)}
 
 
-# RGBA texel layouts of a material / light row (the chunks material.glsl and light.glsl read them):
-# each texel is 4 fields of the packed row, -1 = a zero pad.
-def _world_from_frame(scene) -> list[np.ndarray]:
-    """Per object, the (4, 4) matrix from its lighting frame (prepare's: render.space; eye space for
-    "tangent") to world space."""
-    from .. import transforms as tf
-    space = scene.render.space
-    if space == "world":
-        return [np.eye(4)] * len(scene.objects)
-    if space == "object":
-        return [tf.world_from_object(obj) for obj in scene.objects]
-    world_from_view = np.linalg.inv(tf.view_from_world(scene.camera))
-    return [world_from_view] * len(scene.objects)
-
-
 def _unit_rows(a: np.ndarray) -> np.ndarray:
     length = np.linalg.norm(a, axis=1, keepdims=True)
     return np.divide(a, length, out=np.zeros_like(a), where=length > 0)
@@ -273,7 +258,7 @@ def _geometry_attributes(scene, prep) -> dict[str, tuple[np.ndarray, str]]:
     order of _vertex_attributes; its in_clip buffer is shared): name -> (array, format).
 
     Each vertex's own data, whatever the shading mode: in_p the position carried into world space
-    (_world_from_frame, in float64), in_depth = -z_eye; in_n, in_t the normal and tangent in the
+    (transforms.world_from_frames, in float64), in_depth = -z_eye; in_n, in_t the normal and tangent in the
     lighting frame (w of the face's first vertex; the shader's normal goes to world space in
     render_gl_aovs); in_uv (reduced per face, for the normal map) and in_uv_aov (as given); per face
     in_face (its index in its object, as float), in_obj, in_mat, in_back."""
@@ -283,7 +268,7 @@ def _geometry_attributes(scene, prep) -> dict[str, tuple[np.ndarray, str]]:
     V, O = len(prep.p), len(scene.objects)
     normal_maps = prep.shading == 2 and bool(np.any(prep.materials[:, 14] >= 0))   # PHONG, NORMAL_MAP
     p = np.empty((V, 3))
-    mats = _world_from_frame(scene)
+    mats = tf.world_from_frames(scene)
     same = all(m is mats[0] for m in mats)
     bounds = [(0, V)] if same else [tuple(np.searchsorted(prep.vert_obj, (o, o + 1))) for o in range(O)]
     for o, (lo, hi) in enumerate(bounds):
@@ -313,23 +298,8 @@ def _geometry_attributes(scene, prep) -> dict[str, tuple[np.ndarray, str]]:
             "in_back": per_face_int(back)}
 
 
-def _normals_to_world(scene, normal: np.ndarray, obj: np.ndarray) -> np.ndarray:
-    """Shading normals (H, W, 3) in each sample's object's lighting frame -> unit world-space normals
-    (by the inverse transpose of _world_from_frame; 0 stays 0); obj (H, W) the object (< 0: none)."""
-    from .. import transforms as tf
-    mats = _world_from_frame(scene)
-    n = normal.astype(np.float64)
-    if not mats:
-        return n
-    if all(m is mats[0] for m in mats):
-        w = n @ tf.normal_matrix(mats[0]).T
-    else:
-        nm = np.stack([tf.normal_matrix(m) for m in mats])
-        w = np.einsum("hwij,hwj->hwi", nm[np.clip(obj, 0, len(mats) - 1)], n)
-    length = np.linalg.norm(w, axis=2, keepdims=True)
-    return np.divide(w, length, out=np.zeros_like(w), where=length > 0)
-
-
+# RGBA texel layouts of a material / light row (the chunks material.glsl and light.glsl read them):
+# each texel is 4 fields of the packed row, -1 = a zero pad.
 def _texel_layout():
     from ..lighting import DIFFUSE_MAP, KA, KD, KE, KS, NORMAL_MAP, SHININESS
     from ..lights import AMB, ATT, COS_CUTOFF, DIF, DIR, POS, SPE, SPOT_EXP, TYPE
@@ -820,6 +790,7 @@ def render_gl_aovs(scene, names) -> dict[str, np.ndarray]:
     as the lighting makes it, and carried to world space here by its object's matrix).  With samples =
     N the raster is N times the image per axis and every AOV is the plain mean of its N x N samples
     (uncovered ones 0); face and object take the first covered sample in row order (-1 where none is)."""
+    from .. import transforms as tf
     from ..terms import is_color_term, light_index
     ctx, _ = get_context()
     check_raster(ctx, scene)
@@ -865,7 +836,7 @@ def render_gl_aovs(scene, names) -> dict[str, np.ndarray]:
             for name in geometry:
                 if name == "normal":
                     obj = np.where(covered, t[2][..., 3], -1).astype(np.int64)
-                    out[name] = _box_mean(_normals_to_world(scene, t[0][..., :3], obj), n)
+                    out[name] = _box_mean(tf.normals_to_world(scene, t[0][..., :3], obj), n)
                 elif name in parts:
                     a, lo, hi = parts[name]
                     out[name] = _box_mean(a[..., lo:hi], n)
