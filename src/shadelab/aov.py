@@ -91,26 +91,14 @@ def _geometry(scene, prep, face, frags, normal, names, mean) -> dict:
     fc = prep.geometry.fc
     f = np.where(covered, face, 0)
     obj = np.where(covered, fc[f, K.FOBJ], -1)
-    h, w = face.shape[0] // n, face.shape[1] // n
     if "coverage" in names:
         out["coverage"] = mean(covered[..., None].astype(np.float32))
-    if "face" in names or "object" in names:
-        # the first covered sample of each pixel, in row order
-        blocks = covered.reshape(h, n, w, n).transpose(0, 2, 1, 3).reshape(h, w, n * n)
-        first = np.argmax(blocks, axis=2)
-        any_ = blocks.any(axis=2)
-        fb = f.reshape(h, n, w, n).transpose(0, 2, 1, 3).reshape(h, w, n * n)
-        ob = obj.reshape(h, n, w, n).transpose(0, 2, 1, 3).reshape(h, w, n * n)
-        pick = lambda a: np.take_along_axis(a, first[..., None], axis=2)[..., 0]  # noqa: E731
-        gf = pick(fb)
-        go = pick(ob)
+    if "face" in names:                  # the face's index in its object, at the first covered sample
         n_obj = len(scene.objects)
         starts = np.searchsorted(fc[:, K.FOBJ], np.arange(n_obj)) if len(fc) else np.zeros(n_obj, np.int64)
-        local = gf - starts[np.maximum(go, 0)]
-        if "face" in names:
-            out["face"] = np.where(any_, local, -1).astype(np.float32)[..., None]
-        if "object" in names:
-            out["object"] = np.where(any_, go, -1).astype(np.float32)[..., None]
+        out["face"] = T.first_covered(f - starts[np.maximum(obj, 0)], covered, n)
+    if "object" in names:
+        out["object"] = T.first_covered(obj, covered, n)
     rest = [x for x in names if x in ("normal", "position", "depth", "uv")]
     if not rest:
         return out

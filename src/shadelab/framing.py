@@ -129,12 +129,6 @@ def frame_objects(objects, base_dir: str, aspect: float, view: str = "default") 
         raise ShadelabError(f"cannot frame the objects: {e.reason}", field="camera") from None
 
 
-def default_camera(positions_world: np.ndarray, fov_y: float = FOV_Y, aspect: float = 1.0) -> Camera:
-    """The framing camera for points (N, 3) in world space."""
-    p = np.asarray(positions_world, np.float64)
-    return frame_box(p.min(axis=0), p.max(axis=0), aspect, fov_y=fov_y)
-
-
 #: a mesh alone: its material when the file has none (a visible highlight, so that --lighting and
 #: --viewer change the image), and the global ambient it gets (no part of it pitch black)
 MESH_SPECULAR = 0.5

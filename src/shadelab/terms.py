@@ -60,3 +60,14 @@ def check_aovs(names, n_lights: int, field: str = "aovs", file: str | None = Non
     if not out:
         raise ShadelabError("no AOV names given", file=file, field=field)
     return tuple(out)
+
+
+def first_covered(values, covered, n: int):
+    """(H n, W n) per-sample values and coverage -> (H, W, 1) float32: each pixel's first covered
+    sample in row order, -1 where none is (how the face and object AOVs reduce samples)."""
+    import numpy as np
+    H, W = values.shape[0] // n, values.shape[1] // n
+    v = values.reshape(H, n, W, n).transpose(0, 2, 1, 3).reshape(H, W, n * n)
+    c = covered.reshape(H, n, W, n).transpose(0, 2, 1, 3).reshape(H, W, n * n)
+    first = np.take_along_axis(v, c.argmax(axis=2)[..., None], axis=2)[..., 0]
+    return np.where(c.any(axis=2), first, -1.0).astype(np.float32)[..., None]

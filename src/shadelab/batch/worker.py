@@ -15,7 +15,7 @@ import time
 from ..errors import ShadelabError
 
 #: the temporary files of a batch in DIR: io.images.write_png's and io.aovs's prefix, also the sidecars'
-TEMP_PREFIX = ".shadelab-"
+from ..io.images import TEMP_PREFIX  # noqa: E402  (the prefix of every temporary file shadelab writes)
 #: how often a local worker checks that its client is still alive (seconds)
 PARENT_POLL = 0.25
 

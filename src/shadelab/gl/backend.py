@@ -204,12 +204,12 @@ def _vertex_attributes(prep, viewport: tuple[int, int, int, int]) -> dict[str, t
     uses_uv = any_normal_map or bool(np.any(mats[:, DIFFUSE_MAP] >= 0))
     uses_tangents = bool(prep.tangent_space) or any_normal_map
     # the shaders read uv only where a map is, tangents only for a normal map or tangent space; give
-    # them defined rows otherwise (prepare may leave rows nothing reads unwritten: reads_uv/_tangents)
-    if uses_tangents and getattr(prep, "reads_tangents", True):
+    # them defined rows otherwise
+    if uses_tangents:
         tangents = prep.tangents
     else:
         tangents = np.tile(np.array([0.0, 0.0, 0.0, 1.0]), (len(prep.p), 1))
-    uv_all = prep.uv if uses_uv and getattr(prep, "reads_uv", True) else None
+    uv_all = prep.uv if uses_uv else None
     if prep.shading == FLAT:
         i0, i1, i2 = faces[:, 0], faces[:, 1], faces[:, 2]
         if prep.provoking:
@@ -246,11 +246,6 @@ def _vertex_attributes(prep, viewport: tuple[int, int, int, int]) -> dict[str, t
     return {"in_clip": (np.take(clip, idx, axis=0), "4f"), "in_p": (p, "3f"), "in_n": (n, "3f"),
             "in_t": (t, "4f"), "in_uv": (uv, "2f"), "in_obj": per_face_int(prep.face_obj[prep.draw]),
             "in_mat": per_face_int(prep.face_mat[prep.draw]), "in_back": per_face_int(back)}
-
-
-def _unit_rows(a: np.ndarray) -> np.ndarray:
-    length = np.linalg.norm(a, axis=1, keepdims=True)
-    return np.divide(a, length, out=np.zeros_like(a), where=length > 0)
 
 
 def _geometry_attributes(scene, prep) -> dict[str, tuple[np.ndarray, str]]:
@@ -756,16 +751,6 @@ def _box_mean(a: np.ndarray, n: int) -> np.ndarray:
     return a.reshape(H, n, W, n, C).mean(axis=(1, 3), dtype=np.float64).astype(np.float32)
 
 
-def _first_covered(values: np.ndarray, covered: np.ndarray, n: int) -> np.ndarray:
-    """(H n, W n) values, covered -> (H, W, 1) float32: each pixel's first covered sample in row order,
-    -1 where none is."""
-    H, W = values.shape[0] // n, values.shape[1] // n
-    v = values.reshape(H, n, W, n).transpose(0, 2, 1, 3).reshape(H, W, n * n)
-    c = covered.reshape(H, n, W, n).transpose(0, 2, 1, 3).reshape(H, W, n * n)
-    first = np.take_along_axis(v, c.argmax(axis=2)[..., None], axis=2)[..., 0]
-    return np.where(c.any(axis=2), first, -1.0).astype(np.float32)[..., None]
-
-
 def _float_target(ctx, W: int, H: int, count: int):
     """A framebuffer of `count` RGBA32F colour targets and depth, W x H, and what to release."""
     rbs = [ctx.renderbuffer((W, H), components=4, dtype="f4") for _ in range(count)]
@@ -791,7 +776,7 @@ def render_gl_aovs(scene, names) -> dict[str, np.ndarray]:
     N the raster is N times the image per axis and every AOV is the plain mean of its N x N samples
     (uncovered ones 0); face and object take the first covered sample in row order (-1 where none is)."""
     from .. import transforms as tf
-    from ..terms import is_color_term, light_index
+    from ..terms import first_covered, is_color_term, light_index
     ctx, _ = get_context()
     check_raster(ctx, scene)
     names = tuple(names)
@@ -841,9 +826,9 @@ def render_gl_aovs(scene, names) -> dict[str, np.ndarray]:
                     a, lo, hi = parts[name]
                     out[name] = _box_mean(a[..., lo:hi], n)
                 elif name == "face":
-                    out[name] = _first_covered(t[2][..., 2], covered, n)
+                    out[name] = first_covered(t[2][..., 2], covered, n)
                 elif name == "object":
-                    out[name] = _first_covered(t[2][..., 3], covered, n)
+                    out[name] = first_covered(t[2][..., 3], covered, n)
                 else:               # coverage
                     out[name] = _box_mean(covered.astype(np.float32)[..., None], n)
     finally:

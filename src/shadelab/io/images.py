@@ -123,6 +123,10 @@ def new_file_mode(path: str) -> int:
         return 0o666 & ~_umask()
 
 
+#: the name prefix of replacing()'s temporary files (batch removes those a killed run left)
+TEMP_PREFIX = ".shadelab-"
+
+
 @contextlib.contextmanager
 def replacing(path: str):
     """Write a file whole, then rename it into place: yields a temporary path beside `path` (same
@@ -131,7 +135,7 @@ def replacing(path: str):
     write never leaves a partial file, and an existing file is replaced only by a complete one."""
     path = os.fspath(path)
     mode = new_file_mode(path)
-    fd, tmp = tempfile.mkstemp(prefix=".shadelab-", suffix=os.path.splitext(path)[1],
+    fd, tmp = tempfile.mkstemp(prefix=TEMP_PREFIX, suffix=os.path.splitext(path)[1],
                                dir=os.path.dirname(os.path.abspath(path)))
     os.close(fd)
     try:
