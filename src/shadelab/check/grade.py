@@ -361,6 +361,12 @@ class Grader:
         uncovered = (linear[..., k].astype(np.float64) - other[..., k]) / (b1[k] - b2[k])   # 1 - c
         return uncovered < 1.0 - 1e-4
 
+    @staticmethod
+    def _image_key(sc: Scene) -> tuple:
+        """What the linear image depends on: the scene but the output-only mistake no-srgb."""
+        mistakes = tuple(m for m in sc.render.mistakes if m != "no-srgb")
+        return (dataclasses.replace(sc.render, mistakes=mistakes), sc.image, sc.camera, sc.lights, sc.objects)
+
     def image(self, v: Variant) -> np.ndarray:
         """The PNG bytes of variant v, (H, W, 3) uint8 (rendered once)."""
         return self._variant(v)[0]
@@ -373,7 +379,13 @@ class Grader:
             sc = v.scene(self.scene)
             transfer = v.transfer or self._output_transfer(sc)
             bg = np.clip(np.asarray(sc.image.background, np.float64), 0.0, 1.0).reshape(1, 1, 3)
-            linear = self._render(sc)
+            key = self._image_key(sc)
+            if self._images and key == self._reference_key:     # another transfer of the reference's image
+                linear = self._reference_linear
+            else:
+                linear = self._render(sc)
+            if not self._images:
+                self._reference_key, self._reference_linear = key, linear
             covered = self._coverage(sc, linear) if (v.image or not self._images) else self.covered
             self._images[v] = (self._to_png(linear, transfer), self._to_png(bg, transfer).reshape(3), covered)
         return self._images[v]
