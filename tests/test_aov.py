@@ -185,3 +185,18 @@ def test_identities_on_every_conformance_scene_gl(shading):
     require_backend("gl")
     for path in SCENES:
         check_identities(small(Scene.load(path), shading), backend="gl")
+
+
+@pytest.mark.parametrize("samples", [1, 2])
+@pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
+def test_image_rendered_with_the_aovs_is_the_image(samples, shading):
+    """pipeline.render_image_and_aovs takes the image from the per-term frame: the same array as
+    render() (so --aov leaves the PNG as it is), and the same AOVs as render(aovs=...)."""
+    from shadelab.pipeline import render_image_and_aovs
+    sc = lit_sphere(shading=shading)
+    sc = dataclasses.replace(sc, image=dataclasses.replace(sc.image, samples=samples, background=(0.1, 0.2, 0.3)))
+    for names in (("diffuse", "light0", "depth"), ("depth", "face")):
+        image, aovs = render_image_and_aovs(sc, names)
+        assert np.array_equal(image, shadelab.render(sc))
+        want = shadelab.render(sc, aovs=list(names))
+        assert all(np.array_equal(aovs[k], want[k]) for k in names)

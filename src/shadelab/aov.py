@@ -22,7 +22,13 @@ from .scene import Scene
 
 
 def render_cpu_aovs(scene: Scene, names: tuple[str, ...], max_memory: int | None = None) -> dict:
-    """{name: float32 (height, width, C)} for the checked AOV names (terms.check_aovs).
+    """{name: float32 (height, width, C)} for the checked AOV names (terms.check_aovs)."""
+    return image_and_aovs(scene, names, max_memory)[1]
+
+
+def image_and_aovs(scene: Scene, names: tuple[str, ...], max_memory: int | None = None):
+    """(the image render_cpu gives, (height, width, 3) float32, or None where no frame was needed,
+    {name: float32 (height, width, C)} for the checked AOV names (terms.check_aovs)).
 
     Colour terms: linear, unclamped, 0 where uncovered; with samples N the plain mean of the N x N
     samples.  Geometry terms: see terms.GEOMETRY_TERMS and teaching.md.  With one sample the colour
@@ -36,9 +42,9 @@ def render_cpu_aovs(scene: Scene, names: tuple[str, ...], max_memory: int | None
     phong = scene.render.shading == "phong"
     need_terms = any(T.is_color_term(n) for n in names) or ("normal" in names and phong)
     ws = fresh()
-    target = None
+    target = image = None
     if need_terms:
-        _, prep, target = render_frame(scene, ws, max_memory, terms=True)
+        image, prep, target = render_frame(scene, ws, max_memory, terms=True)
     else:
         prep = prepare(scene, ws)
         check_memory(scene, max_memory, len(prep.clip), len(prep.draw))
@@ -78,7 +84,7 @@ def render_cpu_aovs(scene: Scene, names: tuple[str, ...], max_memory: int | None
             c = K.TERM_LIGHTS + 3 * len(scene.lights)
             normal = target.terms.reshape(face.shape + (-1,))[..., c:c + 3]
         out.update(_geometry(scene, prep, face, frags, normal, geometry, mean))
-    return {name: out[name] for name in names}
+    return image, {name: out[name] for name in names}
 
 
 def _geometry(scene, prep, face, frags, normal, names, mean) -> dict:

@@ -305,13 +305,14 @@ def write_render(scene, out: str, backend: str = "cpu", max_memory: int | None =
     `shadelab render` writes, also per job of `shadelab batch`."""
     from .conventions import output_transfer, to_png_bytes
     from .io.images import write_image
-    from .pipeline import render
-    image = render(scene, backend=backend, max_memory=max_memory)
+    from .pipeline import render, render_image_and_aovs
     aovs = None
     if aov:
         from .terms import check_aovs
         names = check_aovs(",".join(aov), len(scene.lights), field="--aov")
-        aovs = render(scene, backend=backend, max_memory=max_memory, aovs=names)
+        image, aovs = render_image_and_aovs(scene, names, backend, max_memory)
+    else:
+        image = render(scene, backend=backend, max_memory=max_memory)
     try:
         write_image(out, to_png_bytes(image, output_transfer(scene)), fast=True)
         if aovs is not None:

@@ -79,6 +79,18 @@ def render(scene: Scene | str | os.PathLike, backend: str = "cpu", max_memory: i
     return render_cpu(scene, max_memory)
 
 
+def render_image_and_aovs(scene: Scene, names: tuple[str, ...], backend: str = "cpu",
+                          max_memory: int | None = None) -> tuple[np.ndarray, dict]:
+    """(render(scene), render(scene, aovs=names)) for checked AOV names (terms.check_aovs), with one
+    frame on the CPU where the per-term images render one (its image is the same)."""
+    if backend != "cpu":
+        return render(scene, backend, max_memory), render(scene, backend, max_memory, aovs=names)
+    from .aov import image_and_aovs
+    check_memory(scene, max_memory)
+    image, aovs = image_and_aovs(scene, names, max_memory)
+    return (render_cpu(scene, max_memory) if image is None else image), aovs
+
+
 def render_cpu(scene: Scene, max_memory: int | None = None) -> np.ndarray:
     """The CPU pipeline: see the module docstring."""
     from .workspace import KEEP_BYTES, default
