@@ -394,7 +394,9 @@ def apply_many(scene: Scene, changes) -> Scene:
             reason = f"{field}: {e.reason}" if field else e.reason
             raise ShadelabError(reason, field=changes[0][0]) from None
         raise ShadelabError(e.reason, field=field or None) from None
-    return dataclasses.replace(out, source=scene.source, base_dir=scene.base_dir)
+    if out.base_dir == scene.base_dir:      # (a replace builds the Scene again: a framed one re-frames)
+        return out
+    return dataclasses.replace(out, base_dir=scene.base_dir)
 
 
 def split_text(text: str) -> tuple[str, str]:
