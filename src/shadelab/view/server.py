@@ -87,7 +87,9 @@ def object_mesh(scene: Scene, obj):
 
 
 def _edges(mesh) -> np.ndarray:
-    """(E, 2) int64 unique undirected edges of a mesh's faces, cached on the mesh when it allows."""
+    """(E, 2) int64 unique undirected edges of a mesh's faces, as vertex rows (vertices split by uv or
+    normal share a position: one edge, at the first vertex of each position), cached on the mesh when
+    it allows."""
     cache = getattr(mesh, "_cache", None)
     if isinstance(cache, dict) and "view.edges" in cache:
         return cache["view.edges"]
@@ -98,6 +100,11 @@ def _edges(mesh) -> np.ndarray:
     e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
     e.sort(axis=1)
     e = np.unique(e, axis=0)
+    if pid is not None:          # the first vertex of each position id stands for it
+        pid = np.asarray(pid, np.int64)
+        first = np.full(int(pid.max()) + 1 if len(pid) else 0, -1, np.int64)
+        first[pid[::-1]] = np.arange(len(pid))[::-1]
+        e = first[e]
     if isinstance(cache, dict):
         cache["view.edges"] = e
     return e
@@ -122,12 +129,7 @@ def wire_segments(scene: Scene) -> np.ndarray:
     for obj in scene.objects:
         mesh = object_mesh(scene, obj)
         p = np.asarray(mesh.positions, np.float64)
-        pid = getattr(mesh, "position_id", None)
         e = _edges(mesh)
-        if pid is not None:      # edges name position ids: the first vertex of each id stands for it
-            first = np.full(int(pid.max()) + 1 if len(pid) else 0, -1, np.int64)
-            first[pid[::-1]] = np.arange(len(pid))[::-1]
-            e = first[e]
         mc = m @ world_from_object(obj)
         c = p @ mc[:3, :3].T + mc[:3, 3]
         w = p @ mc[3, :3] + mc[3, 3]
