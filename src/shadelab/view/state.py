@@ -23,7 +23,6 @@ exact: the scene file (overrides.scene_to_tree / tree_to_toml) and the command
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import shlex
 from typing import Any
@@ -226,23 +225,6 @@ def export_toml(scene: Scene) -> str:
     return "# written by shadelab view\n" + ov.tree_to_toml(ov.scene_to_tree(scene))
 
 
-def _toml_value(v: Any) -> str:
-    """A value in TOML syntax, as ``--set PATH=VALUE`` reads it (overrides.parse_value)."""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        return repr(v)          # the shortest text that reads back to the same double
-    if isinstance(v, str):
-        return json.dumps(v)    # a TOML basic string (\uXXXX escapes are TOML too)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{" + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + "}"
-    raise TypeError(f"no TOML for {type(v).__name__}")
-
-
 def render_command(base: Scene, state: dict, side: str = "a", backend: str = "cpu",
                    export_name: str = "shadelab-view.toml") -> str:
     """The `shadelab render` command for a state: the scene's own file with one ``--set`` per change
@@ -252,7 +234,7 @@ def render_command(base: Scene, state: dict, side: str = "a", backend: str = "cp
     if base.source is not None and os.path.isfile(base.source):
         args.append(base.source)
         for path, value in state_changes(base, state, side):
-            args += ["--set", f"{path}={_toml_value(value)}"]
+            args += ["--set", f"{path}={ov._toml_value(value, path)}"]
     else:
         args.append(export_name)
     if backend != "cpu":
