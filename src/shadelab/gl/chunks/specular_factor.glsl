@@ -22,18 +22,6 @@ float signed_power(float x, float alpha) {
 }
 
 float specular_factor(vec3 n, vec3 l, vec3 v, float dot_nl, float alpha) {
-#if !MISTAKES
-#if BLINN
-    vec3 h = normalize3(l + v);
-    return blinn_phong_spec(dot_nl, n.x * h.x + n.y * h.y + n.z * h.z, alpha);
-#else
-    vec3 r = 2.0 * dot_nl * n - l;
-    return phong_spec(dot_nl, r.x * v.x + r.y * v.y + r.z * v.z, alpha);
-#endif
-#else
-    if (dot_nl <= 0.0 && !mistake(NO_SPECULAR_GUARD)) {
-        return 0.0;
-    }
 #if BLINN
     vec3 h = l + v;
     if (mistake(UNNORMALIZED_HALF)) {
@@ -49,9 +37,15 @@ float specular_factor(vec3 n, vec3 l, vec3 v, float dot_nl, float alpha) {
         base = -base;
     }
 #endif
-    if (mistake(CLAMP_AFTER_POW)) {
-        return max(signed_power(base, alpha), 0.0);
+    if (mistake(NO_SPECULAR_GUARD) || mistake(CLAMP_AFTER_POW)) {
+        if (dot_nl <= 0.0 && !mistake(NO_SPECULAR_GUARD)) {
+            return 0.0;
+        }
+        return mistake(CLAMP_AFTER_POW) ? max(signed_power(base, alpha), 0.0) : spec_power(max(base, 0.0), alpha);
     }
-    return spec_power(max(base, 0.0), alpha);
+#if BLINN
+    return blinn_phong_spec(dot_nl, base, alpha);
+#else
+    return phong_spec(dot_nl, base, alpha);
 #endif
 }
