@@ -29,6 +29,11 @@ LOST_LIMIT = 3
 MAX_CHUNK = 8
 
 
+def chunk_size_for(jobs: int, parallelism: int) -> int:
+    """Jobs sent to a worker at a time: about a quarter of its share, 1 to MAX_CHUNK."""
+    return max(1, min(MAX_CHUNK, jobs // (4 * parallelism)))
+
+
 class Manifest(dict):
     """manifest.json's content ({"jobs": [...], "done": n, "failed": m}), with how this run went:
     ``rendered`` (jobs rendered now), ``skipped`` (finished before, --resume) and ``seconds``."""
@@ -63,7 +68,7 @@ def submit(jobs: list[Job], executor: Executor, out: str, *, file: str = "sweep"
     os.makedirs(out, exist_ok=True)
     parallelism = max(1, parallelism or count())
     if chunk_size is None:
-        chunk_size = max(1, min(MAX_CHUNK, len(jobs) // (4 * parallelism)))
+        chunk_size = chunk_size_for(len(jobs), parallelism)
     by_index = {j.index: j for j in jobs}
     pending = deque(jobs)
     attempts = {j.index: 0 for j in jobs}
@@ -268,7 +273,7 @@ def _fan_out(sweep: Sweep, todo: list[Job], out: str, *, workers, scheduler, exe
     workers = max(1, min(workers or cores, len(todo)))
     threads = threads or max(1, cores // workers)
     if chunk_size is None:
-        chunk_size = max(1, min(MAX_CHUNK, len(todo) // (4 * workers)))
+        chunk_size = chunk_size_for(len(todo), workers)
 
     def make() -> Executor:
         return local_executor(workers, threads, backend, recycle_jobs, chunk_size)

@@ -413,13 +413,17 @@ class Grader:
         d = np.abs(image.astype(np.int16) - against.astype(np.int16))
         return float(np.mean(d.max(axis=2) > MAX_LEVELS)), float(d.mean())
 
-    def coverage_mismatch(self, image: np.ndarray, v: Variant | None = None) -> float:
-        """The fraction of pixels whose coverage differs (the rule in the module docstring), against
+    def coverage_mask(self, image: np.ndarray, v: Variant | None = None) -> np.ndarray:
+        """(H, W) bool: the pixels whose coverage differs (the rule in the module docstring), against
         the reference or variant v (its image, background bytes and coverage)."""
         reference, background, covered = self._variant(v or Variant("reference"))
         img_bg = np.all(image == background, axis=2)
         ref_bg = np.all(reference == background, axis=2)
-        return float(np.mean((covered & img_bg & ~ref_bg) | (~covered & ~img_bg)))
+        return (covered & img_bg & ~ref_bg) | (~covered & ~img_bg)
+
+    def coverage_mismatch(self, image: np.ndarray, v: Variant | None = None) -> float:
+        """The fraction of pixels whose coverage differs (coverage_mask)."""
+        return float(np.mean(self.coverage_mask(image, v)))
 
     def grade(self, image: np.ndarray, diagnose: bool = True) -> Result:
         """Grade an (H, W, 3) uint8 image of the scene: the verdict, and on fail the diagnosis."""
@@ -475,9 +479,7 @@ def difference_image(grader: Grader, image: np.ndarray, title: str = "") -> np.n
     ref = grader.reference
     levels = np.abs(image.astype(np.int16) - ref.astype(np.int16)).max(axis=2)
     hm = heat(levels)
-    img_bg = np.all(image == grader.background, axis=2)
-    ref_bg = np.all(ref == grader.background, axis=2)
-    hm[(grader.covered & img_bg & ~ref_bg) | (~grader.covered & ~img_bg)] = _COVERAGE_COLOUR
+    hm[grader.coverage_mask(image)] = _COVERAGE_COLOUR
     h, w = ref.shape[:2]
     zoom = max(1, -(-160 // w))                  # panels at least 160 px wide, so the labels fit
     panels = [np.repeat(np.repeat(p, zoom, 0), zoom, 1) for p in (ref, image, hm)]
