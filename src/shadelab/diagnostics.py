@@ -102,7 +102,7 @@ def check(scene: Scene) -> list[str]:
 
 
 def _anything_in_view(scene: Scene, objects) -> bool:
-    from .framing import object_box
+    from .framing import box_corners, object_box
     from .transforms import clip_from_view, view_from_world
     m = clip_from_view(scene.camera, scene.image.width / scene.image.height) @ view_from_world(scene.camera)
     for _, o, mesh in objects:
@@ -115,8 +115,7 @@ def _anything_in_view(scene: Scene, objects) -> bool:
         if box is None:
             continue
         lo, hi = box
-        corners = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-        clip = corners @ m.T
+        clip = box_corners(lo, hi) @ m[:, :3].T + m[:, 3]
         x, y, z, w = clip.T
         outside = (np.all(w <= 0), np.all(x > w), np.all(x < -w), np.all(y > w), np.all(y < -w), np.all(z > w), np.all(z < -w))
         if not any(outside):

@@ -41,6 +41,17 @@ MARGIN = 1.1
 FOV_Y = 45.0
 
 
+def box_corners(lo, hi) -> np.ndarray:
+    """(8, 3) the corners of the box [lo, hi]."""
+    return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])], np.float64)
+
+
+def _near_far(nearest: float, farthest: float) -> tuple[float, float]:
+    """The framing rule for the depth range: half the nearest depth, 1.5 x the farthest."""
+    near = max(nearest * 0.5, farthest * 1e-5)
+    return near, max(farthest * 1.5, near * 2)
+
+
 def frame_box(lo, hi, aspect: float = 1.0, view: str = "default", fov_y: float = FOV_Y) -> Camera:
     """A perspective camera that shows the whole world-space box [lo, hi] in a width/height = aspect image.
 
@@ -54,7 +65,7 @@ def frame_box(lo, hi, aspect: float = 1.0, view: str = "default", fov_y: float =
     right = np.cross(-d, up)
     right /= np.linalg.norm(right)
     true_up = np.cross(right, -d)
-    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]) - center
+    corners = box_corners(lo, hi) - center
     # corners in camera axes: x right, y up, z towards the eye (depth = dist - z)
     cx, cy, cz = corners @ right, corners @ true_up, corners @ d
     ty = math.tan(math.radians(fov_y) / 2)
@@ -62,11 +73,9 @@ def frame_box(lo, hi, aspect: float = 1.0, view: str = "default", fov_y: float =
     dist = float(np.max(np.maximum(cz + np.abs(cx) / tx, cz + np.abs(cy) / ty)))
     dist = max(dist * MARGIN, float(np.max(cz)) + half_size * 0.05, half_size * 1e-3)
     eye = center + d * dist
-    nearest = dist - float(np.max(cz))
-    farthest = dist - float(np.min(cz))
-    near = max(nearest * 0.5, farthest * 1e-5)
+    near, far = _near_far(dist - float(np.max(cz)), dist - float(np.min(cz)))
     return Camera(eye=tuple(float(x) for x in eye), target=tuple(float(x) for x in center),
-                  up=tuple(float(x) for x in up), fov_y=fov_y, near=near, far=max(farthest * 1.5, near * 2))
+                  up=tuple(float(x) for x in up), fov_y=fov_y, near=near, far=far)
 
 
 def fit_depth(camera: Camera, lo, hi) -> Camera:
@@ -74,13 +83,12 @@ def fit_depth(camera: Camera, lo, hi) -> Camera:
     depth, 1.5 x the farthest); as it is when the box is wholly behind it."""
     import dataclasses
     from .transforms import apply_point, view_from_world
-    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    corners = box_corners(lo, hi)
     depth = -apply_point(view_from_world(camera), corners)[:, 2]
     if not np.any(depth > 0):
         return camera
-    farthest = float(depth.max())
-    near = max(float(depth.min()) * 0.5, farthest * 1e-5)
-    return dataclasses.replace(camera, near=near, far=max(farthest * 1.5, near * 2))
+    near, far = _near_far(float(depth.min()), float(depth.max()))
+    return dataclasses.replace(camera, near=near, far=far)
 
 
 def object_box(obj, base_dir: str):
@@ -96,7 +104,7 @@ def object_box(obj, base_dir: str):
     if box is None:
         return None
     lo, hi = box
-    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    corners = box_corners(lo, hi)
     w = apply_point(world_from_object(obj), corners)
     return w.min(axis=0), w.max(axis=0)
 
