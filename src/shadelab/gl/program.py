@@ -70,7 +70,18 @@ class ShadingKey:
             "ONE_OBJECT": int(self.one_object), "ONE_MATERIAL": int(self.one_material),
             "LIGHT_TYPES": "int[](" + ", ".join(str(int(t)) for t in self._padded_types()) + ")",
             "INT_SHININESS": int(self.int_shininess), "MISTAKES": int(self.mistakes), "TERMS_OUT": int(self.terms), "WEIGHTED": int(self.weighted),
+            **mistake_bits(),
         }
+
+
+@lru_cache(maxsize=1)
+def mistake_bits() -> dict[str, int]:
+    """The kernels' bits of the classic mistakes (kernels.py, params[MISTAKES]) as the GLSL names
+    mistakes.glsl tests (gl-vertex-clamp is VERTEX_CLAMP: GLSL reserves names starting GL_)."""
+    from .. import kernels as K
+    names = ("NO_RENORMALIZE", "NO_SPECULAR_GUARD", "UNCLAMPED_DIFFUSE", "REFLECT_SIGN", "UNNORMALIZED_HALF",
+             "CLAMP_AFTER_POW", "NO_ATTENUATION", "VIEWER_AT_ORIGIN")
+    return {**{n: int(getattr(K, n)) for n in names}, "VERTEX_CLAMP": int(K.GL_VERTEX_CLAMP)}
 
 
 def chunk_names() -> list[str]:
