@@ -41,7 +41,13 @@ def test_coplanar_geometry(phi_deg, theta):
 def test_profile_is_the_renderers_specular_factor():
     np = pytest.importorskip("numpy")
     from shadelab import kernels
-    f = kernels.specular_factor.py_func          # the kernel's own Python source: the same equation
+
+    def f(n, l, v, nl, alpha, blinn, mistakes):
+        """S as the kernels make it: specular_base (its Python source), power_rows, specular_factor."""
+        w = kernels.point_rows()
+        kernels.point_view(w)[kernels.WSPEC, 0] = kernels.specular_base.py_func(n, l, v, nl, blinn, mistakes)
+        kernels.power_rows(w, kernels.WSPEC, (np.uint64(0), np.uint64(1)), alpha, False)
+        return kernels.specular_factor.py_func(kernels.point_view(w)[kernels.WSPEC, 0], nl, mistakes)
     for theta, phi_deg in [(t, p) for t in (0.0, 30.0) for p in (-60, -20, -3, 0, 7, 25, 55)]:
         w = vectors(math.radians(phi_deg), theta)
         n, l, v = (np.array(w[k]) for k in ("n", "l", "v"))

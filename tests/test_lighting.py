@@ -1,4 +1,5 @@
-"""Closed-form checks of every lighting term (kernels.incident, specular_factor, power, shade_points)
+"""Closed-form checks of every lighting term (kernels.incident, specular_base, power_rows, spot_factor,
+specular_factor, shade_points)
 and of whole renders."""
 import math
 
@@ -9,23 +10,47 @@ from shadelab import kernels as K
 from shadelab.lights import pack_lights_world
 from helpers import Light, Object, centre, matte, quad_mesh, render, scene
 
-NO_CONE = (1.0, 0.0, 0.0, -2.0, 0.0)     # falloff (a, b, c, cos_cutoff, spot_exponent): none at all
+NO_CONE = (1.0, 0.0, 0.0)     # falloff (a, b, c): none at all
+
+
+def _powered(xs, alpha, signed=False):
+    """kernels.power_rows of the values xs (one work row), as a list."""
+    xs = list(xs)
+    w = K.point_rows()
+    K.point_view(w)[K.WSPEC, :len(xs)] = xs
+    K.power_rows(w, K.WSPEC, (np.uint64(0), np.uint64(len(xs))), float(alpha), signed)
+    return list(K.point_view(w)[K.WSPEC, :len(xs)])
 
 
 def test_power_matches_pow_and_zero_to_zero():
-    for fn in (K.power, K.power.py_func):
-        for x in (0.0, 0.3, 0.999, 1.0):
-            for a in (0.0, 1.0, 2.0, 7.0, 64.0, 200.0, 2.5, 4096.0, 5000.0):
-                expect = 1.0 if a == 0 else x ** a
-                assert fn(x, a) == pytest.approx(expect, rel=1e-12, abs=1e-300)
-        assert fn(0.0, 0.0) == 1.0
+    xs = (0.0, 0.3, 0.999, 1.0, 1.0001)
+    for a in (0.0, 1.0, 2.0, 7.0, 64.0, 200.0, 2.5, 4096.0, 5000.0):
+        for x, got in zip(xs, _powered(xs, a)):
+            expect = 1.0 if a == 0 else x ** a
+            assert got == pytest.approx(expect, rel=1e-12, abs=1e-300), (x, a)
+    assert _powered([0.0], 0.0) == [1.0]
+    # whole exponents by repeated squaring: the same bits as the scalar loop x^1 x^2 x^4 ... in order
+    x, a, r, b = 0.731, 37, 1.0, 0.731
+    n = a
+    while n:
+        r, b, n = (r * b if n & 1 else r), b * b, n >> 1
+    assert _powered([x], a) == [r]
+
+
+def test_signed_power_is_the_real_power_of_a_negative_base():
+    # the mistake clamp-after-pow: (-x)^alpha keeps or flips the sign for a whole alpha, else none (0)
+    assert _powered([-0.5, 0.5], 3.0, signed=True) == pytest.approx([-0.125, 0.125])
+    assert _powered([-0.5, 0.5], 4.0, signed=True) == pytest.approx([0.0625, 0.0625])
+    assert _powered([-0.5, 0.5], 2.5, signed=True) == pytest.approx([0.0, 0.5 ** 2.5])
+    assert _powered([-0.5], 0.0, signed=True) == [1.0]
+    assert _powered([-0.5], 3.0, signed=False) == [0.0]       # unsigned: no power of a negative base
 
 
 def _attenuation(a, b, c, d, dist_scale=1.0):
     """A of a point light at distance d (along +z) from the origin, by kernels.incident."""
-    l, att, s, dw = K.incident(K.POINT, (0.0, 0.0, d), (0.0, 0.0, -1.0), (a, b, c, -2.0, 0.0), (0.0, 0.0, 0.0),
-                               dist_scale, 0)
-    assert l == pytest.approx((0.0, 0.0, 1.0)) and s == 1.0
+    l, att, cos_axis, dw = K.incident(K.POINT, (0.0, 0.0, d), (0.0, 0.0, -1.0), (a, b, c), (0.0, 0.0, 0.0),
+                                      dist_scale, 0)
+    assert l == pytest.approx((0.0, 0.0, 1.0)) and cos_axis == 1.0
     assert dw == pytest.approx(d * dist_scale)               # d in world units, as the probe reports it
     return att
 
@@ -36,16 +61,18 @@ def test_attenuation_at_known_distances():
     assert _attenuation(1.0, 0.5, 0.25, 2.0) == pytest.approx(1 / 3.0)
     assert _attenuation(1.0, 0.5, 0.25, 1.0, dist_scale=2.0) == pytest.approx(1 / 3.0)   # d in world units
     # directional lights ignore attenuation: l = -direction
-    l, att, s, dw = K.incident(K.DIRECTIONAL, (0.0, 0.0, 0.0), (0.0, -0.6, -0.8), (0.5, 1.0, 1.0, -2.0, 0.0),
-                               (3.0, 1.0, 2.0), 1.0, 0)
-    assert l == pytest.approx((0.0, 0.6, 0.8)) and att == 1.0 and s == 1.0 and dw == 0.0
+    l, att, cos_axis, dw = K.incident(K.DIRECTIONAL, (0.0, 0.0, 0.0), (0.0, -0.6, -0.8), (0.5, 1.0, 1.0),
+                                      (3.0, 1.0, 2.0), 1.0, 0)
+    assert l == pytest.approx((0.0, 0.6, 0.8)) and att == 1.0 and cos_axis == 1.0 and dw == 0.0
 
 
 def _spot(angle, cos_cutoff, exponent):
-    """The spot factor at a point `angle` degrees off the axis of a spot at the origin shining along -z."""
+    """The spot factor at a point `angle` degrees off the axis of a spot at the origin shining along -z
+    (kernels.incident's cosine, raised by power_rows, then spot_factor)."""
     a = math.radians(angle)
     p = (math.sin(a), 0.0, -math.cos(a))
-    return K.incident(K.SPOT, (0.0, 0.0, 0.0), (0.0, 0.0, -1.0), (1.0, 0.0, 0.0, cos_cutoff, exponent), p, 1.0, 0)[2]
+    cos_axis = K.incident(K.SPOT, (0.0, 0.0, 0.0), (0.0, 0.0, -1.0), (1.0, 0.0, 0.0), p, 1.0, 0)[2]
+    return K.spot_factor(cos_axis, _powered([max(cos_axis, 0.0)], exponent)[0], cos_cutoff)
 
 
 def test_spot_factor_inside_outside_and_exponent():
@@ -57,17 +84,23 @@ def test_spot_factor_inside_outside_and_exponent():
     assert _spot(120, -2.0, 2.0) == 0.0      # behind: max(s, 0)^e
 
 
+def _specular(n, l, v, dot_nl, alpha, blinn):
+    """S as shade_points makes it: specular_base, raised by power_rows, then specular_factor."""
+    base = K.specular_base(n, l, v, dot_nl, blinn, 0)
+    return K.specular_factor(_powered([base], alpha)[0], dot_nl, 0)
+
+
 def test_specular_zero_where_light_is_behind():
     n, v = (0.0, 0.0, 1.0), (0.0, 0.0, 1.0)
     behind = (0.0, math.sqrt(1 - 0.01 ** 2), -0.01)
     for blinn in (False, True):
-        assert K.specular_factor(n, behind, v, -0.01, 10.0, blinn, 0) == 0.0
-        assert K.specular_factor(n, (1.0, 0.0, 0.0), v, 0.0, 0.0, blinn, 0) == 0.0     # n.l = 0: none
+        assert _specular(n, behind, v, -0.01, 10.0, blinn) == 0.0
+        assert _specular(n, (1.0, 0.0, 0.0), v, 0.0, 0.0, blinn) == 0.0     # n.l = 0: none
         l = (0.6, 0.0, 0.8)
-        assert K.specular_factor(n, l, v, 0.8, 0.0, blinn, 0) == 1.0          # 0^0 = 1 only where n.l > 0
+        assert _specular(n, l, v, 0.8, 0.0, blinn) == 1.0          # 0^0 = 1 only where n.l > 0
     # Phong: r = 2 (n.l) n - l = (-0.6, 0, 0.8); Blinn-Phong: h = normalize(l + v)
-    assert K.specular_factor(n, (0.6, 0.0, 0.8), v, 0.8, 3.0, False, 0) == pytest.approx(0.8 ** 3)
-    assert K.specular_factor(n, (0.6, 0.0, 0.8), v, 0.8, 3.0, True, 0) == pytest.approx((1.8 / math.hypot(0.6, 1.8)) ** 3)
+    assert _specular(n, (0.6, 0.0, 0.8), v, 0.8, 3.0, False) == pytest.approx(0.8 ** 3)
+    assert _specular(n, (0.6, 0.0, 0.8), v, 0.8, 3.0, True) == pytest.approx((1.8 / math.hypot(0.6, 1.8)) ** 3)
 
 
 def _reference(p, n, back, eye, local, lights, mat, params, dist_scale):
@@ -129,9 +162,10 @@ def test_shade_points_is_the_contract_for_every_light_type(blinn, local, att_amb
     params[K.ONLY_LIGHT] = -1
     objs = np.zeros((1, K.OBJ_FIELDS))
     objs[0, K.OV:K.OV + 3], objs[0, K.OSCALE] = eye, 1.3
-    pts = np.zeros((m, K.POINT_FIELDS))
-    pts[:, K.PP:K.PP + 3], pts[:, K.PN:K.PN + 3], pts[:, K.PBACK] = p, n, back
-    pts[:, K.PW] = 1.0
+    pts = K.point_rows()
+    rows = K.point_view(pts)
+    rows[K.PP:K.PP + 3, :m], rows[K.PN:K.PN + 3, :m], rows[K.PBACK, :m] = p.T, n.T, back
+    rows[K.PW, :m] = 1.0
     for alpha in (0.0, 1.0, 32.0, 7.5, 5000.0):
         mat = rng.uniform(0, 1, K.MAT_FIELDS)
         mat[K.SHININESS] = alpha
@@ -159,8 +193,8 @@ def test_45_degrees_gives_one_over_sqrt2():
     params[K.TERMS:K.TERMS + 5] = 1.0
     params[K.ONLY_LIGHT] = -1
     objs = np.array([[0.0, 0.0, 1.0, 1.0]])
-    pts = np.zeros((1, K.POINT_FIELDS))
-    pts[0, K.PN + 2] = pts[0, K.PW] = 1.0
+    pts = K.point_rows()
+    K.point_view(pts)[K.PN + 2, 0] = K.point_view(pts)[K.PW, 0] = 1.0
     out = np.empty((1, K.LIT_FIELDS))
     K.shade_points(pts, 1, K.Look(mat, lights[None].copy(), objs, params, np.zeros((1, 3), np.float32),
                                   np.zeros((0, 3), np.int64)), out)

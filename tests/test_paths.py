@@ -138,20 +138,25 @@ def test_facing_is_worked_out_for_culling_and_two_sided_lighting():
 
 
 def _points(prep, rows, geo, back):
-    """kernels.shade_points rows for surface points: geo = (p, n, tangent xyzw, uv), per row its face's
-    or vertex's object and material (rows index faces or vertices), lit from behind where back."""
-    from shadelab import kernels as K
+    """Surface points for _shade: geo = (p, n, tangent xyzw, uv), per row its face's or vertex's object
+    and material (rows index faces or vertices), lit from behind where back."""
     p, n, t, uv = geo
-    pts = np.zeros((len(p), K.POINT_FIELDS))
-    pts[:, K.PP:K.PP + 3], pts[:, K.PN:K.PN + 3], pts[:, K.PT:K.PT + 4], pts[:, K.PUV:K.PUV + 2] = p, n, t, uv
-    pts[:, K.POBJ], pts[:, K.PMAT], pts[:, K.PBACK] = rows[0], rows[1], back
-    return pts
+    return p, n, t, uv, rows, back
 
 
-def _shade(prep, pts):
+def _shade(prep, points):
+    """shade_points on the points, BATCH at a time: (len, LIT_FIELDS)."""
     from shadelab import kernels as K
-    out = np.empty((len(pts), K.LIT_FIELDS))
-    K.shade_points(np.ascontiguousarray(pts), len(pts), prep.look, out)
+    p, n, t, uv, rows, back = points
+    out = np.empty((len(p), K.LIT_FIELDS))
+    for s in range(0, len(p), K.BATCH):
+        e = min(s + K.BATCH, len(p))
+        pts = K.point_rows()
+        w = K.point_view(pts)
+        w[K.PP:K.PP + 3, :e - s], w[K.PN:K.PN + 3, :e - s] = p[s:e].T, n[s:e].T
+        w[K.PT:K.PT + 4, :e - s], w[K.PUV:K.PUV + 2, :e - s] = t[s:e].T, uv[s:e].T
+        w[K.POBJ, :e - s], w[K.PMAT, :e - s], w[K.PBACK, :e - s] = rows[0][s:e], rows[1][s:e], np.broadcast_to(back, len(p))[s:e]
+        K.shade_points(pts, e - s, prep.look, out[s:e])
     return out
 
 

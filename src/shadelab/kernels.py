@@ -355,58 +355,24 @@ def normalize3(x, y, z):
 
 
 @inlined
-def power(x, alpha):
-    """x ** alpha for x >= 0 with 0 ** 0 = 1; by repeated squaring for small whole exponents."""
-    if alpha == 0.0:
-        return 1.0
-    if x <= 0.0:
-        return 0.0
-    if alpha <= _MAX_INT_EXPONENT and alpha == math.floor(alpha):
-        n = int(alpha)
-        result = 1.0
-        while n > 0:
-            if n & 1:
-                result *= x
-            x *= x
-            n >>= 1
-        return result
-    return x ** alpha
-
-
-@kernel
-def signed_power(x, alpha):
-    """The mistake clamp-after-pow: x ** alpha for any x, the real power where one exists (a whole
-    exponent keeps or flips the sign), 0 where none does."""
-    if x >= 0.0:
-        return power(x, alpha)
-    if alpha != math.floor(alpha):
-        return 0.0
-    p = power(-x, alpha)
-    return -p if int(alpha) % 2 == 1 else p
-
-
-@inlined
 def incident(kind, pos, dirn, falloff, p, dist_scale, mistakes):
     """Light arriving at p from a light of type `kind` at pos, travelling along the unit dirn,
-    falloff = (a, b, c, cos_cutoff, spot_exponent): (l unit towards the light, A = 1 / (a + b d +
-    c d^2), spot factor, d).  d is in world units (0 for a directional light): dist_scale turns the
-    frame's lengths into world's."""
+    falloff = (a, b, c): (l unit towards the light, A = 1 / (a + b d + c d^2), the spot's cosine
+    -l.dirn (1 for the other types; spot_factor turns it into the factor), d).  d is in world
+    units (0 for a directional light): dist_scale turns the frame's lengths into world's.  No
+    branch but on the light type and the settings, which a batch shares (its loops vectorize)."""
     if kind == DIRECTIONAL:
         return (-dirn[0], -dirn[1], -dirn[2]), 1.0, 1.0, 0.0
     dx, dy, dz = pos[0] - p[0], pos[1] - p[1], pos[2] - p[2]
     d = math.sqrt(dx * dx + dy * dy + dz * dz)
     inv = 1.0 / d if d > 0.0 else 0.0
     l = (dx * inv, dy * inv, dz * inv)
-    a, b, c, cos_cutoff, exponent = falloff
-    att = 1.0
+    a, b, c = falloff
     dw = d * dist_scale
-    if not (mistakes & NO_ATTENUATION) and not (a == 1.0 and b == 0.0 and c == 0.0):
-        att = 1.0 / (a + b * dw + c * dw * dw)
-    s = 1.0
-    if kind == SPOT:
-        dot_sl = -(l[0] * dirn[0] + l[1] * dirn[1] + l[2] * dirn[2])
-        s = 0.0 if dot_sl < cos_cutoff else power(max(dot_sl, 0.0), exponent)
-    return l, att, s, dw
+    plain = (mistakes & NO_ATTENUATION) != 0 or (a == 1.0 and b == 0.0 and c == 0.0)
+    att = 1.0 if plain else 1.0 / (a + b * dw + c * dw * dw)
+    cos_axis = -(l[0] * dirn[0] + l[1] * dirn[1] + l[2] * dirn[2]) if kind == SPOT else 1.0
+    return l, att, cos_axis, dw
 
 
 @inlined
@@ -427,23 +393,32 @@ def half(l, v, mistakes):
 
 
 @inlined
-def specular_factor(n, l, v, dot_nl, alpha, blinn, mistakes):
-    """S: max(r.v, 0) ** alpha (Phong, r = 2 (n.l) n - l) or max(n.h, 0) ** alpha (Blinn-Phong,
-    h = normalize(l + v)); 0 where n.l <= 0."""
-    if dot_nl <= 0.0 and not (mistakes & NO_SPECULAR_GUARD):
-        return 0.0
-    if blinn:
-        h = half(l, v, mistakes)
-        base = n[0] * h[0] + n[1] * h[1] + n[2] * h[2]
-    else:
-        r = reflect(n, l, dot_nl, mistakes)
-        base = r[0] * v[0] + r[1] * v[1] + r[2] * v[2]
-    if mistakes & CLAMP_AFTER_POW:
-        return max(signed_power(base, alpha), 0.0)
-    return power(max(base, 0.0), alpha)
+def specular_base(n, l, v, dot_nl, blinn, mistakes):
+    """What the specular exponent raises: r.v (Phong, r = 2 (n.l) n - l) or n.h (Blinn-Phong, h =
+    normalize(l + v)), clamped at 0 (not with the mistake clamp-after-pow, which clamps after)."""
+    h = half(l, v, mistakes)
+    r = reflect(n, l, dot_nl, mistakes)
+    base = (n[0] * h[0] + n[1] * h[1] + n[2] * h[2]) if blinn else (r[0] * v[0] + r[1] * v[1] + r[2] * v[2])
+    return base if mistakes & CLAMP_AFTER_POW else max(base, 0.0)
 
 
 @inlined
+def specular_factor(base_power, dot_nl, mistakes):
+    """S from the raised base (power_rows of specular_base): max(it, 0), and 0 where n.l <= 0 (not
+    with the mistake no-specular-guard)."""
+    if dot_nl <= 0.0 and not (mistakes & NO_SPECULAR_GUARD):
+        return 0.0
+    return max(base_power, 0.0)
+
+
+@inlined
+def spot_factor(cos_axis, powered, cos_cutoff):
+    """The spot factor: max(-l.dirn, 0) ** spot_exponent (powered, by power_rows) inside the cone
+    cos_axis >= cos_cutoff, else 0 (1 for the other light types: cos_axis 1, cos_cutoff -2)."""
+    return 0.0 if cos_axis < cos_cutoff else powered
+
+
+@kernel
 def sample_texture(t, info, tid, u, v):
     """Map tid at (u, v), bilinear between the four nearest texel centres, wrapping both ways; t,
     info: Look.tex_data, tex_info.  Texel (i, j) (row 0 = the image's top row) is centred at
@@ -462,14 +437,15 @@ def sample_texture(t, info, tid, u, v):
             w00 * t[k00, 2] + w01 * t[k01, 2] + w10 * t[k10, 2] + w11 * t[k11, 2])
 
 
-@inlined
-def texel_factor(mats, mat, tex, u, v):
-    """Material row mat's diffuse map's factor at (u, v) (1, 1, 1 without one); tex = (tex_data,
-    tex_info)."""
+@kernel
+def texel_factor(mats, mat, tex_data, tex_info, u, v):
+    """Material row mat's diffuse map's factor at (u, v) (1, 1, 1 without one).  (The texture
+    arrays apart, not as a tuple: a tuple's arrays are reference-counted at each call, an atomic
+    operation on arrays that every thread shares, which was a fifth of a Phong frame.)"""
     tid = int(mats[mat, DIFFUSE_MAP])
     if tid < 0:
         return 1.0, 1.0, 1.0
-    return sample_texture(tex[0], tex[1], tid, u, v)
+    return sample_texture(tex_data, tex_info, tid, u, v)
 
 
 @kernel
@@ -492,7 +468,7 @@ def tangent_frame(n, t, w):
     return (tx, ty, tz), b, (nx, ny, nz), ok
 
 
-@kernel
+@inlined
 def to_frame(tbn, x, y, z):
     """(x, y, z) in the basis tbn = (T, B, N): the rotation into tangent space."""
     tf, bf, nf = tbn
@@ -500,164 +476,365 @@ def to_frame(tbn, x, y, z):
             nf[0] * x + nf[1] * y + nf[2] * z)
 
 
-# points lit together (shade_points), a row each (POINT_FIELDS float64): position, normal (any
-# length), tangent xyz and handedness w, uv, object, material row, 1 = lit from behind (two-sided)
+# points lit together (shade_points): pts, a flat float64 buffer (point_rows) of POINT_ROWS rows of
+# ROW values, holds up to BATCH points, a point per column (its rows: position, normal (any length),
+# tangent xyz and handedness w, uv, object, material row, 1 = lit from behind (two-sided)), then
+# shade_points' work rows: the shading normal WS, v WV, the tangent frame's T, B, N WTBN (tangent
+# space only), and per light l WL, A WATT, the spot's cosine WCOS and factor WSPOT, d WDIST, n.l
+# WNL, the specular base then factor WSPEC, the ambient and diffuse factors WFA, WFD; the sums over
+# the lights WACC (ambient, diffuse, specular rgb); power_rows' WBASE, WSIGN.  Value j of row r is
+# pts[_at(r, j)].  Rows, not columns, and a row length known when compiling: each step is a loop
+# over the points that LLVM vectorizes, as it can tell the rows apart.
 PP, PN, PT, PW, PUV, POBJ, PMAT, PBACK = 0, 3, 6, 9, 10, 12, 13, 14
 POINT_FIELDS = 15
-BATCH = 64             # points per shade_points call from the pixel loops (their rows stay in L1)
+WS, WV, WTBN, WL, WATT, WCOS, WSPOT, WDIST, WNL, WSPEC, WFA, WFD, WACC, WBASE, WSIGN = (
+    15, 18, 21, 30, 33, 34, 35, 36, 37, 38, 39, 40, 41, 50, 51)
+POINT_ROWS = 52
+BATCH = 128            # points per shade_points call (about 56 KB of rows: they stay in a core's caches)
+ROW = BATCH + 8        # (8 more: rows that start at the same place in a 4 KiB page share few cache sets)
+
+
+@kernel
+def point_rows():
+    """Room for BATCH points and shade_points' work (see above), zeroed."""
+    return np.zeros(POINT_ROWS * ROW)
+
+
+def point_view(pts: np.ndarray) -> np.ndarray:
+    """pts as (POINT_ROWS, ROW) rows (Python only: tests, probes)."""
+    return pts.reshape(POINT_ROWS, ROW)
+
+
+@inlined
+def _at(row, j):
+    """Where value j of row `row` is in a point_rows buffer (unsigned: no negative-index tests)."""
+    return np.uint64(row * ROW) + np.uint64(j)
+
+
+@inlined
+def _vec3(a, c):
+    """a[c], a[c + 1], a[c + 2] of a 1-d array: a 3-vector."""
+    return a[c], a[c + 1], a[c + 2]
+
+
+@inlined
+def _row3(a, i, c):
+    """a[i, c], a[i, c + 1], a[i, c + 2]: a 3-vector in a row of a 2-d array."""
+    return a[i, c], a[i, c + 1], a[i, c + 2]
+
+
+@inlined
+def _col3(w, row, j):
+    """Rows row..row + 2 of column j: a 3-vector."""
+    return w[_at(row, j)], w[_at(row + 1, j)], w[_at(row + 2, j)]
+
+
+@inlined
+def _put3(w, row, j, x):
+    """Column j of rows row..row + 2 = the 3-vector x."""
+    w[_at(row, j)], w[_at(row + 1, j)], w[_at(row + 2, j)] = x[0], x[1], x[2]
+
+
+@inlined
+def _frame_at(w, j):
+    """The tangent frame (T, B, N) of column j (rows WTBN)."""
+    return _col3(w, WTBN, j), _col3(w, WTBN + 3, j), _col3(w, WTBN + 6, j)
+
+
+@kernel
+def power_rows(w, row, run, alpha, signed):
+    """w[_at(row, j)] = x ** alpha for the columns j of run = (a, b) (unsigned), x >= 0, with 0 ** 0 = 1;
+    a whole exponent up to _MAX_INT_EXPONENT by repeated squaring (the exponent is shared, so each
+    squaring is one loop over the points).  signed: any x, the mistake clamp-after-pow's real power
+    (a whole exponent keeps or flips the sign; none exists otherwise: 0)."""
+    a, b = run
+    for j in range(a, b):
+        x = w[_at(row, j)]
+        w[_at(WSIGN, j)], w[_at(WBASE, j)], w[_at(row, j)] = x, abs(x), 1.0
+    if alpha == 0.0:
+        return
+    whole = alpha == math.floor(alpha)
+    if whole and alpha <= _MAX_INT_EXPONENT:
+        n = int(alpha)
+        while n > 0:
+            if n & 1:
+                for j in range(a, b):
+                    w[_at(row, j)] *= w[_at(WBASE, j)]
+            n >>= 1
+            if n > 0:
+                for j in range(a, b):
+                    w[_at(WBASE, j)] *= w[_at(WBASE, j)]
+    else:
+        for j in range(a, b):
+            w[_at(row, j)] = w[_at(WBASE, j)] ** alpha
+    odd = whole and int(alpha) % 2 == 1
+    for j in range(a, b):
+        x, p = w[_at(WSIGN, j)], w[_at(row, j)]
+        w[_at(row, j)] = p if x > 0.0 else ((-p if odd else (p if whole else 0.0)) if signed and x < 0.0 else 0.0)
+
+
+@kernel
+def shading_normals(pts, run, nmap, tex_data, tex_info, flags):
+    """Rows WS: the shading normal of each point of run, in the frame the lights are evaluated in:
+    n renormalized (not with the mistake no-renormalize), or the normal map's normalize(n_t.x T +
+    n_t.y B + n_t.z N) with n_t = normalize(2 t - 1); negated when lit from behind.  In tangent
+    space (flags = (tangent_space, mistakes)) the point's T, B, N go to rows WTBN and the normal is
+    n_t (or (0, 0, 1)) in them.  nmap: the material's normal map (-1 none) in the textures tex_data,
+    tex_info (Look's)."""
+    a, b = run
+    tangent_space, mistakes = flags
+    if not tangent_space and nmap < 0:
+        for j in range(a, b):
+            n = _col3(pts, PN, j)
+            s = n if mistakes & NO_RENORMALIZE else normalize3(n[0], n[1], n[2])
+            sign = -1.0 if pts[_at(PBACK, j)] != 0.0 else 1.0
+            _put3(pts, WS, j, (sign * s[0], sign * s[1], sign * s[2]))
+        return
+    for j in range(a, b):
+        tf, bf, nf, t_ok = tangent_frame(_col3(pts, PN, j), _col3(pts, PT, j), pts[_at(PW, j)])
+        q = (0.0, 0.0, 1.0)
+        if nmap >= 0 and t_ok:
+            r, g, b_ = sample_texture(tex_data, tex_info, nmap, pts[_at(PUV, j)], pts[_at(PUV + 1, j)])
+            qq = normalize3(2.0 * r - 1.0, 2.0 * g - 1.0, 2.0 * b_ - 1.0)
+            if qq[0] != 0.0 or qq[1] != 0.0 or qq[2] != 0.0:
+                q = qq
+        if pts[_at(PBACK, j)] != 0.0:
+            q = (-q[0], -q[1], -q[2])
+        if tangent_space:                        # the point is the origin, the axes T, B, N
+            _put3(pts, WS, j, q)
+            _put3(pts, WTBN, j, tf)
+            _put3(pts, WTBN + 3, j, bf)
+            _put3(pts, WTBN + 6, j, nf)
+        else:
+            _put3(pts, WS, j, normalize3(q[0] * tf[0] + q[1] * bf[0] + q[2] * nf[0],
+                                         q[0] * tf[1] + q[1] * bf[1] + q[2] * nf[1],
+                                         q[0] * tf[2] + q[1] * bf[2] + q[2] * nf[2]))
+
+
+@kernel
+def view_vectors(pts, run, eye, flags):
+    """Rows WV: v towards the eye (local viewer; the mistake viewer-at-origin: towards the frame's
+    origin) or the constant unit v = eye (infinite), turned into T, B, N in tangent space (flags =
+    (local, rotate, mistakes))."""
+    a, b = run
+    local, rotate, mistakes = flags
+    e = (0.0, 0.0, 0.0) if mistakes & VIEWER_AT_ORIGIN else eye
+    if rotate:
+        for j in range(a, b):
+            p, tbn = _col3(pts, PP, j), _frame_at(pts, j)
+            d = to_frame(tbn, e[0] - p[0], e[1] - p[1], e[2] - p[2])
+            _put3(pts, WV, j, normalize3(d[0], d[1], d[2]) if local else to_frame(tbn, eye[0], eye[1], eye[2]))
+    else:
+        for j in range(a, b):
+            p = _col3(pts, PP, j)
+            _put3(pts, WV, j, normalize3(e[0] - p[0], e[1] - p[1], e[2] - p[2]) if local else eye)
+
+
+@inlined
+def _light_values(p, s, v, where, light, flags):
+    """light_rows at a point p with shading normal s and v, the light at where = (its position,
+    its direction, the point) in the frame it is evaluated in: (l, (A, spot cosine, its max(., 0),
+    d, n.l, specular base)).  (Values in, values out: an inlined function that takes an array and
+    branches costs a reference count per point, which also keeps the loop from vectorizing.)"""
+    kind, pos, dirn, falloff, cone, alpha = light
+    dscale, rotate, blinn, mistakes = flags
+    pj, dj, at = where
+    l, att, cos_axis, dist = incident(kind, pj, dj, falloff, at, dscale, mistakes)
+    dot_nl = s[0] * l[0] + s[1] * l[1] + s[2] * l[2]
+    return l, (att, cos_axis, max(cos_axis, 0.0), dist, dot_nl, specular_base(s, l, v, dot_nl, blinn, mistakes))
+
+
+@inlined
+def _put_light(pts, j, values):
+    """Column j of light_rows' rows from _light_values (straight-line: see there)."""
+    l, (att, cos_axis, spot, dist, dot_nl, base) = values
+    pts[_at(WL, j)], pts[_at(WL + 1, j)], pts[_at(WL + 2, j)] = l[0], l[1], l[2]
+    pts[_at(WATT, j)], pts[_at(WCOS, j)], pts[_at(WSPOT, j)], pts[_at(WDIST, j)] = att, cos_axis, spot, dist
+    pts[_at(WNL, j)], pts[_at(WSPEC, j)] = dot_nl, base
+
+
+@kernel
+def light_rows(pts, run, light, flags):
+    """One light's rows at the points of run: WL l, WATT A, WCOS and WSPOT the spot's cosine and
+    factor, WDIST d, WNL n.l and WSPEC the specular base (specular_base), then its power.
+    light = (kind, pos, dirn, (a, b, c), (cos_cutoff, spot_exponent), alpha) in the lighting frame;
+    flags = (dist_scale, rotate (tangent space), blinn, mistakes).  (Two loops, one per frame, so
+    that each has no branch on it and vectorizes.)"""
+    a, b = run
+    kind, pos, dirn, falloff, cone, alpha = light
+    mistakes = flags[3]
+    if flags[1]:                 # tangent space: the light into the point's T, B, N, the point at 0
+        for j in range(a, b):
+            p, tbn = _col3(pts, PP, j), _frame_at(pts, j)
+            where = (to_frame(tbn, pos[0] - p[0], pos[1] - p[1], pos[2] - p[2]), to_frame(tbn, dirn[0], dirn[1], dirn[2]),
+                     (0.0, 0.0, 0.0))
+            _put_light(pts, j, _light_values(p, _col3(pts, WS, j), _col3(pts, WV, j), where, light, flags))
+    else:
+        for j in range(a, b):
+            p = _col3(pts, PP, j)
+            _put_light(pts, j, _light_values(p, _col3(pts, WS, j), _col3(pts, WV, j), (pos, dirn, p), light, flags))
+    if kind == SPOT:
+        power_rows(pts, WSPOT, run, cone[1], False)
+        for j in range(a, b):
+            pts[_at(WSPOT, j)] = spot_factor(pts[_at(WCOS, j)], pts[_at(WSPOT, j)], cone[0])
+    power_rows(pts, WSPEC, run, alpha, (mistakes & CLAMP_AFTER_POW) != 0)
+
+
+@kernel
+def light_sums(pts, run, colours, flags):
+    """One light's factors at the points of run, and its terms added to the sums WACC: A s (times
+    n.l, S) into WFA (ambient: 1, or A s when attenuate_ambient), WFD, WSPEC; colours = (L_a, L_d,
+    L_s) the light's; flags = (attenuate_ambient, mistakes)."""
+    a, b = run
+    la, ld, ls = colours
+    att_amb, mistakes = flags
+    for j in range(a, b):
+        att, sp, dot_nl = pts[_at(WATT, j)], pts[_at(WSPOT, j)], pts[_at(WNL, j)]
+        fa = att * sp if att_amb else 1.0
+        fd = att * sp * (dot_nl if mistakes & UNCLAMPED_DIFFUSE else max(dot_nl, 0.0))
+        fs = att * sp * specular_factor(pts[_at(WSPEC, j)], dot_nl, mistakes)
+        pts[_at(WFA, j)], pts[_at(WFD, j)], pts[_at(WSPEC, j)] = fa, fd, fs
+        for k in range(3):
+            pts[_at(WACC + k, j)] += la[k] * fa
+            pts[_at(WACC + 3 + k, j)] += ld[k] * fd
+            pts[_at(WACC + 6 + k, j)] += ls[k] * fs
 
 
 @kernel
 def shade_points(pts, count, look, out):
-    """The lighting of the contract at the surface points pts[:count] (POINT_FIELDS rows, in each
+    """The lighting of the contract at the surface points 0..count-1 of pts (point_rows; in each
     object's lighting frame; eye space for tangent space), written once for every path (per face,
     per vertex, per pixel).  out[j] (LIT_FIELDS): the untextured and textured parts, the terms
     weighted by params[TERMS:] (kernels' params; ONLY_LIGHT >= 0 sums that light alone); a wider
-    out also gets each term and the shading normal (TERM_E...), untextured.
+    out also gets each term and the shading normal (TERM_E...), untextured, and the probe's
+    columns (PR_P...) where it is wider still.
 
-    Per point: the shading normal is n renormalized (not with the mistake no-renormalize), or the
-    normal map's normalize(n_t.x T + n_t.y B + n_t.z N) with n_t = normalize(2 t - 1); negated
-    when lit from behind.  space = "tangent" carries every light and the viewer into T, B, N and
-    evaluates there.  Per light i, with A = 1 / (a + b d + c d^2) and the spot factor s:
-    ambient_i = k_a L_a (times A s when attenuate_ambient), diffuse_i = A s k_d L_d max(n.l, 0),
-    specular_i = A s k_s L_s S (specular_factor).  The colour is emission + k_a global_ambient +
-    the sum of the three terms over the lights."""
+    Per point: the shading normal s (shading_normals), v (view_vectors); space = "tangent" carries
+    every light and the viewer into T, B, N and evaluates there.  Per light i, with A = 1 / (a + b
+    d + c d^2) and the spot factor s: ambient_i = k_a L_a (times A s when attenuate_ambient),
+    diffuse_i = A s k_d L_d max(n.l, 0), specular_i = A s k_s L_s S (light_rows, light_sums).  The
+    colour is emission + k_a global_ambient + the sum of the three terms over the lights.  The
+    points go in runs of one object and material, each step a loop over a run's points."""
+    j0, n = np.uint64(0), np.uint64(count)
+    while j0 < n:
+        j1 = j0 + np.uint64(1)
+        while j1 < n and pts[_at(POBJ, j1)] == pts[_at(POBJ, j0)] and pts[_at(PMAT, j1)] == pts[_at(PMAT, j0)]:
+            j1 += np.uint64(1)
+        _shade_run(pts, (j0, j1), look, out)
+        j0 = j1
+
+
+@kernel
+def _shade_run(pts, run, look, out):
+    """shade_points for the points of run = (a, b), of one object and material."""
     mats, lights, objs, params, tex, info = look
+    a, b = run
+    obj, mat = np.uint64(pts[_at(POBJ, a)]), np.uint64(pts[_at(PMAT, a)])
     L = lights.shape[1]
-    lt = lights.reshape(lights.shape[0] * L, LIGHT_FIELDS)   # row o * L + i: light i in object o's frame
+    lt = lights.reshape(lights.shape[0] * L, LIGHT_FIELDS)
     mistakes = int(params[MISTAKES])
     local, blinn = params[LOCAL_VIEWER] != 0.0, params[BLINN] != 0.0
-    att_amb, tangent_space = params[ATT_AMBIENT] != 0.0, params[TANGENT_SPACE] != 0.0
+    att_amb, rotate = params[ATT_AMBIENT] != 0.0, params[TANGENT_SPACE] != 0.0
     only = int(params[ONLY_LIGHT])
-    we, wg, wa = params[TERMS + EMISSION_TERM], params[TERMS + GLOBAL_TERM], params[TERMS + AMBIENT_TERM]
-    wd, ws = params[TERMS + DIFFUSE_TERM], params[TERMS + SPECULAR_TERM]
     wide = out.shape[1] > LIT_FIELDS
     pr = LIT_FIELDS + TERM_LIGHTS + 6 * L + 3                     # the probe's first column
     nrm = LIT_FIELDS + TERM_LIGHTS + 3 * L                        # the normal's
     probe = out.shape[1] > pr
-    for j in range(count):
-        # (unsigned row numbers: no test for Python's negative indices at each read)
-        obj, mat, back = np.uint64(pts[j, POBJ]), np.uint64(pts[j, PMAT]), pts[j, PBACK] != 0.0
-        p = (pts[j, PP], pts[j, PP + 1], pts[j, PP + 2])
-        n = (pts[j, PN], pts[j, PN + 1], pts[j, PN + 2])
-        eye = (objs[obj, OV], objs[obj, OV + 1], objs[obj, OV + 2])
-        dscale = objs[obj, OSCALE]
-        nmap = int(mats[mat, NORMAL_MAP])
-        # the shading normal s, in the frame the lights are evaluated in
-        rotate = False
-        tbn = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
-        if not tangent_space and nmap < 0:
-            s = n if mistakes & NO_RENORMALIZE else normalize3(n[0], n[1], n[2])
-            if back:
-                s = (-s[0], -s[1], -s[2])
-        else:
-            tf, bf, nf, t_ok = tangent_frame(n, (pts[j, PT], pts[j, PT + 1], pts[j, PT + 2]), pts[j, PW])
-            q = (0.0, 0.0, 1.0)
-            if nmap >= 0 and t_ok:
-                r, g, b = sample_texture(tex, info, nmap, pts[j, PUV], pts[j, PUV + 1])
-                qq = normalize3(2.0 * r - 1.0, 2.0 * g - 1.0, 2.0 * b - 1.0)
-                if qq[0] != 0.0 or qq[1] != 0.0 or qq[2] != 0.0:
-                    q = qq
-            if back:
-                q = (-q[0], -q[1], -q[2])
-            if tangent_space:                   # the point is the origin, the axes T, B, N
-                s, rotate, tbn = q, True, (tf, bf, nf)
-            else:
-                s = normalize3(q[0] * tf[0] + q[1] * bf[0] + q[2] * nf[0], q[0] * tf[1] + q[1] * bf[1] + q[2] * nf[1],
-                               q[0] * tf[2] + q[1] * bf[2] + q[2] * nf[2])
-        # v: towards the eye (local viewer; the mistake viewer-at-origin: towards the frame's
-        # origin) or the constant unit v (infinite)
-        if local:
-            ex, ey, ez = (0.0, 0.0, 0.0) if mistakes & VIEWER_AT_ORIGIN else eye
-            v = (ex - p[0], ey - p[1], ez - p[2])
-            if rotate:
-                v = to_frame(tbn, v[0], v[1], v[2])
-            v = normalize3(v[0], v[1], v[2])
-        else:
-            v = to_frame(tbn, eye[0], eye[1], eye[2]) if rotate else eye
-        at = (0.0, 0.0, 0.0) if rotate else p
-        alpha = mats[mat, SHININESS]
-        untextured = mats[mat, DIFFUSE_MAP] < 0      # wide: no texel to come, light<i> folded here
-        ar = ag = ab = dr = dg = db = sr = sg = sb = 0.0
-        for i in range(L):
-            if only >= 0 and i != only:
-                if wide:
+    ka, kd, ks = _row3(mats, mat, KA), _row3(mats, mat, KD), _row3(mats, mat, KS)
+    untextured = mats[mat, DIFFUSE_MAP] < 0      # wide: no texel to come, light<i> folded here
+    shading_normals(pts, run, int(mats[mat, NORMAL_MAP]), tex, info, (rotate, mistakes))
+    view_vectors(pts, run, _row3(objs, obj, OV), (local, rotate, mistakes))
+    for r in range(WACC, WACC + 9):
+        for j in range(a, b):
+            pts[_at(r, j)] = 0.0
+    for i in range(L):
+        if only >= 0 and i != only:
+            if wide:
+                for j in range(a, b):
                     for c in range(3):
                         out[j, LIT_FIELDS + TERM_LIGHTS + 3 * i + c] = 0.0
                         out[j, nrm + 3 + 3 * i + c] = 0.0
-                continue
-            r = np.uint64(obj * np.uint64(L) + np.uint64(i))
-            pos = (lt[r, POS], lt[r, POS + 1], lt[r, POS + 2])
-            dirn = (lt[r, DIR], lt[r, DIR + 1], lt[r, DIR + 2])
-            if rotate:
-                pos = to_frame(tbn, pos[0] - p[0], pos[1] - p[1], pos[2] - p[2])
-                dirn = to_frame(tbn, dirn[0], dirn[1], dirn[2])
-            l, att, sp, dist = incident(lt[r, TYPE], pos, dirn, (lt[r, ATT], lt[r, ATT + 1], lt[r, ATT + 2],
-                                        lt[r, COS_CUTOFF], lt[r, SPOT_EXP]), at, dscale, mistakes)
-            dot_nl = s[0] * l[0] + s[1] * l[1] + s[2] * l[2]
-            fa = att * sp if att_amb else 1.0
-            fd = att * sp * (dot_nl if mistakes & UNCLAMPED_DIFFUSE else max(dot_nl, 0.0))
-            fs = att * sp * specular_factor(s, l, v, dot_nl, alpha, blinn, mistakes)
-            ar += lt[r, AMB] * fa
-            ag += lt[r, AMB + 1] * fa
-            ab += lt[r, AMB + 2] * fa
-            dr += lt[r, DIF] * fd
-            dg += lt[r, DIF + 1] * fd
-            db += lt[r, DIF + 2] * fd
-            sr += lt[r, SPE] * fs
-            sg += lt[r, SPE + 1] * fs
-            sb += lt[r, SPE + 2] * fs
-            if probe:                    # the numbers just used, and r and h by the same helpers
-                c = pr + PR_LIGHTS + PR_PER_LIGHT * i
-                rv, hv = reflect(s, l, dot_nl, mistakes), half(l, v, mistakes)
-                for k in range(3):
-                    out[j, c + PL_L + k], out[j, c + PL_R + k], out[j, c + PL_H + k] = l[k], rv[k], hv[k]
-                out[j, c + PL_D], out[j, c + PL_A], out[j, c + PL_SPOT] = dist, att, sp
-                out[j, c + PL_NL] = dot_nl
-                out[j, c + PL_RV] = rv[0] * v[0] + rv[1] * v[1] + rv[2] * v[2]
-                out[j, c + PL_NH] = s[0] * hv[0] + s[1] * hv[1] + s[2] * hv[2]
-                for k in range(3):
-                    out[j, c + PL_AMB + k] = mats[mat, KA + k] * lt[r, AMB + k] * fa
-                    out[j, c + PL_DIF + k] = mats[mat, KD + k] * lt[r, DIF + k] * fd
-                    out[j, c + PL_SPE + k] = mats[mat, KS + k] * lt[r, SPE + k] * fs
-            if wide:
-                c, cu = LIT_FIELDS + TERM_LIGHTS + 3 * i, nrm + 3 + 3 * i
-                for k in range(3):
-                    spec = mats[mat, KS + k] * lt[r, SPE + k] * fs
-                    out[j, c + k] = (mats[mat, KA + k] * lt[r, AMB + k] * fa + mats[mat, KD + k] * lt[r, DIF + k] * fd
-                                     + (spec if untextured else 0.0))
-                    out[j, cu + k] = spec
+            continue
+        r = obj * np.uint64(L) + np.uint64(i)         # (lt's row r: light i in object obj's frame)
+        light_rows(pts, run, (lt[r, TYPE], _row3(lt, r, POS), _row3(lt, r, DIR), _row3(lt, r, ATT),
+                              (lt[r, COS_CUTOFF], lt[r, SPOT_EXP]), mats[mat, SHININESS]),
+                   (objs[obj, OSCALE], rotate, blinn, mistakes))
+        la, ld, ls = _row3(lt, r, AMB), _row3(lt, r, DIF), _row3(lt, r, SPE)
+        light_sums(pts, run, (la, ld, ls), (att_amb, mistakes))
         if wide:
-            c = LIT_FIELDS
-            for k in range(3):
-                out[j, c + TERM_E + k] = mats[mat, KE + k]
-                out[j, c + TERM_G + k] = mats[mat, KA + k] * params[GLOBAL_AMBIENT + k]
-            out[j, c + TERM_A], out[j, c + TERM_A + 1], out[j, c + TERM_A + 2] = (
-                mats[mat, KA] * ar, mats[mat, KA + 1] * ag, mats[mat, KA + 2] * ab)
-            out[j, c + TERM_D], out[j, c + TERM_D + 1], out[j, c + TERM_D + 2] = (
-                mats[mat, KD] * dr, mats[mat, KD + 1] * dg, mats[mat, KD + 2] * db)
-            out[j, c + TERM_S], out[j, c + TERM_S + 1], out[j, c + TERM_S + 2] = (
-                mats[mat, KS] * sr, mats[mat, KS + 1] * sg, mats[mat, KS + 2] * sb)
-            if probe:
-                for k in range(3):
-                    out[j, pr + PR_P + k], out[j, pr + PR_N + k], out[j, pr + PR_V + k] = p[k], s[k], v[k]
-                    out[j, pr + PR_TBN + k], out[j, pr + PR_TBN + 3 + k] = tbn[0][k], tbn[1][k]
-                    out[j, pr + PR_TBN + 6 + k] = tbn[2][k]
-            if rotate:                   # the normal back from T, B, N to eye space
-                tf, bf, nf = tbn
-                s = normalize3(s[0] * tf[0] + s[1] * bf[0] + s[2] * nf[0], s[0] * tf[1] + s[1] * bf[1] + s[2] * nf[1],
-                               s[0] * tf[2] + s[1] * bf[2] + s[2] * nf[2])
-            out[j, nrm], out[j, nrm + 1], out[j, nrm + 2] = s[0], s[1], s[2]
+            _light_columns(pts, run, (i, L, untextured, probe, mistakes), ((ka, kd, ks), (la, ld, ls)), out)
+    we, wg, wa = params[TERMS + EMISSION_TERM], params[TERMS + GLOBAL_TERM], params[TERMS + AMBIENT_TERM]
+    wd, ws = params[TERMS + DIFFUSE_TERM], params[TERMS + SPECULAR_TERM]
+    ke, g = _row3(mats, mat, KE), _vec3(params, GLOBAL_AMBIENT)
+    for j in range(a, b):
         # untextured: emission + specular; textured: global ambient + ambient + diffuse
-        out[j, 0] = we * mats[mat, KE] + ws * mats[mat, KS] * sr
-        out[j, 1] = we * mats[mat, KE + 1] + ws * mats[mat, KS + 1] * sg
-        out[j, 2] = we * mats[mat, KE + 2] + ws * mats[mat, KS + 2] * sb
-        out[j, 3] = (wg * mats[mat, KA] * params[GLOBAL_AMBIENT] + wa * mats[mat, KA] * ar
-                     + wd * mats[mat, KD] * dr)
-        out[j, 4] = (wg * mats[mat, KA + 1] * params[GLOBAL_AMBIENT + 1] + wa * mats[mat, KA + 1] * ag
-                     + wd * mats[mat, KD + 1] * dg)
-        out[j, 5] = (wg * mats[mat, KA + 2] * params[GLOBAL_AMBIENT + 2] + wa * mats[mat, KA + 2] * ab
-                     + wd * mats[mat, KD + 2] * db)
+        for k in range(3):
+            out[j, k] = we * ke[k] + ws * ks[k] * pts[_at(WACC + 6 + k, j)]
+            out[j, 3 + k] = wg * ka[k] * g[k] + wa * ka[k] * pts[_at(WACC + k, j)] + wd * kd[k] * pts[_at(WACC + 3 + k, j)]
+    if wide:
+        _point_columns(pts, run, ((ka, kd, ks, ke), g), (rotate, probe, pr, nrm), out)
+
+
+@kernel
+def _light_columns(pts, run, which, colours, out):
+    """A wide out's columns of light i (which = (i, L, untextured, probe, mistakes)): its textured
+    part ambient_i + diffuse_i (with specular_i folded in where the material is untextured) and its
+    untextured part specular_i; the probe's l, d, A, spot, r, h, n.l, r.v, n.h and three terms.
+    colours = ((k_a, k_d, k_s), (L_a, L_d, L_s))."""
+    a, b = run
+    i, L, untextured, probe, mistakes = which
+    (ka, kd, ks), (la, ld, ls) = colours
+    c, cu = LIT_FIELDS + TERM_LIGHTS + 3 * i, LIT_FIELDS + TERM_LIGHTS + 3 * L + 3 + 3 * i
+    cp = LIT_FIELDS + TERM_LIGHTS + 6 * L + 3 + PR_LIGHTS + PR_PER_LIGHT * i
+    for j in range(a, b):
+        fa, fd, fs = pts[_at(WFA, j)], pts[_at(WFD, j)], pts[_at(WSPEC, j)]
+        for k in range(3):
+            spec = ks[k] * ls[k] * fs
+            out[j, c + k] = ka[k] * la[k] * fa + kd[k] * ld[k] * fd + (spec if untextured else 0.0)
+            out[j, cu + k] = spec
+        if probe:                        # the numbers just used, and r and h by the same helpers
+            s, l, v, dot_nl = _col3(pts, WS, j), _col3(pts, WL, j), _col3(pts, WV, j), pts[_at(WNL, j)]
+            rv, hv = reflect(s, l, dot_nl, mistakes), half(l, v, mistakes)
+            for k in range(3):
+                out[j, cp + PL_L + k], out[j, cp + PL_R + k], out[j, cp + PL_H + k] = l[k], rv[k], hv[k]
+                out[j, cp + PL_AMB + k] = ka[k] * la[k] * fa
+                out[j, cp + PL_DIF + k] = kd[k] * ld[k] * fd
+                out[j, cp + PL_SPE + k] = ks[k] * ls[k] * fs
+            out[j, cp + PL_D], out[j, cp + PL_A], out[j, cp + PL_SPOT] = pts[_at(WDIST, j)], pts[_at(WATT, j)], pts[_at(WSPOT, j)]
+            out[j, cp + PL_NL] = dot_nl
+            out[j, cp + PL_RV] = rv[0] * v[0] + rv[1] * v[1] + rv[2] * v[2]
+            out[j, cp + PL_NH] = s[0] * hv[0] + s[1] * hv[1] + s[2] * hv[2]
+
+
+@kernel
+def _point_columns(pts, run, material, where, out):
+    """A wide out's per-point columns: each term summed over the lights (TERM_E...) and the unit
+    shading normal in the lighting frame (turned back from T, B, N in tangent space); the probe's
+    p, n, v and frame.  material = ((k_a, k_d, k_s, k_e), global ambient); where = (rotate, probe,
+    the probe's first column, the normal's)."""
+    a, b = run
+    (ka, kd, ks, ke), g = material
+    rotate, probe, pr, nrm = where
+    c = LIT_FIELDS
+    for j in range(a, b):
+        for k in range(3):
+            out[j, c + TERM_E + k] = ke[k]
+            out[j, c + TERM_G + k] = ka[k] * g[k]
+            out[j, c + TERM_A + k] = ka[k] * pts[_at(WACC + k, j)]
+            out[j, c + TERM_D + k] = kd[k] * pts[_at(WACC + 3 + k, j)]
+            out[j, c + TERM_S + k] = ks[k] * pts[_at(WACC + 6 + k, j)]
+        s = _col3(pts, WS, j)
+        tbn = _frame_at(pts, j) if rotate else ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+        if probe:
+            for k in range(3):
+                out[j, pr + PR_P + k], out[j, pr + PR_N + k], out[j, pr + PR_V + k] = pts[_at(PP + k, j)], s[k], pts[_at(WV + k, j)]
+                out[j, pr + PR_TBN + k], out[j, pr + PR_TBN + 3 + k] = tbn[0][k], tbn[1][k]
+                out[j, pr + PR_TBN + 6 + k] = tbn[2][k]
+        if rotate:                   # the normal back from T, B, N to eye space
+            tf, bf, nf = tbn
+            s = normalize3(s[0] * tf[0] + s[1] * bf[0] + s[2] * nf[0], s[0] * tf[1] + s[1] * bf[1] + s[2] * nf[1],
+                           s[0] * tf[2] + s[1] * bf[2] + s[2] * nf[2])
+        out[j, nrm], out[j, nrm + 1], out[j, nrm + 2] = s[0], s[1], s[2]
 
 
 @kernel
@@ -686,26 +863,27 @@ def texture_terms(out, j, texel, L):
 # ------------------------------------------------------------------------------------------------
 # Lit points: flat lights each face once, Gouraud each vertex
 # ------------------------------------------------------------------------------------------------
-@inlined
+@kernel
 def put_point(pts, j, geo, attrs):
-    """Row j of pts: geo = (p, n, tangent, w, uv), attrs = (object, material row, back)."""
+    """Column j of pts (POINT_ROWS, n): geo = (p, n, tangent, w, uv), attrs = (object, material
+    row, back)."""
     p, n, t, w, uv = geo
     obj, mat, back = attrs
-    pts[j, PP], pts[j, PP + 1], pts[j, PP + 2] = p
-    pts[j, PN], pts[j, PN + 1], pts[j, PN + 2] = n
-    pts[j, PT], pts[j, PT + 1], pts[j, PT + 2] = t
-    pts[j, PW], pts[j, PUV], pts[j, PUV + 1] = w, uv[0], uv[1]
-    pts[j, POBJ], pts[j, PMAT], pts[j, PBACK] = obj, mat, 1.0 if back else 0.0
+    _put3(pts, PP, j, p)
+    _put3(pts, PN, j, n)
+    _put3(pts, PT, j, t)
+    pts[_at(PW, j)], pts[_at(PUV, j)], pts[_at(PUV + 1, j)] = w, uv[0], uv[1]
+    pts[_at(POBJ, j)], pts[_at(PMAT, j)], pts[_at(PBACK, j)] = obj, mat, 1.0 if back else 0.0
 
 
-@inlined
+@kernel
 def vertex_point(vtx, i):
     """Vertex i as a surface point (p, n, tangent, w, uv)."""
     return ((vtx[i, VP], vtx[i, VP + 1], vtx[i, VP + 2]), (vtx[i, VN], vtx[i, VN + 1], vtx[i, VN + 2]),
             (vtx[i, VT], vtx[i, VT + 1], vtx[i, VT + 2]), vtx[i, VW], (vtx[i, VUV], vtx[i, VUV + 1]))
 
 
-@inlined
+@kernel
 def face_point(vtx, corners, provoking):
     """Where flat shading lights the face of vertices `corners`: (p, n, tangent, w, uv) of its last
     vertex (provoking), or its centroid with the unit geometric normal (p1 - p0) x (p2 - p0), the
@@ -730,38 +908,43 @@ def light_points(geom, look, side, lit, share):
     back face of two-sided lighting lit from behind); Gouraud, every vertex's parts, lit from behind
     for side 1 (the back side of two-sided lighting; the mistake gl-vertex-clamp clamps them)."""
     vtx, vert_obj, vert_mat, fc = geom
-    mats, params = look.materials, look.params
-    tex = (look.tex_data, look.tex_info)
+    mats, params, L = look.materials, look.params, look.lights.shape[1]
+    tex_data, tex_info = look.tex_data, look.tex_info
     per_face = params[SHADING] == FLAT
     provoking, two_sided = params[PROVOKING] != 0.0, params[TWO_SIDED] != 0.0
     clamp = int(params[MISTAKES]) & GL_VERTEX_CLAMP
     n = fc.shape[0] if per_face else vtx.shape[0]
     width = lit.shape[2]             # LIT_FIELDS, or wide: the terms too (TERM_E...)
-    pts, out = np.empty((CHUNK, POINT_FIELDS)), np.empty((CHUNK, width))
+    pts, out = point_rows(), np.empty((BATCH, width))
     lo, hi = claim_range(share, n, CHUNK)
     while lo < hi:
-        for i in range(lo, hi):
-            if per_face:
-                geo = face_point(vtx, (fc[i, I0], fc[i, I1], fc[i, I2]), provoking)
-                put_point(pts, i - lo, geo, (fc[i, FOBJ], fc[i, FMAT], two_sided and fc[i, FFRONT] == 0))
-            else:
-                put_point(pts, i - lo, vertex_point(vtx, i), (vert_obj[i], vert_mat[i], side == 1))
-        shade_points(pts, hi - lo, look, out)
-        for i in range(lo, hi):
-            j = i - lo
-            ur, ug, ub, xr, xg, xb = out[j, 0], out[j, 1], out[j, 2], out[j, 3], out[j, 4], out[j, 5]
-            if per_face:                 # the face's texel is known: bake it in
-                tr, tg, tb = texel_factor(mats, int(pts[j, PMAT]), tex, pts[j, PUV], pts[j, PUV + 1])
-                ur, ug, ub, xr, xg, xb = ur + tr * xr, ug + tg * xg, ub + tb * xb, 0.0, 0.0, 0.0
-                if width > LIT_FIELDS and mats[int(pts[j, PMAT]), DIFFUSE_MAP] >= 0:
-                    texture_terms(out, j, (tr, tg, tb), look.lights.shape[1])
-            elif clamp:                  # the mistake gl-vertex-clamp: OpenGL's per-vertex clamp
-                ur, ug, ub = min(max(ur + xr, 0.0), 1.0), min(max(ug + xg, 0.0), 1.0), min(max(ub + xb, 0.0), 1.0)
-                xr = xg = xb = 0.0
-            lit[i, side, 0], lit[i, side, 1], lit[i, side, 2] = ur, ug, ub
-            lit[i, side, 3], lit[i, side, 4], lit[i, side, 5] = xr, xg, xb
-            for c in range(LIT_FIELDS, width):
-                lit[i, side, c] = out[j, c]
+        for first in range(lo, hi, BATCH):
+            last = min(first + BATCH, hi)
+            for i in range(first, last):
+                if per_face:
+                    geo = face_point(vtx, (fc[i, I0], fc[i, I1], fc[i, I2]), provoking)
+                    put_point(pts, i - first, geo, (fc[i, FOBJ], fc[i, FMAT], two_sided and fc[i, FFRONT] == 0))
+                else:
+                    put_point(pts, i - first, vertex_point(vtx, i), (vert_obj[i], vert_mat[i], side == 1))
+            shade_points(pts, last - first, look, out)
+            for i in range(first, last):
+                j = i - first
+                ur, ug, ub, xr, xg, xb = out[j, 0], out[j, 1], out[j, 2], out[j, 3], out[j, 4], out[j, 5]
+                if per_face:                 # the face's texel is known: bake it in
+                    m = np.uint64(pts[_at(PMAT, j)])
+                    textured = mats[m, DIFFUSE_MAP] >= 0
+                    tr, tg, tb = (texel_factor(mats, m, tex_data, tex_info, pts[_at(PUV, j)], pts[_at(PUV + 1, j)])
+                                  if textured else (1.0, 1.0, 1.0))
+                    ur, ug, ub, xr, xg, xb = ur + tr * xr, ug + tg * xg, ub + tb * xb, 0.0, 0.0, 0.0
+                    if width > LIT_FIELDS and textured:
+                        texture_terms(out, j, (tr, tg, tb), L)
+                elif clamp:                  # the mistake gl-vertex-clamp: OpenGL's per-vertex clamp
+                    ur, ug, ub = min(max(ur + xr, 0.0), 1.0), min(max(ug + xg, 0.0), 1.0), min(max(ub + xb, 0.0), 1.0)
+                    xr = xg = xb = 0.0
+                lit[i, side, 0], lit[i, side, 1], lit[i, side, 2] = ur, ug, ub
+                lit[i, side, 3], lit[i, side, 4], lit[i, side, 5] = xr, xg, xb
+                for c in range(LIT_FIELDS, width):
+                    lit[i, side, c] = out[j, c]
         lo, hi = claim_range(share, n, CHUNK)
 
 
@@ -1028,15 +1211,14 @@ def _span(wr, d, inv_d, m, lo, hi, x0):
 
 
 @kernel
-def raster_triangle(sv, tv, t, box, rect, buffers):
+def raster_triangle(sv, tv, t, box, rect, depth, tri):
     """Depth-test triangle t over the pixels of box (x0, x1, y0, y1, within the tile) into the
-    tile's buffers = (depth (TILE * TILE,) float64, tri (TILE * TILE,) int32), row-major from the
-    tile's corner; rect = (x_lo, y_lo, late); sv, tv: Screen's.  A pixel is covered when its centre
+    tile's depth (TILE * TILE,) float64 and tri (TILE * TILE,) int32, row-major from the tile's
+    corner; rect = (x_lo, y_lo, late); sv, tv: Screen's.  A pixel is covered when its centre
     is inside all three edges, or on a top or left one.  It keeps the least (depth, t): the nearer
     triangle, and at equal depth the earlier one.  Triangles come in increasing t within each of
     raster_tile's two passes, so the first pass keeps the first on equal depth by a strict test;
     the late pass compares t too."""
-    depth, tri = buffers
     x_lo, y_lo, late = rect
     i0, i1, i2 = tv[t, 0], tv[t, 1], tv[t, 2]
     ax, ay, za = sv[i0, 0], sv[i0, 1], sv[i0, 2]
@@ -1140,21 +1322,21 @@ def raster_tile(screen, bins, k, size, buffers):
             t = split[it]
             box = (max(bounds[t, 0], x_lo), min(bounds[t, 1], x_hi), max(bounds[t, 2], y_lo), min(bounds[t, 3], y_hi))
             if box[0] <= box[1] and box[2] <= box[3]:
-                raster_triangle(sv, tv, t, box, (x_lo, y_lo, p == 1), buffers)
+                raster_triangle(sv, tv, t, box, (x_lo, y_lo, p == 1), depth, tri)
 
 
 # ------------------------------------------------------------------------------------------------
 # Samples: the one pixel path of each shading mode
 # ------------------------------------------------------------------------------------------------
 @kernel
-def bary_planes(sv, tv, clip, t):
+def bary_planes(sv, tv, clip_index, clip_bary, t):
     """Perspective-correct barycentrics of triangle t w.r.t. its *face's* vertices, as planes in a
     point's offset (u, v) = (px - ax, py - ay) from its first screen vertex (sub-pixels):
     b_j = (c_j + x_j u + y_j v) / (c + x u + y v).  Returns (ax, ay, c, x, y, c0, x0, y0, c1, x1,
     y1, c2, x2, y2).  The numerators are the edge functions times 1 / w of each vertex; a clipped
     triangle combines them by its clip_bary rows (which sum to 1, so the denominator stays).
-    sv, tv: Screen's; clip = (clip_index, clip_bary)."""
-    clip_index, clip_bary = clip
+    sv, tv, clip_index, clip_bary: Screen's.  (Arrays, not a tuple of them: a tuple's arrays would be
+    reference-counted at each call, an atomic operation on arrays that every thread shares.)"""
     i0, i1, i2 = tv[t, 0], tv[t, 1], tv[t, 2]
     ax, ay, bx, by, cx, cy = sv[i0, 0], sv[i0, 1], sv[i1, 0], sv[i1, 1], sv[i2, 0], sv[i2, 1]
     w0, w1, w2 = sv[i0, 3], sv[i1, 3], sv[i2, 3]
@@ -1191,7 +1373,7 @@ def mix3(a, b_, c, b):
             b[0] * a[2] + b[1] * b_[2] + b[2] * c[2])
 
 
-@inlined
+@kernel
 def lit_corner(lit, i, side):
     """Vertex i's lit parts (side 1: the back's): (untextured rgb, textured rgb)."""
     return ((lit[i, side, 0], lit[i, side, 1], lit[i, side, 2]), (lit[i, side, 3], lit[i, side, 4], lit[i, side, 5]))
@@ -1211,8 +1393,8 @@ def gouraud_color(g, b, texel):
 def color_samples(samples, count, frame, pts, out):
     """The one pixel path of each shading mode, for the samples[:count] (rows: face, b0, b1, b2
     (perspective-correct barycentrics w.r.t. the face's vertices), then anything of the caller's);
-    writes out[:count] (linear rgb, unclamped).  frame = (geom, look, lit); pts, and out's first
-    LIT_FIELDS columns, are work space for shade_points (rows >= count).
+    writes out[:count] (linear rgb, unclamped), count <= BATCH.  frame = (geom, look, lit); pts (a
+    point_rows buffer), and out's first LIT_FIELDS columns, are work space for shade_points.
 
     flat: the face's lit colour.  Gouraud: its vertices' lit parts interpolated, the texel at the
     interpolated uv multiplying the textured part.  Phong: position, normal, tangent and uv
@@ -1220,8 +1402,8 @@ def color_samples(samples, count, frame, pts, out):
     the terms too (TERM_E...), held, interpolated or lit the same way, the texel applied."""
     geom, look, lit = frame
     vtx, fc = geom.vtx, geom.fc
-    mats, params = look.materials, look.params
-    tex = (look.tex_data, look.tex_info)
+    mats, params, L = look.materials, look.params, look.lights.shape[1]
+    tex_data, tex_info = look.tex_data, look.tex_info
     mode, two_sided = params[SHADING], params[TWO_SIDED] != 0.0
     width = out.shape[1]
     # the face's own numbers, read once per run of its samples (a tile's pixels come in runs)
@@ -1257,14 +1439,14 @@ def color_samples(samples, count, frame, pts, out):
             uv = (b[0] * vtx[i0, VUV] + b[1] * vtx[i1, VUV] + b[2] * vtx[i2, VUV],
                   b[0] * vtx[i0, VUV + 1] + b[1] * vtx[i1, VUV + 1] + b[2] * vtx[i2, VUV + 1])
         if mode == GOURAUD:
-            texel = texel_factor(mats, mat, tex, uv[0], uv[1]) if maps else (1.0, 1.0, 1.0)
+            texel = texel_factor(mats, mat, tex_data, tex_info, uv[0], uv[1]) if maps else (1.0, 1.0, 1.0)
             out[j, 0], out[j, 1], out[j, 2] = gouraud_color(g, b, texel)
             if width > LIT_FIELDS:
                 i0, i1, i2 = corners
                 for c in range(LIT_FIELDS, width):
                     out[j, c] = b[0] * lit[i0, side, c] + b[1] * lit[i1, side, c] + b[2] * lit[i2, side, c]
                 if maps and mats[mat, DIFFUSE_MAP] >= 0:
-                    texture_terms(out, j, texel, look.lights.shape[1])
+                    texture_terms(out, j, texel, L)
         else:
             put_point(pts, j, (mix3(q0[0], q1[0], q2[0], b), mix3(q0[1], q1[1], q2[1], b),
                                mix3(q0[2], q1[2], q2[2], b), q0[3], uv), (fc[f, FOBJ], mat, back))
@@ -1272,10 +1454,12 @@ def color_samples(samples, count, frame, pts, out):
         return
     shade_points(pts, count, look, out)
     for j in range(count):
-        tr, tg, tb = texel_factor(mats, int(pts[j, PMAT]), tex, pts[j, PUV], pts[j, PUV + 1])
+        m = np.uint64(pts[_at(PMAT, j)])
+        textured = mats[m, DIFFUSE_MAP] >= 0
+        tr, tg, tb = texel_factor(mats, m, tex_data, tex_info, pts[_at(PUV, j)], pts[_at(PUV + 1, j)]) if textured else (1.0, 1.0, 1.0)
         out[j, 0], out[j, 1], out[j, 2] = out[j, 0] + tr * out[j, 3], out[j, 1] + tg * out[j, 4], out[j, 2] + tb * out[j, 5]
-        if width > LIT_FIELDS and mats[int(pts[j, PMAT]), DIFFUSE_MAP] >= 0:
-            texture_terms(out, j, (tr, tg, tb), look.lights.shape[1])
+        if width > LIT_FIELDS and textured:
+            texture_terms(out, j, (tr, tg, tb), L)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -1310,7 +1494,7 @@ def _render_tile(k, frame, grid, target, buffers):
     screen, bins = grid
     depth, tri, samples, pts, out = buffers
     color, face_out, bg, final, terms = target
-    sv, tv, sface, clip = screen.sv, screen.tv, screen.face, (screen.clip_index, screen.clip_bary)
+    sv, tv, sface, clip_index, clip_bary = screen.sv, screen.tv, screen.face, screen.clip_index, screen.clip_bary
     flat = frame[1].params[SHADING] == FLAT
     height, width = color.shape[0], color.shape[1]
     x_lo, y_lo, x_hi, y_hi = tile_rect(bins, k, width, height)
@@ -1335,7 +1519,7 @@ def _render_tile(k, frame, grid, target, buffers):
             b = (0.0, 0.0, 0.0)
             if not flat:                                     # (flat needs no barycentrics)
                 if t != last:
-                    last, pl = t, bary_planes(sv, tv, clip, t)
+                    last, pl = t, bary_planes(sv, tv, clip_index, clip_bary, t)
                 b = plane_bary(pl, x * SUBPIXEL + HALF, y * SUBPIXEL + HALF)
             samples[n, 0], samples[n, 1], samples[n, 2], samples[n, 3] = sface[t], b[0], b[1], b[2]
             samples[n, 4], samples[n, 5] = y, x
@@ -1351,7 +1535,7 @@ def render_tiles(frame, screen, bins, target, share):
     """Every tile: raster, then colour (frame = (geom, look, lit)), the tiles of bins.order shared
     by the workers (claim); each tile writes only its own pixels."""
     buffers = (np.empty(TILE * TILE), np.empty(TILE * TILE, np.int32), np.empty((BATCH, 6)),
-               np.empty((BATCH, POINT_FIELDS)), np.empty((BATCH, LIT_FIELDS + (target.terms.shape[1] + 3 * frame[1].lights.shape[1]
+               point_rows(), np.empty((BATCH, LIT_FIELDS + (target.terms.shape[1] + 3 * frame[1].lights.shape[1]
                                                    if target.terms.shape[1] > 0 else 0))))
     tiles = bins.order.reshape(-1)
     i = claim(share, tiles.shape[0])
@@ -1367,7 +1551,7 @@ def raster_fragments(screen, bins, frags, share):
     w.r.t. the face's vertices, depth (H, W) float32 (1 where empty))."""
     face, bary, depth = frags
     height, width = face.shape
-    sv, tv, sface, clip = screen.sv, screen.tv, screen.face, (screen.clip_index, screen.clip_bary)
+    sv, tv, sface, clip_index, clip_bary = screen.sv, screen.tv, screen.face, screen.clip_index, screen.clip_bary
     tiles = bins.order.reshape(-1)
     zb, tri = np.empty(TILE * TILE), np.empty(TILE * TILE, np.int32)
     i = claim(share, tiles.shape[0])
@@ -1383,7 +1567,7 @@ def raster_fragments(screen, bins, frags, share):
                 j = (y - y_lo) * TILE + (x - x_lo)
                 t = tri[j]
                 face[y, x] = sface[t] if t >= 0 else -1
-                b = plane_bary(bary_planes(sv, tv, clip, t), x * SUBPIXEL + HALF, y * SUBPIXEL + HALF) if t >= 0 \
+                b = plane_bary(bary_planes(sv, tv, clip_index, clip_bary, t), x * SUBPIXEL + HALF, y * SUBPIXEL + HALF) if t >= 0 \
                     else (0.0, 0.0, 0.0)
                 bary[y, x, 0], bary[y, x, 1], bary[y, x, 2] = b
                 depth[y, x] = zb[j] if t >= 0 else 1.0
@@ -1397,8 +1581,8 @@ def shade_fragments(frame, frags, out, share):
     face, bary = frags
     H, W = face.shape
     extra = out.shape[2] - 3
-    samples, pts, col = np.empty((W, 4)), np.empty((W, POINT_FIELDS)), np.empty((W, LIT_FIELDS + extra))
-    where = np.empty(W, np.int64)
+    samples, pts, col = np.empty((BATCH, 4)), point_rows(), np.empty((BATCH, LIT_FIELDS + extra))
+    where = np.empty(BATCH, np.int64)
     lo, hi = claim_range(share, H, 4)
     while lo < hi:
         for y in range(lo, hi):
@@ -1409,11 +1593,13 @@ def shade_fragments(frame, frags, out, share):
                         bary[y, x, 1], bary[y, x, 2]
                     where[n] = x
                     n += 1
-            color_samples(samples, n, frame, pts, col)
-            for j in range(n):
-                out[y, where[j], 0], out[y, where[j], 1], out[y, where[j], 2] = col[j, 0], col[j, 1], col[j, 2]
-                for c in range(extra):
-                    out[y, where[j], 3 + c] = col[j, LIT_FIELDS + c]
+                if n == BATCH or (n > 0 and x == W - 1):      # BATCH samples at a time
+                    color_samples(samples, n, frame, pts, col)
+                    for j in range(n):
+                        out[y, where[j], 0], out[y, where[j], 1], out[y, where[j], 2] = col[j, 0], col[j, 1], col[j, 2]
+                        for c in range(extra):
+                            out[y, where[j], 3 + c] = col[j, LIT_FIELDS + c]
+                    n = 0
         lo, hi = claim_range(share, H, 4)
 
 

@@ -1,5 +1,5 @@
-"""The lighting equations of the contract live in kernels.py (shade_points and the scalar functions
-it calls: incident, specular_factor, power), beside the kernels that compile them in; this module
+"""The lighting equations of the contract live in kernels.py (shade_points and what it calls:
+incident, specular_base, power_rows, spot_factor, specular_factor), beside the kernels that compile them in; this module
 names them for Python code and for the OpenGL backend, whose GLSL mirrors them.
 
 Material rows (MAT_FIELDS floats): KA rgb, KD rgb, KS rgb, SHININESS (the exponent actually used:
@@ -9,5 +9,5 @@ alpha, or 4 alpha for blinn_exponent = "matched"), KE rgb, DIFFUSE_MAP, NORMAL_M
 from __future__ import annotations
 
 from .kernels import (ATT_AMBIENT, BLINN, DIFFUSE_MAP, GLOBAL_AMBIENT, KA, KD, KE, KS, LOCAL_VIEWER,  # noqa: F401
-                      MAT_FIELDS, NORMAL_MAP, PARAM_FIELDS, SHININESS, incident, power, shade_points,
-                      specular_factor)
+                      MAT_FIELDS, NORMAL_MAP, PARAM_FIELDS, SHININESS, incident, power_rows, shade_points,
+                      specular_base, specular_factor, spot_factor)

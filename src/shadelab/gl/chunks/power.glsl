@@ -22,7 +22,7 @@ float power_int(float x, float alpha) {
     return result;
 }
 
-// lighting.power: x ** alpha for x >= 0, with 0 ** 0 = 1; by squaring when alpha is a small whole number.
+// kernels.power_rows (per point): x ** alpha for x >= 0, with 0 ** 0 = 1; by squaring when alpha is a small whole number.
 float power(float x, float alpha) {
     if (alpha <= MAX_INT_EXPONENT && alpha == floor(alpha)) {
         return power_int(x, alpha);
