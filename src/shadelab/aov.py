@@ -23,11 +23,12 @@ from .scene import Scene
 
 def render_cpu_aovs(scene: Scene, names: tuple[str, ...], max_memory: int | None = None) -> dict:
     """{name: float32 (height, width, C)} for the checked AOV names (terms.check_aovs)."""
-    return image_and_aovs(scene, names, max_memory)[1]
+    return image_and_aovs(scene, names, max_memory, image=False)[1]
 
 
-def image_and_aovs(scene: Scene, names: tuple[str, ...], max_memory: int | None = None):
-    """(the image render_cpu gives, (height, width, 3) float32, or None where no frame was needed,
+def image_and_aovs(scene: Scene, names: tuple[str, ...], max_memory: int | None = None, image: bool = True):
+    """(the image render_cpu gives, (height, width, 3) float32, or None where no frame was needed
+    (or without `image`),
     {name: float32 (height, width, C)} for the checked AOV names (terms.check_aovs)).
 
     Colour terms: linear, unclamped, 0 where uncovered; with samples N the plain mean of the N x N
@@ -38,13 +39,13 @@ def image_and_aovs(scene: Scene, names: tuple[str, ...], max_memory: int | None 
     from .compile import KERNELS, ensure_compiled
     from .pipeline import check_memory, rasterize, render_frame
     from .prepare import prepare
-    from .workspace import fresh
+    from .workspace import KEEP_BYTES, default
     phong = scene.render.shading == "phong"
     need_terms = any(T.is_color_term(n) for n in names) or ("normal" in names and phong)
-    ws = fresh()
-    target = image = None
+    ws = default()          # (nothing returned is the workspace's: the terms have a buffer of their own)
+    target = frame_image = None
     if need_terms:
-        image, prep, target = render_frame(scene, ws, max_memory, terms=True)
+        frame_image, prep, target = render_frame(scene, ws, max_memory, terms=True, image=image)
     else:
         prep = prepare(scene, ws)
         check_memory(scene, max_memory, len(prep.clip), len(prep.draw))
@@ -84,7 +85,8 @@ def image_and_aovs(scene: Scene, names: tuple[str, ...], max_memory: int | None 
             c = K.TERM_LIGHTS + 3 * len(scene.lights)
             normal = target.terms.reshape(face.shape + (-1,))[..., c:c + 3]
         out.update(_geometry(scene, prep, face, frags, normal, geometry, mean))
-    return image, {name: out[name] for name in names}
+    ws.trim(KEEP_BYTES)
+    return frame_image, {name: out[name] for name in names}
 
 
 def _geometry(scene, prep, face, frags, normal, names, mean) -> dict:

@@ -1404,13 +1404,13 @@ def color_samples(samples, count, frame, pts, out):
     vtx, fc = geom.vtx, geom.fc
     mats, params, L = look.materials, look.params, look.lights.shape[1]
     tex_data, tex_info = look.tex_data, look.tex_info
-    mode, two_sided = params[SHADING], params[TWO_SIDED] != 0.0
+    mode, two_sided, tangent_space = params[SHADING], params[TWO_SIDED] != 0.0, params[TANGENT_SPACE] != 0.0
     width = out.shape[1]
     # the face's own numbers, read once per run of its samples (a tile's pixels come in runs)
     last = np.uint64(0)
     have = False
     corners = (np.uint64(0), np.uint64(0), np.uint64(0))
-    mat, back, maps, side = np.uint64(0), False, False, np.uint64(0)
+    mat, back, maps, frames, side = np.uint64(0), False, False, False, np.uint64(0)
     z3 = (0.0, 0.0, 0.0)
     g = ((z3, z3), (z3, z3), (z3, z3))
     q0 = q1 = q2 = (z3, z3, z3, 0.0, (0.0, 0.0))      # Phong: the corners as vertex_point gives them
@@ -1427,6 +1427,7 @@ def color_samples(samples, count, frame, pts, out):
             corners = (np.uint64(fc[f, I0]), np.uint64(fc[f, I1]), np.uint64(fc[f, I2]))
             mat, back = np.uint64(fc[f, FMAT]), two_sided and fc[f, FFRONT] == 0
             maps = mats[mat, DIFFUSE_MAP] >= 0 or mats[mat, NORMAL_MAP] >= 0
+            frames = tangent_space or mats[mat, NORMAL_MAP] >= 0       # Phong: the tangent is needed
             side = np.uint64(1 if back and lit.shape[1] == 2 else 0)
             if mode == GOURAUD:
                 g = (lit_corner(lit, corners[0], side), lit_corner(lit, corners[1], side),
@@ -1449,7 +1450,7 @@ def color_samples(samples, count, frame, pts, out):
                     texture_terms(out, j, texel, L)
         else:
             put_point(pts, j, (mix3(q0[0], q1[0], q2[0], b), mix3(q0[1], q1[1], q2[1], b),
-                               mix3(q0[2], q1[2], q2[2], b), q0[3], uv), (fc[f, FOBJ], mat, back))
+                               mix3(q0[2], q1[2], q2[2], b) if frames else z3, q0[3], uv), (fc[f, FOBJ], mat, back))
     if mode != PHONG:
         return
     shade_points(pts, count, look, out)

@@ -100,13 +100,15 @@ def render_cpu(scene: Scene, max_memory: int | None = None) -> np.ndarray:
     return out
 
 
-def render_frame(scene: Scene, ws, max_memory: int | None = None, terms: bool = False, raw: bool = False):
-    """The stages of render_cpu: (the image (height, width, 3) float32, prep, target).
+def render_frame(scene: Scene, ws, max_memory: int | None = None, terms: bool = False, raw: bool = False,
+                 image: bool = True):
+    """The stages of render_cpu: (the image (height, width, 3) float32, or None without `image`,
+    prep, target).
 
     terms: also every covered sample's terms (kernels.Target.terms: (H * W, term_columns(L))
     float32 at the raster size, 0 where uncovered, for aov.py).  raw (implied by terms): the
     target keeps the raw sample colours and face ids (its color and face, at the raster size)
-    whatever the sample count."""
+    whatever the sample count; image False (with raw) skips resolving them into the image."""
     from . import kernels as K
     from . import threads
     from .compile import NO_TERMS, ensure_compiled
@@ -118,16 +120,17 @@ def render_frame(scene: Scene, ws, max_memory: int | None = None, terms: bool = 
     screen, bins = set_up(prep, ws)
     lit = light(prep, ws, K.LIT_FIELDS + (K.wide_columns(len(scene.lights)) if terms else 0))
     H, W = prep.height, prep.width
-    out = np.empty((scene.image.height, scene.image.width, 3), np.float32)
     final = prep.samples == 1 and not (terms or raw)
+    out = np.empty((scene.image.height, scene.image.width, 3), np.float32) if final or image else None
     target = K.Target(color=out if final else ws.get("color", (H, W, 3), np.float32),
                       face=ws.get("frag.face", (H, W) if not final else (1, 1), np.int32),
                       background=np.clip(prep.background, 0.0, 1.0), final=final,   # a sample, clamped
                       terms=np.empty((H * W, columns), np.float32) if terms else NO_TERMS)   # (all written)
     threads.run(K.render_tiles, ((prep.geometry, prep.look, lit), screen, bins, target), len(bins.order))
-    if not final:
-        threads.run(K.resolve, (target.color, target.face, prep.background, prep.samples, out),
-                    threads.workers_for(out.shape[0], 16))
+    if final or not image:
+        return (out if final else None), prep, target
+    threads.run(K.resolve, (target.color, target.face, prep.background, prep.samples, out),
+                threads.workers_for(out.shape[0], 16))
     return out, prep, target
 
 
