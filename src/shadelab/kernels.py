@@ -863,43 +863,43 @@ def texture_terms(out, j, texel, L):
 # ------------------------------------------------------------------------------------------------
 # Lit points: flat lights each face once, Gouraud each vertex
 # ------------------------------------------------------------------------------------------------
-@kernel
+@inlined
 def put_point(pts, j, geo, attrs):
-    """Column j of pts (POINT_ROWS, n): geo = (p, n, tangent, w, uv), attrs = (object, material
-    row, back)."""
+    """Column j of pts (point_rows): geo = (p, n, tangent, w, uv), attrs = (object, material row,
+    1.0 where lit from behind else 0.0).  (Straight-line, like every inlined helper that takes an
+    array: one that branches costs a reference count at each call.)"""
     p, n, t, w, uv = geo
     obj, mat, back = attrs
     _put3(pts, PP, j, p)
     _put3(pts, PN, j, n)
     _put3(pts, PT, j, t)
     pts[_at(PW, j)], pts[_at(PUV, j)], pts[_at(PUV + 1, j)] = w, uv[0], uv[1]
-    pts[_at(POBJ, j)], pts[_at(PMAT, j)], pts[_at(PBACK, j)] = obj, mat, 1.0 if back else 0.0
+    pts[_at(POBJ, j)], pts[_at(PMAT, j)], pts[_at(PBACK, j)] = obj, mat, back
 
 
-@kernel
+@inlined
 def vertex_point(vtx, i):
     """Vertex i as a surface point (p, n, tangent, w, uv)."""
     return ((vtx[i, VP], vtx[i, VP + 1], vtx[i, VP + 2]), (vtx[i, VN], vtx[i, VN + 1], vtx[i, VN + 2]),
             (vtx[i, VT], vtx[i, VT + 1], vtx[i, VT + 2]), vtx[i, VW], (vtx[i, VUV], vtx[i, VUV + 1]))
 
 
-@kernel
-def face_point(vtx, corners, provoking):
-    """Where flat shading lights the face of vertices `corners`: (p, n, tangent, w, uv) of its last
-    vertex (provoking), or its centroid with the unit geometric normal (p1 - p0) x (p2 - p0), the
-    summed tangent, the first vertex's w and the centroid's uv."""
-    i0, i1, i2 = corners
+@inlined
+def face_point(q, provoking):
+    """Where flat shading lights the face of the vertices q = (vertex_point of each): its last vertex
+    (provoking), or its centroid with the unit geometric normal (p1 - p0) x (p2 - p0), the summed
+    tangent, the first vertex's w and the centroid's uv."""
+    q0, q1, q2 = q
     if provoking:
-        return vertex_point(vtx, i2)
-    e1 = (vtx[i1, VP] - vtx[i0, VP], vtx[i1, VP + 1] - vtx[i0, VP + 1], vtx[i1, VP + 2] - vtx[i0, VP + 2])
-    e2 = (vtx[i2, VP] - vtx[i0, VP], vtx[i2, VP + 1] - vtx[i0, VP + 1], vtx[i2, VP + 2] - vtx[i0, VP + 2])
-    p = ((vtx[i0, VP] + vtx[i1, VP] + vtx[i2, VP]) / 3.0, (vtx[i0, VP + 1] + vtx[i1, VP + 1] + vtx[i2, VP + 1]) / 3.0,
-         (vtx[i0, VP + 2] + vtx[i1, VP + 2] + vtx[i2, VP + 2]) / 3.0)
-    t = (vtx[i0, VT] + vtx[i1, VT] + vtx[i2, VT], vtx[i0, VT + 1] + vtx[i1, VT + 1] + vtx[i2, VT + 1],
-         vtx[i0, VT + 2] + vtx[i1, VT + 2] + vtx[i2, VT + 2])
-    uv = ((vtx[i0, VUV] + vtx[i1, VUV] + vtx[i2, VUV]) / 3.0, (vtx[i0, VUV + 1] + vtx[i1, VUV + 1] + vtx[i2, VUV + 1]) / 3.0)
+        return q2
+    (a, _, ta, w, ua), (b, _, tb, _, ub), (c, _, tc, _, uc) = q0, q1, q2
+    e1 = (b[0] - a[0], b[1] - a[1], b[2] - a[2])
+    e2 = (c[0] - a[0], c[1] - a[1], c[2] - a[2])
+    p = ((a[0] + b[0] + c[0]) / 3.0, (a[1] + b[1] + c[1]) / 3.0, (a[2] + b[2] + c[2]) / 3.0)
+    t = (ta[0] + tb[0] + tc[0], ta[1] + tb[1] + tc[1], ta[2] + tb[2] + tc[2])
+    uv = ((ua[0] + ub[0] + uc[0]) / 3.0, (ua[1] + ub[1] + uc[1]) / 3.0)
     n = normalize3(e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0])
-    return p, n, t, vtx[i0, VW], uv
+    return p, n, t, w, uv
 
 
 @kernel
@@ -922,10 +922,11 @@ def light_points(geom, look, side, lit, share):
             last = min(first + BATCH, hi)
             for i in range(first, last):
                 if per_face:
-                    geo = face_point(vtx, (fc[i, I0], fc[i, I1], fc[i, I2]), provoking)
-                    put_point(pts, i - first, geo, (fc[i, FOBJ], fc[i, FMAT], two_sided and fc[i, FFRONT] == 0))
+                    q = (vertex_point(vtx, fc[i, I0]), vertex_point(vtx, fc[i, I1]), vertex_point(vtx, fc[i, I2]))
+                    back = 1.0 if two_sided and fc[i, FFRONT] == 0 else 0.0
+                    put_point(pts, i - first, face_point(q, provoking), (fc[i, FOBJ], fc[i, FMAT], back))
                 else:
-                    put_point(pts, i - first, vertex_point(vtx, i), (vert_obj[i], vert_mat[i], side == 1))
+                    put_point(pts, i - first, vertex_point(vtx, i), (vert_obj[i], vert_mat[i], 1.0 if side == 1 else 0.0))
             shade_points(pts, last - first, look, out)
             for i in range(first, last):
                 j = i - first
@@ -1373,7 +1374,7 @@ def mix3(a, b_, c, b):
             b[0] * a[2] + b[1] * b_[2] + b[2] * c[2])
 
 
-@kernel
+@inlined
 def lit_corner(lit, i, side):
     """Vertex i's lit parts (side 1: the back's): (untextured rgb, textured rgb)."""
     return ((lit[i, side, 0], lit[i, side, 1], lit[i, side, 2]), (lit[i, side, 3], lit[i, side, 4], lit[i, side, 5]))
@@ -1450,7 +1451,8 @@ def color_samples(samples, count, frame, pts, out):
                     texture_terms(out, j, texel, L)
         else:
             put_point(pts, j, (mix3(q0[0], q1[0], q2[0], b), mix3(q0[1], q1[1], q2[1], b),
-                               mix3(q0[2], q1[2], q2[2], b) if frames else z3, q0[3], uv), (fc[f, FOBJ], mat, back))
+                               mix3(q0[2], q1[2], q2[2], b) if frames else z3, q0[3], uv),
+                      (fc[f, FOBJ], mat, 1.0 if back else 0.0))
     if mode != PHONG:
         return
     shade_points(pts, count, look, out)
