@@ -724,6 +724,12 @@ def shade_points(pts, count, look, out):
         j0 = j1
 
 
+@inlined
+def _light3(lights, obj, i, c):
+    """Fields c..c + 2 of light i in object obj's frame (Look.lights (O, L, LIGHT_FIELDS))."""
+    return lights[obj, i, c], lights[obj, i, c + 1], lights[obj, i, c + 2]
+
+
 @kernel
 def _shade_run(pts, run, look, out):
     """shade_points for the points of run = (a, b), of one object and material."""
@@ -731,7 +737,6 @@ def _shade_run(pts, run, look, out):
     a, b = run
     obj, mat = np.uint64(pts[_at(POBJ, a)]), np.uint64(pts[_at(PMAT, a)])
     L = lights.shape[1]
-    lt = lights.reshape(lights.shape[0] * L, LIGHT_FIELDS)
     mistakes = int(params[MISTAKES])
     local, blinn = params[LOCAL_VIEWER] != 0.0, params[BLINN] != 0.0
     att_amb, rotate = params[ATT_AMBIENT] != 0.0, params[TANGENT_SPACE] != 0.0
@@ -755,11 +760,11 @@ def _shade_run(pts, run, look, out):
                         out[j, LIT_FIELDS + TERM_LIGHTS + 3 * i + c] = 0.0
                         out[j, nrm + 3 + 3 * i + c] = 0.0
             continue
-        r = obj * np.uint64(L) + np.uint64(i)         # (lt's row r: light i in object obj's frame)
-        light_rows(pts, run, (lt[r, TYPE], _row3(lt, r, POS), _row3(lt, r, DIR), _row3(lt, r, ATT),
-                              (lt[r, COS_CUTOFF], lt[r, SPOT_EXP]), mats[mat, SHININESS]),
+        light_rows(pts, run, (lights[obj, i, TYPE], _light3(lights, obj, i, POS), _light3(lights, obj, i, DIR),
+                              _light3(lights, obj, i, ATT), (lights[obj, i, COS_CUTOFF], lights[obj, i, SPOT_EXP]),
+                              mats[mat, SHININESS]),
                    (objs[obj, OSCALE], rotate, blinn, mistakes))
-        la, ld, ls = _row3(lt, r, AMB), _row3(lt, r, DIF), _row3(lt, r, SPE)
+        la, ld, ls = _light3(lights, obj, i, AMB), _light3(lights, obj, i, DIF), _light3(lights, obj, i, SPE)
         light_sums(pts, run, (la, ld, ls), (att_amb, mistakes))
         if wide:
             _light_columns(pts, run, (i, L, untextured, probe, mistakes), ((ka, kd, ks), (la, ld, ls)), out)
