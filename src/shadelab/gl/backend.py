@@ -91,9 +91,11 @@ def release_context() -> None:
     try:
         _drop_scene()
         _release_target()
+        _release_slot_target()
     except Exception:  # noqa: BLE001
         _state.pop("scene", None)
         _state.pop("target", None)
+        _state.pop("slots", None)
     ctx = _state.pop("ctx", None)
     _state.pop("programs", None)
     if ctx is not None:
@@ -518,17 +520,20 @@ class _Resident:
             prog[name].write(data)
 
     def draw(self, terms=(1.0, 1.0, 1.0, 1.0, 1.0), only_light: int = -1, clamp: bool = False,
-             terms_out: bool = False):
+             terms_out: bool = False, slots: tuple[int, int] | None = None):
         """Draw the image's program.  terms: the weights of emission, global ambient, ambient, diffuse
         and specular (kernels' params[TERMS:]); only_light: -1 every light, else that one alone (a
         light<i> image); clamp: the fragment shader clamps the colour to [0, 1] (one sample per pixel);
         terms_out: the per-term images' variant, which writes the five terms to targets 1-5 too and
         has the weights and the one light as uniforms (`weighted`: other weights or one light use it
-        too)."""
+        too); slots = (first, count): the slots variant (flat, Phong; term_slots.glsl), the image's
+        program that writes the colour term slots first .. first + count - 1 packed into its targets."""
         import moderngl
         if self.vao is None:
             return
-        if terms_out or tuple(terms) != (1, 1, 1, 1, 1) or only_light >= 0:
+        if slots is not None:
+            prog, vao, uniforms = self._variant(slot_first=int(slots[0]), slot_count=int(slots[1]))
+        elif terms_out or tuple(terms) != (1, 1, 1, 1, 1) or only_light >= 0:
             # one variant for the per-term and the per-light images: fewer programs to compile
             prog, vao, uniforms = self._variant(terms=True, weighted=True)
         else:
@@ -759,24 +764,146 @@ def _float_target(ctx, W: int, H: int, count: int):
     return fbo, [fbo, depth] + rbs
 
 
+#: the slots of the slots variant (term_slots.glsl): 0 color, 1-5 TERMS_OUT, then 6 + i light i
+SLOT_TERMS = ("color",) + TERMS_OUT
+
+
+def slot_of(name: str) -> int:
+    """The slot of a colour term in the slots variant (term_slots.glsl)."""
+    from ..terms import light_index
+    i = light_index(name)
+    return len(SLOT_TERMS) + i if i is not None else SLOT_TERMS.index(name)
+
+
+def slots_per_draw(ctx) -> int:
+    """vec3 slots one draw of the slots variant writes: 4 floats a target, in at most 8 targets (what
+    fragment_main.glsl declares) and GL_MAX_DRAW_BUFFERS / GL_MAX_COLOR_ATTACHMENTS (GL guarantees 8)."""
+    info = ctx.info
+    targets = min(8, int(info.get("GL_MAX_DRAW_BUFFERS") or 8), int(info.get("GL_MAX_COLOR_ATTACHMENTS") or 8))
+    return 4 * targets // 3
+
+
+def slot_draws(slots, per_draw: int) -> list[tuple[int, int]]:
+    """The draws (first, count) that write the asked slots: each starts at the lowest asked slot not yet
+    written and runs to the last asked one within per_draw slots of it (so a draw writes no slot past
+    the last one asked, and as few draws as the packing allows)."""
+    draws = []
+    todo = sorted(set(int(k) for k in slots))
+    while todo:
+        first = todo[0]
+        inside = [k for k in todo if k < first + per_draw]
+        draws.append((first, inside[-1] - first + 1))
+        todo = todo[len(inside):]
+    return draws
+
+
+def _slot_target(ctx, W: int, H: int, targets: int):
+    """(framebuffer with `targets` RGBA32F colour targets and depth, [read-back arrays (H, W, 4)]) of
+    size W x H; the renderbuffers and arrays of the last size are kept (8 targets), and a framebuffer
+    per target count over them."""
+    st = _state.get("slots")
+    if st is None or st["size"] != (W, H):
+        _release_slot_target()
+        rbs = [ctx.renderbuffer((W, H), components=4, dtype="f4") for _ in range(8)]
+        depth = ctx.depth_renderbuffer((W, H))
+        st = _state["slots"] = {"size": (W, H), "owned": [depth] + rbs, "rbs": rbs, "depth": depth,
+                                "fbos": {}, "reads": [np.empty((H, W, 4), np.float32) for _ in range(8)]}
+    fbo = st["fbos"].get(targets)
+    if fbo is None:
+        fbo = st["fbos"][targets] = ctx.framebuffer(color_attachments=st["rbs"][:targets],
+                                                    depth_attachment=st["depth"])
+    return fbo, st["reads"]
+
+
+def _release_slot_target():
+    st = _state.pop("slots", None)
+    if st is not None:
+        for obj in list(st["fbos"].values()) + st["owned"]:
+            obj.release()
+
+
+def _slot_frames(ctx, resident: _Resident, names, W: int, H: int, n: int) -> dict[str, np.ndarray]:
+    """The colour terms `names` of a flat or Phong scene from draws of the slots variant: every asked
+    term of a draw as one of its packed slots (term_slots.glsl), as few draws as slots_per_draw allows
+    (one for every colour term of up to 4 lights with 8 targets), reading back only the targets that
+    hold an asked slot.  The arrays returned are views of one block (H, W per term).  Slot 0, `color`, is e + t ad + s as the image's program makes it (the same
+    expression on the same values), unclamped."""
+    from .program import slot_targets
+    want = {name: slot_of(name) for name in names}
+    # the terms (one sample per pixel) as views of one block: an allocation this large is given huge
+    # pages (numpy's madvise), and faulting in a fresh 3 MB array per term page by page cost more
+    # here than the copies themselves
+    block = np.empty((len(want), H, W, 3), np.float32)
+    row = {name: k for k, name in enumerate(want)}
+    out = {}
+    for first, count in slot_draws(want.values(), slots_per_draw(ctx)):
+        fbo, reads = _slot_target(ctx, W, H, slot_targets(count))
+        _begin(ctx, fbo, resident, (0.0, 0.0, 0.0, 0.0))
+        resident.draw(slots=(first, count))
+        mine = {name: k - first for name, k in want.items() if first <= k < first + count}
+        needed = sorted({f // 4 for j in mine.values() for f in range(3 * j, 3 * j + 3)})
+        for t in needed:
+            fbo.read_into(reads[t], components=4, attachment=t, dtype="f4")
+        for name, j in mine.items():
+            a = block[row[name]]
+            for c in range(3):      # floats 3 j .. 3 j + 2 of the targets; one long strided copy each
+                t, lo = divmod(3 * j + c, 4)
+                a[..., c] = reads[t][..., lo]
+            out[name] = a if n == 1 else _box_mean(a, n)
+    return out
+
+
+def _term_frames(ctx, resident: _Resident, names, W: int, H: int, n: int, targets: list) -> dict[str, np.ndarray]:
+    """The colour terms `names` of a Gouraud scene (whose per-corner terms leave too few varyings for the
+    slots variant): the five terms one frame of the terms variant (TERMS_OUT, targets 1-5), each
+    light<i> a frame of it with the weights 0, 0, 1, 1, 1 and only light i as uniforms (WEIGHTED),
+    `color` a frame of the image's own program."""
+    from ..terms import light_index
+    out = {}
+    parts = [name for name in names if name in TERMS_OUT]
+    if parts:               # the five terms in one frame of the terms program (targets 1-5)
+        fbo, owned = _float_target(ctx, W, H, 6)
+        targets.append(owned)
+        _begin(ctx, fbo, resident, (0.0, 0.0, 0.0, 0.0))
+        resident.draw(terms_out=True)
+        raw = np.empty((H, W, 4), np.float32)
+        for name in parts:
+            fbo.read_into(raw, components=4, attachment=TERMS_OUT.index(name) + 1, dtype="f4")
+            out[name] = _box_mean(raw[..., :3], n)
+    for name in names:      # color, and light<i>: frames of the image's program
+        if name in TERMS_OUT:
+            continue
+        i = light_index(name)
+        terms, only = (LIGHT_WEIGHTS, i) if i is not None else (TERM_WEIGHTS[name], -1)
+        fbo = _target(ctx, W, H)
+        _begin(ctx, fbo, resident, (0.0, 0.0, 0.0, 0.0))
+        resident.draw(terms, only, clamp=False)
+        raw = _state["target"][3]
+        fbo.read_into(raw, components=4, dtype="f4")
+        out[name] = _box_mean(raw[..., :3], n)
+    return out
+
+
 def render_gl_aovs(scene, names) -> dict[str, np.ndarray]:
     """The per-term images (AOVs) of ../shared/spec/teaching.md on the GPU: {name: float32 (height,
     width, C)} for the checked names (terms.check_aovs).
 
     Colour terms (C = 3, linear, unclamped), into RGBA32F targets cleared to 0 (the background is not a
     term), without the output clamp, each lit, held or interpolated exactly as the colour is in the
-    scene's shading mode: the five terms in one frame of the image program's terms variant
-    (TERMS_OUT: targets 1-5); light<i> a frame of the same variant with the weights 0, 0, 1, 1, 1 and
-    only light i as uniforms (WEIGHTED);
-    `color` a frame of the image's own program, so with one sample per pixel clamping it gives
-    render_gl's image bit for bit where covered.  Geometry terms (normal, position, depth, uv, face,
+    scene's shading mode.  Flat and Phong: draws of the image program's slots variant, every asked
+    term of a draw one of its packed slots, `color` included (the image's colour expression, so with
+    one sample per pixel clamping it gives render_gl's image bit for bit where covered); one draw holds
+    every colour term of a scene of up to 4 lights (_slot_frames).  Gouraud: a frame of the terms
+    variant, one per light<i> and one of the image's own program for `color` (_term_frames).
+    Geometry terms (normal, position, depth, uv, face,
     object, coverage): one frame of the geometry program (fragment_geometry.glsl) into three targets,
     per sample at its surface point, in world space (the shading normal is made in the lighting frame,
     as the lighting makes it, and carried to world space here by its object's matrix).  With samples =
     N the raster is N times the image per axis and every AOV is the plain mean of its N x N samples
     (uncovered ones 0); face and object take the first covered sample in row order (-1 where none is)."""
     from .. import transforms as tf
-    from ..terms import first_covered, is_color_term, light_index
+    from ..prepare import GOURAUD
+    from ..terms import first_covered, is_color_term
     ctx, _ = get_context()
     check_raster(ctx, scene)
     names = tuple(names)
@@ -786,27 +913,11 @@ def render_gl_aovs(scene, names) -> dict[str, np.ndarray]:
     out: dict[str, np.ndarray] = {}
     targets = []
     try:
-        parts = [name for name in names if name in TERMS_OUT]
-        if parts:               # the five terms in one frame of the terms program (targets 1-5)
-            fbo, owned = _float_target(ctx, W, H, 6)
-            targets.append(owned)
-            _begin(ctx, fbo, resident, (0.0, 0.0, 0.0, 0.0))
-            resident.draw(terms_out=True)
-            raw = np.empty((H, W, 4), np.float32)
-            for name in parts:
-                fbo.read_into(raw, components=4, attachment=TERMS_OUT.index(name) + 1, dtype="f4")
-                out[name] = _box_mean(raw[..., :3], n)
-        for name in names:      # color, and light<i>: frames of the image's program
-            if not is_color_term(name) or name in TERMS_OUT:
-                continue
-            i = light_index(name)
-            terms, only = (LIGHT_WEIGHTS, i) if i is not None else (TERM_WEIGHTS[name], -1)
-            fbo = _target(ctx, W, H)
-            _begin(ctx, fbo, resident, (0.0, 0.0, 0.0, 0.0))
-            resident.draw(terms, only, clamp=False)
-            raw = _state["target"][3]
-            fbo.read_into(raw, components=4, dtype="f4")
-            out[name] = _box_mean(raw[..., :3], n)
+        colour = [name for name in dict.fromkeys(names) if is_color_term(name)]
+        if colour and prep.shading == GOURAUD:
+            out.update(_term_frames(ctx, resident, colour, W, H, n, targets))
+        elif colour:
+            out.update(_slot_frames(ctx, resident, colour, W, H, n))
         geometry = [name for name in names if not is_color_term(name)]
         if geometry:
             fbo, owned = _float_target(ctx, W, H, 3)

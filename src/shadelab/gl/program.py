@@ -52,6 +52,10 @@ class ShadingKey:
     geometry: bool = False       # the geometry AOVs' program (normal, position, depth, uv, face, object)
     terms: bool = False          # the per-term images' program: the five terms apart too (targets 1-5)
     weighted: bool = False       # term weights and one light as uniforms (u_terms, u_only_light): light<i>
+    # the per-term images' slots variant (flat, Phong; term_slots.glsl): slots slot_first ..
+    # slot_first + slot_count - 1 (0 color, 1-5 the terms, 6 + i light i) packed into RGBA32F targets
+    slot_first: int = 0
+    slot_count: int = 0
 
     def _padded_types(self) -> tuple:
         types = tuple(self.light_types)[:max(1, self.n_lights)]
@@ -70,8 +74,15 @@ class ShadingKey:
             "ONE_OBJECT": int(self.one_object), "ONE_MATERIAL": int(self.one_material),
             "LIGHT_TYPES": "int[](" + ", ".join(str(int(t)) for t in self._padded_types()) + ")",
             "INT_SHININESS": int(self.int_shininess), "MISTAKES": int(self.mistakes), "TERMS_OUT": int(self.terms), "WEIGHTED": int(self.weighted),
+            "SLOT_FIRST": int(self.slot_first), "SLOT_COUNT": int(self.slot_count),
+            "SLOT_TARGETS": slot_targets(self.slot_count),
             **mistake_bits(),
         }
+
+
+def slot_targets(count: int) -> int:
+    """RGBA targets that hold `count` vec3 slots packed 4 floats to a target (term_slots.glsl)."""
+    return -(-3 * int(count) // 4)
 
 
 @lru_cache(maxsize=1)

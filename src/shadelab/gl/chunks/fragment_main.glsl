@@ -7,7 +7,67 @@
 // (Chunks are included unconditionally: an include emits a chunk once, so it must not sit in an #if.)
 #include <shade_surface>
 #include <texel_factor>
+#include <term_slots>
+#if SLOT_COUNT
+// the slots variant (term_slots.glsl): slot j's x, y, z are floats 3 j .. 3 j + 2 of the targets in order
+layout(location = 0) out vec4 slot0;
+#if SLOT_TARGETS > 1
+layout(location = 1) out vec4 slot1;
+#endif
+#if SLOT_TARGETS > 2
+layout(location = 2) out vec4 slot2;
+#endif
+#if SLOT_TARGETS > 3
+layout(location = 3) out vec4 slot3;
+#endif
+#if SLOT_TARGETS > 4
+layout(location = 4) out vec4 slot4;
+#endif
+#if SLOT_TARGETS > 5
+layout(location = 5) out vec4 slot5;
+#endif
+#if SLOT_TARGETS > 6
+layout(location = 6) out vec4 slot6;
+#endif
+#if SLOT_TARGETS > 7
+layout(location = 7) out vec4 slot7;
+#endif
+void output_slots(vec3 v[SLOT_COUNT]) {
+    float f[4 * SLOT_TARGETS];
+    for (int k = 0; k < 4 * SLOT_TARGETS; ++k) {
+        f[k] = 0.0;
+    }
+    for (int j = 0; j < SLOT_COUNT; ++j) {
+        f[3 * j] = v[j].x;
+        f[3 * j + 1] = v[j].y;
+        f[3 * j + 2] = v[j].z;
+    }
+    slot0 = vec4(f[0], f[1], f[2], f[3]);
+#if SLOT_TARGETS > 1
+    slot1 = vec4(f[4], f[5], f[6], f[7]);
+#endif
+#if SLOT_TARGETS > 2
+    slot2 = vec4(f[8], f[9], f[10], f[11]);
+#endif
+#if SLOT_TARGETS > 3
+    slot3 = vec4(f[12], f[13], f[14], f[15]);
+#endif
+#if SLOT_TARGETS > 4
+    slot4 = vec4(f[16], f[17], f[18], f[19]);
+#endif
+#if SLOT_TARGETS > 5
+    slot5 = vec4(f[20], f[21], f[22], f[23]);
+#endif
+#if SLOT_TARGETS > 6
+    slot6 = vec4(f[24], f[25], f[26], f[27]);
+#endif
+#if SLOT_TARGETS > 7
+    slot7 = vec4(f[28], f[29], f[30], f[31]);
+#endif
+}
+#else
 layout(location = 0) out vec4 frag;
+#endif
 #if TERMS_OUT
 // the per-term images' program: the terms, each as the colour is made of them (targets 1-5)
 layout(location = 1) out vec4 term_e;
@@ -36,6 +96,9 @@ vec4 output_color(vec3 c) {
 }
 #if SHADING == SHADING_FLAT
 flat in vec3 v_color;
+#if SLOT_COUNT
+flat in vec3 v_slot[SLOT_COUNT];  // vertex_main.glsl: the face's slot values
+#endif
 #if TERMS_OUT
 flat in vec3 v_term[5];
 #endif
@@ -70,7 +133,11 @@ flat in int v_back;
 
 void main() {
 #if SHADING == SHADING_FLAT
+#if SLOT_COUNT
+    output_slots(v_slot);
+#else
     frag = output_color(v_color);
+#endif
 #if TERMS_OUT
     output_terms(v_term[0], v_term[1], v_term[2], v_term[3], v_term[4]);
 #endif
@@ -93,7 +160,16 @@ void main() {
 #endif
     Shade sh = shade_surface(v_p, v_n, v_t, v_tw, v_uv, v_obj, mat, back);
     vec3 t = texel_factor(mat, v_uv);
+#if SLOT_COUNT
+    vec3 c = sh.e + t * sh.ad + sh.s;       // the image's colour, as the #else branch makes it
+    vec3 v[SLOT_COUNT];
+    for (int j = 0; j < SLOT_COUNT; ++j) {
+        v[j] = slot_value(SLOT_FIRST + j, c, sh, t);
+    }
+    output_slots(v);
+#else
     frag = output_color(sh.e + t * sh.ad + sh.s);
+#endif
 #if TERMS_OUT
     output_terms(sh.e, t * sh.g, t * sh.a, t * sh.d, sh.s);
 #endif

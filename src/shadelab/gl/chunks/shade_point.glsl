@@ -3,6 +3,9 @@
 // kernel's params[TERMS:] weight them (u_terms: emission, global ambient, ambient, diffuse, specular;
 // a light<i> image keeps the last three), and u_only_light >= 0 sums that light alone: in the WEIGHTED
 // variant only; the image's program (and the per-term one) has the weights 1 compiled in.
+// SLOT_COUNT > 0 (the per-term images' slots variant, fragment_main.glsl): each light's own part too,
+// la[i] = k_a ambient_i + k_d diffuse_i (a diffuse map's texel multiplies it) and ls[i] = k_s specular_i,
+// the sums themselves made exactly as in the image's program.
 #include <light_terms>
 #include <view_vector>
 #include <material>
@@ -13,6 +16,10 @@ struct Shade {
     vec3 g;          // the terms apart (per-term images, TERMS_OUT): k_a global ambient,
     vec3 a;          // sum of ambient_i, sum of diffuse_i
     vec3 d;
+#if SLOT_COUNT
+    vec3 la[LIGHT_ARRAY];
+    vec3 ls[LIGHT_ARRAY];
+#endif
 };
 
 uniform vec3 u_global_ambient;
@@ -30,6 +37,7 @@ Shade shade_point(vec3 p, vec3 n, vec3 view, Light lights[LIGHT_ARRAY], Material
     vec3 amb = vec3(0.0);
     vec3 dif = vec3(0.0);
     vec3 spe = vec3(0.0);
+    Shade sh;
     for (int i = 0; i < N_LIGHTS; ++i) {
 #if WEIGHTED
         if (u_only_light >= 0 && i != u_only_light) {
@@ -40,8 +48,11 @@ Shade shade_point(vec3 p, vec3 n, vec3 view, Light lights[LIGHT_ARRAY], Material
         amb += lights[i].amb * t.fa;
         dif += t.fd;
         spe += t.fs;
+#if SLOT_COUNT
+        sh.la[i] = mat.ka * (lights[i].amb * t.fa) + mat.kd * t.fd;
+        sh.ls[i] = mat.ks * t.fs;
+#endif
     }
-    Shade sh;
     sh.e = TERM_WEIGHT(0) * mat.ke;
     sh.g = (TERM_WEIGHT(1) * mat.ka) * u_global_ambient;
     sh.a = (TERM_WEIGHT(2) * mat.ka) * amb;

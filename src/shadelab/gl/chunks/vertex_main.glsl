@@ -18,6 +18,7 @@
 #include <shade_surface>
 #include <texel_factor>
 #include <mistakes>
+#include <term_slots>
 in vec4 in_clip;
 in vec3 in_p;
 in vec3 in_n;
@@ -28,6 +29,9 @@ in int in_mat;
 in int in_back;
 #if SHADING == SHADING_FLAT
 flat out vec3 v_color;
+#if SLOT_COUNT
+flat out vec3 v_slot[SLOT_COUNT];    // term_slots.glsl: the slots SLOT_FIRST.. of this face
+#endif
 #if TERMS_OUT
 flat out vec3 v_term[5];         // e, t g, t a, t d, s (fragment_main: the per-term targets)
 #endif
@@ -78,6 +82,11 @@ void main() {
 #if SHADING == SHADING_FLAT
     vec3 t = texel_factor(mat, in_uv);
     v_color = sh.e + t * sh.ad + sh.s;
+#if SLOT_COUNT
+    for (int j = 0; j < SLOT_COUNT; ++j) {
+        v_slot[j] = slot_value(SLOT_FIRST + j, v_color, sh, t);
+    }
+#endif
 #if TERMS_OUT
     v_term[0] = sh.e;
     v_term[1] = t * sh.g;
