@@ -441,6 +441,7 @@ class _Resident:
         self.vao = None
         self.geo = None             # (program, vertex array) of the geometry AOVs, made on first use
         self.units = {}             # sampler name -> (unit, texture), made for the first program that reads it
+        self._box = None            # raster_box, made on first use
         self.n_vertices = 3 * len(prep.draw)
         self.viewport = guard_viewport(int(prep.width), int(prep.height), _max_viewport(ctx))
         if not self.n_vertices:
@@ -463,6 +464,33 @@ class _Resident:
         self.vao = self._vertex_array(prog)
         self.uniforms = self._uniform_arrays(prog)
         self.variants = {}          # ShadingKey -> (program, vertex array, uniform arrays): the terms program
+
+    def raster_box(self) -> tuple[int, int, int, int]:
+        """(x, y, w, h): a rectangle of the raster (x = column, y = row, the GL window's) that holds every
+        sample the drawn faces can cover, from their vertices' screen positions (conventions' x_s, y_s),
+        one pixel wider on each side (snapping moves a vertex by at most half a sub-pixel); the whole
+        raster when some drawn vertex has w <= 0 (clipped at the near plane, its triangle's extent is
+        not its corners'); (0, 0, 0, 0) when nothing is drawn.  Made once per prepared scene."""
+        if self._box is None:
+            prep = self.prep
+            W, H = int(prep.width), int(prep.height)
+            idx = np.unique(prep.faces[prep.draw].reshape(-1))
+            if not len(idx):
+                self._box = (0, 0, 0, 0)
+                return self._box
+            clip = np.asarray(prep.clip, np.float64)[idx]
+            w = clip[:, 3]
+            if not np.all(w > 0) or not np.all(np.isfinite(clip)):
+                self._box = (0, 0, W, H)
+                return self._box
+            xs = (clip[:, 0] / w + 1.0) * (0.5 * W)
+            ys = (1.0 - clip[:, 1] / w) * (0.5 * H)
+            x0 = int(min(max(np.floor(xs.min()) - 1, 0), W))
+            x1 = int(min(max(np.ceil(xs.max()) + 1, 0), W))
+            y0 = int(min(max(np.floor(ys.min()) - 1, 0), H))
+            y1 = int(min(max(np.ceil(ys.max()) + 1, 0), H))
+            self._box = (x0, y0, x1 - x0, y1 - y0)
+        return self._box
 
     def _vertex_array(self, prog):
         vao = self.ctx.vertex_array(prog, [(buf, fmt, name) for name, (buf, fmt) in self.buffers.items()
@@ -608,10 +636,12 @@ def _release_target():
             obj.release()
 
 
-def _begin(ctx, fbo, resident: _Resident, clear) -> None:
+def _begin(ctx, fbo, resident: _Resident, clear, box=None) -> None:
     """Bind fbo with the contract's raster state (the guard band viewport, no culling or blending, the
-    depth test keeping the earlier triangle at equal depth) and clear it to `clear` (rgba) and depth 1."""
+    depth test keeping the earlier triangle at equal depth) and clear it to `clear` (rgba) and depth 1.
+    box = (x, y, w, h): clear and draw that window rectangle only (fbo's scissor; y = image row)."""
     import moderngl
+    fbo.scissor = box
     fbo.use()
     ctx.viewport = resident.viewport       # the guard band; GL window y = image row (window_clip)
     ctx.disable(moderngl.CULL_FACE | moderngl.BLEND)   # culling: only prep.draw faces are drawn
@@ -621,7 +651,7 @@ def _begin(ctx, fbo, resident: _Resident, clear) -> None:
     # flat varyings come from a triangle's last vertex: flat's face data rides on all three, but
     # gouraud_geometry.glsl writes its flat outputs at the last vertex only
     ctx.provoking_vertex = moderngl.LAST_VERTEX_CONVENTION
-    fbo.clear(*(float(c) for c in clear), depth=1.0)
+    fbo.clear(*(float(c) for c in clear), depth=1.0, viewport=box)
 
 
 def _draw(prep, resident: _Resident, clamp: bool) -> np.ndarray:
@@ -826,30 +856,45 @@ def _slot_frames(ctx, resident: _Resident, names, W: int, H: int, n: int) -> dic
     """The colour terms `names` of a flat or Phong scene from draws of the slots variant: every asked
     term of a draw as one of its packed slots (term_slots.glsl), as few draws as slots_per_draw allows
     (one for every colour term of up to 4 lights with 8 targets), reading back only the targets that
-    hold an asked slot.  The arrays returned are views of one block (H, W per term).  Slot 0, `color`, is e + t ad + s as the image's program makes it (the same
-    expression on the same values), unclamped."""
+    hold an asked slot.  The arrays returned are views of one block (H, W per term).  Slot 0, `color`,
+    is e + t ad + s as the image's program makes it (the same expression on the same values),
+    unclamped."""
     from .program import slot_targets
     want = {name: slot_of(name) for name in names}
-    # the terms (one sample per pixel) as views of one block: an allocation this large is given huge
-    # pages (numpy's madvise), and faulting in a fresh 3 MB array per term page by page cost more
-    # here than the copies themselves
-    block = np.empty((len(want), H, W, 3), np.float32)
-    row = {name: k for k, name in enumerate(want)}
     out = {}
-    for first, count in slot_draws(want.values(), slots_per_draw(ctx)):
-        fbo, reads = _slot_target(ctx, W, H, slot_targets(count))
-        _begin(ctx, fbo, resident, (0.0, 0.0, 0.0, 0.0))
-        resident.draw(slots=(first, count))
-        mine = {name: k - first for name, k in want.items() if first <= k < first + count}
-        needed = sorted({f // 4 for j in mine.values() for f in range(3 * j, 3 * j + 3)})
-        for t in needed:
-            fbo.read_into(reads[t], components=4, attachment=t, dtype="f4")
-        for name, j in mine.items():
-            a = block[row[name]]
-            for c in range(3):      # floats 3 j .. 3 j + 2 of the targets; one long strided copy each
-                t, lo = divmod(3 * j + c, 4)
-                a[..., c] = reads[t][..., lo]
-            out[name] = a if n == 1 else _box_mean(a, n)
+    # the terms as views of one block: an allocation this large is given huge pages (numpy's madvise),
+    # and faulting in a fresh 3 MB array per term page by page cost more here than the copies did
+    block = np.zeros((len(want), H, W, 3), np.float32)
+    row = {name: k for k, name in enumerate(want)}
+    # only the rows the faces can cover are cleared, drawn and read back (outside them every colour
+    # term is 0, the block's zeros); whole rows, so a term's rows are one contiguous run of the block
+    _, y0, _, bh = resident.raster_box()
+    box = (0, y0, W, bh)
+    if bh:
+        for first, count in slot_draws(want.values(), slots_per_draw(ctx)):
+            T = slot_targets(count)
+            fbo, reads = _slot_target(ctx, W, H, T)
+            _begin(ctx, fbo, resident, (0.0, 0.0, 0.0, 0.0), box=box)
+            resident.draw(slots=(first, count))
+            mine = {name: k - first for name, k in want.items() if first <= k < first + count}
+            later = {}              # slot >= T: its floats in the w of targets 3 (j - T) ..
+            for name, j in mine.items():
+                if j < T:           # target j's xyz, read as RGB straight into the term's rows
+                    fbo.read_into(block[row[name], y0:y0 + bh], viewport=box, components=3, attachment=j,
+                                  dtype="f4")
+                else:
+                    later[name] = j
+            sub = {}
+            for t in sorted({3 * (j - T) + c for j in later.values() for c in range(3)}):
+                sub[t] = reads[t].reshape(-1)[:bh * W * 4].reshape(bh, W, 4)
+                fbo.read_into(sub[t], viewport=box, components=4, attachment=t, dtype="f4")
+            for name, j in later.items():
+                a = block[row[name], y0:y0 + bh]
+                for c in range(3):
+                    a[..., c] = sub[3 * (j - T) + c][..., 3]
+    for name in want:
+        a = block[row[name]]
+        out[name] = a if n == 1 else _box_mean(a, n)
     return out
 
 

@@ -9,7 +9,9 @@
 #include <texel_factor>
 #include <term_slots>
 #if SLOT_COUNT
-// the slots variant (term_slots.glsl): slot j's x, y, z are floats 3 j .. 3 j + 2 of the targets in order
+// the slots variant (term_slots.glsl), SLOT_TARGETS = ceil(3 SLOT_COUNT / 4) targets: slot k < SLOT_TARGETS
+// is target k's xyz (read back as RGB straight into its image); the floats of the later slots follow
+// one another in the targets' w, slot SLOT_TARGETS + i's x, y, z in the w of targets 3 i .. 3 i + 2
 layout(location = 0) out vec4 slot0;
 #if SLOT_TARGETS > 1
 layout(location = 1) out vec4 slot1;
@@ -33,36 +35,36 @@ layout(location = 6) out vec4 slot6;
 layout(location = 7) out vec4 slot7;
 #endif
 void output_slots(vec3 v[SLOT_COUNT]) {
-    float f[4 * SLOT_TARGETS];
-    for (int k = 0; k < 4 * SLOT_TARGETS; ++k) {
-        f[k] = 0.0;
+    float w[SLOT_TARGETS];
+    for (int k = 0; k < SLOT_TARGETS; ++k) {
+        w[k] = 0.0;
     }
-    for (int j = 0; j < SLOT_COUNT; ++j) {
-        f[3 * j] = v[j].x;
-        f[3 * j + 1] = v[j].y;
-        f[3 * j + 2] = v[j].z;
+    for (int j = SLOT_TARGETS; j < SLOT_COUNT; ++j) {
+        w[3 * (j - SLOT_TARGETS)] = v[j].x;
+        w[3 * (j - SLOT_TARGETS) + 1] = v[j].y;
+        w[3 * (j - SLOT_TARGETS) + 2] = v[j].z;
     }
-    slot0 = vec4(f[0], f[1], f[2], f[3]);
+    slot0 = vec4(v[0], w[0]);
 #if SLOT_TARGETS > 1
-    slot1 = vec4(f[4], f[5], f[6], f[7]);
+    slot1 = vec4(v[1], w[1]);
 #endif
 #if SLOT_TARGETS > 2
-    slot2 = vec4(f[8], f[9], f[10], f[11]);
+    slot2 = vec4(v[2], w[2]);
 #endif
 #if SLOT_TARGETS > 3
-    slot3 = vec4(f[12], f[13], f[14], f[15]);
+    slot3 = vec4(v[3], w[3]);
 #endif
 #if SLOT_TARGETS > 4
-    slot4 = vec4(f[16], f[17], f[18], f[19]);
+    slot4 = vec4(v[4], w[4]);
 #endif
 #if SLOT_TARGETS > 5
-    slot5 = vec4(f[20], f[21], f[22], f[23]);
+    slot5 = vec4(v[5], w[5]);
 #endif
 #if SLOT_TARGETS > 6
-    slot6 = vec4(f[24], f[25], f[26], f[27]);
+    slot6 = vec4(v[6], w[6]);
 #endif
 #if SLOT_TARGETS > 7
-    slot7 = vec4(f[28], f[29], f[30], f[31]);
+    slot7 = vec4(v[7], w[7]);
 #endif
 }
 #else

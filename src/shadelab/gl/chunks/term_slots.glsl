@@ -1,8 +1,8 @@
 // The per-term images' slots variant (SLOT_COUNT > 0; flat and Phong): every colour term of one draw
 // as numbered vec3 slots, 0 color (e + t ad + s, the image's colour unclamped), 1-5 the terms e, t g,
 // t a, t d, s (t: the diffuse map's texel, 1 without), 6 + i light i (t la[i] + ls[i], shade_point).
-// One draw writes slots SLOT_FIRST .. SLOT_FIRST + SLOT_COUNT - 1, packed 4 floats to a target in
-// slot order into SLOT_TARGETS RGBA32F targets (fragment_main.glsl; backend.render_gl_aovs unpacks).
+// One draw writes slots SLOT_FIRST .. SLOT_FIRST + SLOT_COUNT - 1 into SLOT_TARGETS RGBA32F targets,
+// 4 floats each (fragment_main.glsl's output_slots; backend._slot_frames reads them back).
 #include <shade_point>
 #if SLOT_COUNT
 #if SHADING == SHADING_GOURAUD
