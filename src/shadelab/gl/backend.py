@@ -852,6 +852,22 @@ def _release_slot_target():
             obj.release()
 
 
+def _derived_terms(resident: _Resident, names) -> dict[str, tuple[str, ...]]:
+    """The asked colour terms _slot_frames adds up in float32 from other asked terms instead of drawing
+    them (each a slot fewer to write and read): {name: the terms, in the order they are added}.
+
+    light0 of a scene with one light, when ambient, diffuse and specular are asked: that light's
+    ambient + diffuse + specular is theirs (within float32 rounding, as the slot's own value is).
+    `color` is never derived: adding the five terms in the order the shaders' source adds them did not
+    give the image's float32 bits on every flat conformance scene (tests/test_aov.py), so the compiled
+    code's additions are not the source's, and `color` must clamp to the image exactly."""
+    out = {}
+    asked = set(names)
+    if resident.key.n_lights == 1 and "light0" in asked and {"ambient", "diffuse", "specular"} <= asked:
+        out["light0"] = ("ambient", "diffuse", "specular")
+    return out
+
+
 def _slot_frames(ctx, resident: _Resident, names, W: int, H: int, n: int) -> dict[str, np.ndarray]:
     """The colour terms `names` of a flat or Phong scene from draws of the slots variant: every asked
     term of a draw as one of its packed slots (term_slots.glsl), as few draws as slots_per_draw allows
@@ -860,12 +876,14 @@ def _slot_frames(ctx, resident: _Resident, names, W: int, H: int, n: int) -> dic
     is e + t ad + s as the image's program makes it (the same expression on the same values),
     unclamped."""
     from .program import slot_targets
-    want = {name: slot_of(name) for name in names}
+    names = list(names)
+    derived = _derived_terms(resident, names)
+    want = {name: slot_of(name) for name in names if name not in derived}
     out = {}
     # the terms as views of one block: an allocation this large is given huge pages (numpy's madvise),
     # and faulting in a fresh 3 MB array per term page by page cost more here than the copies did
-    block = np.zeros((len(want), H, W, 3), np.float32)
-    row = {name: k for k, name in enumerate(want)}
+    block = np.zeros((len(names), H, W, 3), np.float32)
+    row = {name: k for k, name in enumerate(names)}
     # only the rows the faces can cover are cleared, drawn and read back (outside them every colour
     # term is 0, the block's zeros); whole rows, so a term's rows are one contiguous run of the block
     _, y0, _, bh = resident.raster_box()
@@ -892,7 +910,12 @@ def _slot_frames(ctx, resident: _Resident, names, W: int, H: int, n: int) -> dic
                 a = block[row[name], y0:y0 + bh]
                 for c in range(3):
                     a[..., c] = sub[3 * (j - T) + c][..., 3]
-    for name in want:
+    for name, parts in derived.items():
+        a = block[row[name]]
+        np.add(block[row[parts[0]]], block[row[parts[1]]], out=a)
+        for part in parts[2:]:
+            a += block[row[part]]
+    for name in names:
         a = block[row[name]]
         out[name] = a if n == 1 else _box_mean(a, n)
     return out
