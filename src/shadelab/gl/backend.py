@@ -28,10 +28,16 @@ What runs where:
   sample, box filter), straight from the raw float32 samples read back (alpha -1 = no face).  With one
   sample per pixel the fragment shader clamps (the uniform u_clamp_output) and the target is cleared to
   the clamped background, so the read-back rgb already is the image.
-- Per-term images (render_gl_aovs, ../shared/spec/teaching.md): `color` is a frame of the image's own
-  program (unclamped); the five terms one frame of its terms variant (TERMS_OUT, into six float
-  targets), each light<i> a frame of the same variant with the weights and the one light as uniforms
-  (u_terms, u_only_light); the geometry terms one frame of the geometry program; box means in NumPy.
+- Per-term images (render_gl_aovs, ../shared/spec/teaching.md).  Flat and Phong: the colour terms
+  asked are numbered slots (color, the five terms, light<i>) of the image program's slots variant
+  (term_slots.glsl), as many to a draw as 8 RGBA32F targets hold (10: every colour term of up to 4
+  lights in one draw), `color` the image's own colour expression unclamped (so it clamps to the
+  image's bits); each draw is cleared, drawn and read back only in the rows its faces can reach
+  (raster_box), and only the targets holding an asked slot are read.  Gouraud (its terms ride per
+  corner to the fragments, too many varyings for the slots): `color` a frame of the image's own
+  program, the five terms one frame of its terms variant (TERMS_OUT, into six float targets), each
+  light<i> a frame of the same variant with the weights and the one light as uniforms (u_terms,
+  u_only_light).  The geometry terms one frame of the geometry program; box means in NumPy.
 
 Lookup tables (lights per object, materials, views) are float32 rows repacked 4 fields to a texel, held
 in uniform arrays when they fit a small budget (else RGBA32F textures); the ShadingKey also compiles in
@@ -828,16 +834,17 @@ def slot_draws(slots, per_draw: int) -> list[tuple[int, int]]:
 
 
 def _slot_target(ctx, W: int, H: int, targets: int):
-    """(framebuffer with `targets` RGBA32F colour targets and depth, [read-back arrays (H, W, 4)]) of
-    size W x H; the renderbuffers and arrays of the last size are kept (8 targets), and a framebuffer
-    per target count over them."""
+    """(framebuffer with `targets` RGBA32F colour targets and depth, read-back arrays) of size W x H.
+    Kept for the last size: the renderbuffers (as many as a frame has needed), a framebuffer per target
+    count over them, and the read-back arrays, (H, W, 4) float32 each, made on first use by
+    _read_array (only the targets whose w holds a slot are read through them)."""
     st = _state.get("slots")
     if st is None or st["size"] != (W, H):
         _release_slot_target()
-        rbs = [ctx.renderbuffer((W, H), components=4, dtype="f4") for _ in range(8)]
-        depth = ctx.depth_renderbuffer((W, H))
-        st = _state["slots"] = {"size": (W, H), "owned": [depth] + rbs, "rbs": rbs, "depth": depth,
-                                "fbos": {}, "reads": [np.empty((H, W, 4), np.float32) for _ in range(8)]}
+        st = _state["slots"] = {"size": (W, H), "rbs": [], "depth": ctx.depth_renderbuffer((W, H)),
+                                "fbos": {}, "reads": {}}
+    while len(st["rbs"]) < targets:
+        st["rbs"].append(ctx.renderbuffer((W, H), components=4, dtype="f4"))
     fbo = st["fbos"].get(targets)
     if fbo is None:
         fbo = st["fbos"][targets] = ctx.framebuffer(color_attachments=st["rbs"][:targets],
@@ -845,10 +852,17 @@ def _slot_target(ctx, W: int, H: int, targets: int):
     return fbo, st["reads"]
 
 
+def _read_array(reads: dict, t: int, rows: int, W: int, H: int) -> np.ndarray:
+    """Target t's read-back array (H, W, 4) float32 (made on first use), as (rows, W, 4) contiguous."""
+    if t not in reads:
+        reads[t] = np.empty((H, W, 4), np.float32)
+    return reads[t].reshape(-1)[:rows * W * 4].reshape(rows, W, 4)
+
+
 def _release_slot_target():
     st = _state.pop("slots", None)
     if st is not None:
-        for obj in list(st["fbos"].values()) + st["owned"]:
+        for obj in list(st["fbos"].values()) + st["rbs"] + [st["depth"]]:
             obj.release()
 
 
@@ -904,7 +918,7 @@ def _slot_frames(ctx, resident: _Resident, names, W: int, H: int, n: int) -> dic
                     later[name] = j
             sub = {}
             for t in sorted({3 * (j - T) + c for j in later.values() for c in range(3)}):
-                sub[t] = reads[t].reshape(-1)[:bh * W * 4].reshape(bh, W, 4)
+                sub[t] = _read_array(reads, t, bh, W, H)
                 fbo.read_into(sub[t], viewport=box, components=4, attachment=t, dtype="f4")
             for name, j in later.items():
                 a = block[row[name], y0:y0 + bh]
