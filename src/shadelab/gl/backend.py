@@ -28,10 +28,16 @@ What runs where:
   sample, box filter), straight from the raw float32 samples read back (alpha -1 = no face).  With one
   sample per pixel the fragment shader clamps (the uniform u_clamp_output) and the target is cleared to
   the clamped background, so the read-back rgb already is the image.
-- Per-term images (render_gl_aovs, ../shared/spec/teaching.md): `color` is a frame of the image's own
-  program (unclamped); the five terms one frame of its terms variant (TERMS_OUT, into six float
-  targets), each light<i> a frame of the same variant with the weights and the one light as uniforms
-  (u_terms, u_only_light); the geometry terms one frame of the geometry program; box means in NumPy.
+- Per-term images (render_gl_aovs, ../shared/spec/teaching.md).  Flat and Phong: the colour terms
+  asked are numbered slots (color, the five terms, light<i>) of the image program's slots variant
+  (term_slots.glsl), as many to a draw as 8 RGBA32F targets hold (10: every colour term of up to 4
+  lights in one draw), `color` the image's own colour expression unclamped (so it clamps to the
+  image's bits); each draw is cleared, drawn and read back only in the rows its faces can reach
+  (raster_box), and only the targets holding an asked slot are read.  Gouraud (its terms ride per
+  corner to the fragments, too many varyings for the slots): `color` a frame of the image's own
+  program, the five terms one frame of its terms variant (TERMS_OUT, into six float targets), each
+  light<i> a frame of the same variant with the weights and the one light as uniforms (u_terms,
+  u_only_light).  The geometry terms one frame of the geometry program; box means in NumPy.
 
 Lookup tables (lights per object, materials, views) are float32 rows repacked 4 fields to a texel, held
 in uniform arrays when they fit a small budget (else RGBA32F textures); the ShadingKey also compiles in
@@ -91,9 +97,11 @@ def release_context() -> None:
     try:
         _drop_scene()
         _release_target()
+        _release_slot_target()
     except Exception:  # noqa: BLE001
         _state.pop("scene", None)
         _state.pop("target", None)
+        _state.pop("slots", None)
     ctx = _state.pop("ctx", None)
     _state.pop("programs", None)
     if ctx is not None:
@@ -439,6 +447,7 @@ class _Resident:
         self.vao = None
         self.geo = None             # (program, vertex array) of the geometry AOVs, made on first use
         self.units = {}             # sampler name -> (unit, texture), made for the first program that reads it
+        self._box = None            # raster_box, made on first use
         self.n_vertices = 3 * len(prep.draw)
         self.viewport = guard_viewport(int(prep.width), int(prep.height), _max_viewport(ctx))
         if not self.n_vertices:
@@ -461,6 +470,33 @@ class _Resident:
         self.vao = self._vertex_array(prog)
         self.uniforms = self._uniform_arrays(prog)
         self.variants = {}          # ShadingKey -> (program, vertex array, uniform arrays): the terms program
+
+    def raster_box(self) -> tuple[int, int, int, int]:
+        """(x, y, w, h): a rectangle of the raster (x = column, y = row, the GL window's) that holds every
+        sample the drawn faces can cover, from their vertices' screen positions (conventions' x_s, y_s),
+        one pixel wider on each side (snapping moves a vertex by at most half a sub-pixel); the whole
+        raster when some drawn vertex has w <= 0 (clipped at the near plane, its triangle's extent is
+        not its corners'); (0, 0, 0, 0) when nothing is drawn.  Made once per prepared scene."""
+        if self._box is None:
+            prep = self.prep
+            W, H = int(prep.width), int(prep.height)
+            idx = np.unique(prep.faces[prep.draw].reshape(-1))
+            if not len(idx):
+                self._box = (0, 0, 0, 0)
+                return self._box
+            clip = np.asarray(prep.clip, np.float64)[idx]
+            w = clip[:, 3]
+            if not np.all(w > 0) or not np.all(np.isfinite(clip)):
+                self._box = (0, 0, W, H)
+                return self._box
+            xs = (clip[:, 0] / w + 1.0) * (0.5 * W)
+            ys = (1.0 - clip[:, 1] / w) * (0.5 * H)
+            x0 = int(min(max(np.floor(xs.min()) - 1, 0), W))
+            x1 = int(min(max(np.ceil(xs.max()) + 1, 0), W))
+            y0 = int(min(max(np.floor(ys.min()) - 1, 0), H))
+            y1 = int(min(max(np.ceil(ys.max()) + 1, 0), H))
+            self._box = (x0, y0, x1 - x0, y1 - y0)
+        return self._box
 
     def _vertex_array(self, prog):
         vao = self.ctx.vertex_array(prog, [(buf, fmt, name) for name, (buf, fmt) in self.buffers.items()
@@ -518,17 +554,20 @@ class _Resident:
             prog[name].write(data)
 
     def draw(self, terms=(1.0, 1.0, 1.0, 1.0, 1.0), only_light: int = -1, clamp: bool = False,
-             terms_out: bool = False):
+             terms_out: bool = False, slots: tuple[int, int] | None = None):
         """Draw the image's program.  terms: the weights of emission, global ambient, ambient, diffuse
         and specular (kernels' params[TERMS:]); only_light: -1 every light, else that one alone (a
         light<i> image); clamp: the fragment shader clamps the colour to [0, 1] (one sample per pixel);
         terms_out: the per-term images' variant, which writes the five terms to targets 1-5 too and
         has the weights and the one light as uniforms (`weighted`: other weights or one light use it
-        too)."""
+        too); slots = (first, count): the slots variant (flat, Phong; term_slots.glsl), the image's
+        program that writes the colour term slots first .. first + count - 1 packed into its targets."""
         import moderngl
         if self.vao is None:
             return
-        if terms_out or tuple(terms) != (1, 1, 1, 1, 1) or only_light >= 0:
+        if slots is not None:
+            prog, vao, uniforms = self._variant(slot_first=int(slots[0]), slot_count=int(slots[1]))
+        elif terms_out or tuple(terms) != (1, 1, 1, 1, 1) or only_light >= 0:
             # one variant for the per-term and the per-light images: fewer programs to compile
             prog, vao, uniforms = self._variant(terms=True, weighted=True)
         else:
@@ -603,10 +642,12 @@ def _release_target():
             obj.release()
 
 
-def _begin(ctx, fbo, resident: _Resident, clear) -> None:
+def _begin(ctx, fbo, resident: _Resident, clear, box=None) -> None:
     """Bind fbo with the contract's raster state (the guard band viewport, no culling or blending, the
-    depth test keeping the earlier triangle at equal depth) and clear it to `clear` (rgba) and depth 1."""
+    depth test keeping the earlier triangle at equal depth) and clear it to `clear` (rgba) and depth 1.
+    box = (x, y, w, h): clear and draw that window rectangle only (fbo's scissor; y = image row)."""
     import moderngl
+    fbo.scissor = box
     fbo.use()
     ctx.viewport = resident.viewport       # the guard band; GL window y = image row (window_clip)
     ctx.disable(moderngl.CULL_FACE | moderngl.BLEND)   # culling: only prep.draw faces are drawn
@@ -616,7 +657,7 @@ def _begin(ctx, fbo, resident: _Resident, clear) -> None:
     # flat varyings come from a triangle's last vertex: flat's face data rides on all three, but
     # gouraud_geometry.glsl writes its flat outputs at the last vertex only
     ctx.provoking_vertex = moderngl.LAST_VERTEX_CONVENTION
-    fbo.clear(*(float(c) for c in clear), depth=1.0)
+    fbo.clear(*(float(c) for c in clear), depth=1.0, viewport=box)
 
 
 def _draw(prep, resident: _Resident, clamp: bool) -> np.ndarray:
@@ -759,24 +800,192 @@ def _float_target(ctx, W: int, H: int, count: int):
     return fbo, [fbo, depth] + rbs
 
 
+#: the slots of the slots variant (term_slots.glsl): 0 color, 1-5 TERMS_OUT, then 6 + i light i
+SLOT_TERMS = ("color",) + TERMS_OUT
+
+
+def slot_of(name: str) -> int:
+    """The slot of a colour term in the slots variant (term_slots.glsl)."""
+    from ..terms import light_index
+    i = light_index(name)
+    return len(SLOT_TERMS) + i if i is not None else SLOT_TERMS.index(name)
+
+
+def slots_per_draw(ctx) -> int:
+    """vec3 slots one draw of the slots variant writes: 4 floats a target, in at most 8 targets (what
+    fragment_main.glsl declares) and GL_MAX_DRAW_BUFFERS / GL_MAX_COLOR_ATTACHMENTS (GL guarantees 8)."""
+    info = ctx.info
+    targets = min(8, int(info.get("GL_MAX_DRAW_BUFFERS") or 8), int(info.get("GL_MAX_COLOR_ATTACHMENTS") or 8))
+    return 4 * targets // 3
+
+
+def slot_draws(slots, per_draw: int) -> list[tuple[int, int]]:
+    """The draws (first, count) that write the asked slots: each starts at the lowest asked slot not yet
+    written and runs to the last asked one within per_draw slots of it (so a draw writes no slot past
+    the last one asked, and as few draws as the packing allows)."""
+    draws = []
+    todo = sorted(set(int(k) for k in slots))
+    while todo:
+        first = todo[0]
+        inside = [k for k in todo if k < first + per_draw]
+        draws.append((first, inside[-1] - first + 1))
+        todo = todo[len(inside):]
+    return draws
+
+
+def _slot_target(ctx, W: int, H: int, targets: int):
+    """(framebuffer with `targets` RGBA32F colour targets and depth, read-back arrays) of size W x H.
+    Kept for the last size: the renderbuffers (as many as a frame has needed), a framebuffer per target
+    count over them, and the read-back arrays, (H, W, 4) float32 each, made on first use by
+    _read_array (only the targets whose w holds a slot are read through them)."""
+    st = _state.get("slots")
+    if st is None or st["size"] != (W, H):
+        _release_slot_target()
+        st = _state["slots"] = {"size": (W, H), "rbs": [], "depth": ctx.depth_renderbuffer((W, H)),
+                                "fbos": {}, "reads": {}}
+    while len(st["rbs"]) < targets:
+        st["rbs"].append(ctx.renderbuffer((W, H), components=4, dtype="f4"))
+    fbo = st["fbos"].get(targets)
+    if fbo is None:
+        fbo = st["fbos"][targets] = ctx.framebuffer(color_attachments=st["rbs"][:targets],
+                                                    depth_attachment=st["depth"])
+    return fbo, st["reads"]
+
+
+def _read_array(reads: dict, t: int, rows: int, W: int, H: int) -> np.ndarray:
+    """Target t's read-back array (H, W, 4) float32 (made on first use), as (rows, W, 4) contiguous."""
+    if t not in reads:
+        reads[t] = np.empty((H, W, 4), np.float32)
+    return reads[t].reshape(-1)[:rows * W * 4].reshape(rows, W, 4)
+
+
+def _release_slot_target():
+    st = _state.pop("slots", None)
+    if st is not None:
+        for obj in list(st["fbos"].values()) + st["rbs"] + [st["depth"]]:
+            obj.release()
+
+
+def _derived_terms(resident: _Resident, names) -> dict[str, tuple[str, ...]]:
+    """The asked colour terms _slot_frames adds up in float32 from other asked terms instead of drawing
+    them (each a slot fewer to write and read): {name: the terms, in the order they are added}.
+
+    light0 of a scene with one light, when ambient, diffuse and specular are asked: that light's
+    ambient + diffuse + specular is theirs (within float32 rounding, as the slot's own value is).
+    `color` is never derived: adding the five terms in the order the shaders' source adds them did not
+    give the image's float32 bits on every flat conformance scene (tests/test_aov.py), so the compiled
+    code's additions are not the source's, and `color` must clamp to the image exactly."""
+    out = {}
+    asked = set(names)
+    if resident.key.n_lights == 1 and "light0" in asked and {"ambient", "diffuse", "specular"} <= asked:
+        out["light0"] = ("ambient", "diffuse", "specular")
+    return out
+
+
+def _slot_frames(ctx, resident: _Resident, names, W: int, H: int, n: int) -> dict[str, np.ndarray]:
+    """The colour terms `names` of a flat or Phong scene from draws of the slots variant: every asked
+    term of a draw as one of its packed slots (term_slots.glsl), as few draws as slots_per_draw allows
+    (one for every colour term of up to 4 lights with 8 targets), reading back only the targets that
+    hold an asked slot.  The arrays returned are views of one block (H, W per term).  Slot 0, `color`,
+    is e + t ad + s as the image's program makes it (the same expression on the same values),
+    unclamped."""
+    from .program import slot_targets
+    names = list(names)
+    derived = _derived_terms(resident, names)
+    want = {name: slot_of(name) for name in names if name not in derived}
+    out = {}
+    # the terms as views of one block: an allocation this large is given huge pages (numpy's madvise),
+    # and faulting in a fresh 3 MB array per term page by page cost more here than the copies did
+    block = np.zeros((len(names), H, W, 3), np.float32)
+    row = {name: k for k, name in enumerate(names)}
+    # only the rows the faces can cover are cleared, drawn and read back (outside them every colour
+    # term is 0, the block's zeros); whole rows, so a term's rows are one contiguous run of the block
+    _, y0, _, bh = resident.raster_box()
+    box = (0, y0, W, bh)
+    if bh:
+        for first, count in slot_draws(want.values(), slots_per_draw(ctx)):
+            T = slot_targets(count)
+            fbo, reads = _slot_target(ctx, W, H, T)
+            _begin(ctx, fbo, resident, (0.0, 0.0, 0.0, 0.0), box=box)
+            resident.draw(slots=(first, count))
+            mine = {name: k - first for name, k in want.items() if first <= k < first + count}
+            later = {}              # slot >= T: its floats in the w of targets 3 (j - T) ..
+            for name, j in mine.items():
+                if j < T:           # target j's xyz, read as RGB straight into the term's rows
+                    fbo.read_into(block[row[name], y0:y0 + bh], viewport=box, components=3, attachment=j,
+                                  dtype="f4")
+                else:
+                    later[name] = j
+            sub = {}
+            for t in sorted({3 * (j - T) + c for j in later.values() for c in range(3)}):
+                sub[t] = _read_array(reads, t, bh, W, H)
+                fbo.read_into(sub[t], viewport=box, components=4, attachment=t, dtype="f4")
+            for name, j in later.items():
+                a = block[row[name], y0:y0 + bh]
+                for c in range(3):
+                    a[..., c] = sub[3 * (j - T) + c][..., 3]
+    for name, parts in derived.items():
+        a = block[row[name]]
+        np.add(block[row[parts[0]]], block[row[parts[1]]], out=a)
+        for part in parts[2:]:
+            a += block[row[part]]
+    for name in names:
+        a = block[row[name]]
+        out[name] = a if n == 1 else _box_mean(a, n)
+    return out
+
+
+def _term_frames(ctx, resident: _Resident, names, W: int, H: int, n: int, targets: list) -> dict[str, np.ndarray]:
+    """The colour terms `names` of a Gouraud scene (whose per-corner terms leave too few varyings for the
+    slots variant): the five terms one frame of the terms variant (TERMS_OUT, targets 1-5), each
+    light<i> a frame of it with the weights 0, 0, 1, 1, 1 and only light i as uniforms (WEIGHTED),
+    `color` a frame of the image's own program."""
+    from ..terms import light_index
+    out = {}
+    parts = [name for name in names if name in TERMS_OUT]
+    if parts:               # the five terms in one frame of the terms program (targets 1-5)
+        fbo, owned = _float_target(ctx, W, H, 6)
+        targets.append(owned)
+        _begin(ctx, fbo, resident, (0.0, 0.0, 0.0, 0.0))
+        resident.draw(terms_out=True)
+        raw = np.empty((H, W, 4), np.float32)
+        for name in parts:
+            fbo.read_into(raw, components=4, attachment=TERMS_OUT.index(name) + 1, dtype="f4")
+            out[name] = _box_mean(raw[..., :3], n)
+    for name in names:      # color, and light<i>: frames of the image's program
+        if name in TERMS_OUT:
+            continue
+        i = light_index(name)
+        terms, only = (LIGHT_WEIGHTS, i) if i is not None else (TERM_WEIGHTS[name], -1)
+        fbo = _target(ctx, W, H)
+        _begin(ctx, fbo, resident, (0.0, 0.0, 0.0, 0.0))
+        resident.draw(terms, only, clamp=False)
+        raw = _state["target"][3]
+        fbo.read_into(raw, components=4, dtype="f4")
+        out[name] = _box_mean(raw[..., :3], n)
+    return out
+
+
 def render_gl_aovs(scene, names) -> dict[str, np.ndarray]:
     """The per-term images (AOVs) of ../shared/spec/teaching.md on the GPU: {name: float32 (height,
     width, C)} for the checked names (terms.check_aovs).
 
     Colour terms (C = 3, linear, unclamped), into RGBA32F targets cleared to 0 (the background is not a
     term), without the output clamp, each lit, held or interpolated exactly as the colour is in the
-    scene's shading mode: the five terms in one frame of the image program's terms variant
-    (TERMS_OUT: targets 1-5); light<i> a frame of the same variant with the weights 0, 0, 1, 1, 1 and
-    only light i as uniforms (WEIGHTED);
-    `color` a frame of the image's own program, so with one sample per pixel clamping it gives
-    render_gl's image bit for bit where covered.  Geometry terms (normal, position, depth, uv, face,
+    scene's shading mode.  Flat and Phong: draws of the image program's slots variant, every asked
+    term of a draw one of its packed slots, `color` included (the image's colour expression, so with
+    one sample per pixel clamping it gives render_gl's image bit for bit where covered); one draw holds
+    every colour term of a scene of up to 4 lights (_slot_frames).  Gouraud: a frame of the terms
+    variant, one per light<i> and one of the image's own program for `color` (_term_frames).
+    Geometry terms (normal, position, depth, uv, face,
     object, coverage): one frame of the geometry program (fragment_geometry.glsl) into three targets,
     per sample at its surface point, in world space (the shading normal is made in the lighting frame,
     as the lighting makes it, and carried to world space here by its object's matrix).  With samples =
     N the raster is N times the image per axis and every AOV is the plain mean of its N x N samples
     (uncovered ones 0); face and object take the first covered sample in row order (-1 where none is)."""
     from .. import transforms as tf
-    from ..terms import first_covered, is_color_term, light_index
+    from ..prepare import GOURAUD
+    from ..terms import first_covered, is_color_term
     ctx, _ = get_context()
     check_raster(ctx, scene)
     names = tuple(names)
@@ -786,27 +995,11 @@ def render_gl_aovs(scene, names) -> dict[str, np.ndarray]:
     out: dict[str, np.ndarray] = {}
     targets = []
     try:
-        parts = [name for name in names if name in TERMS_OUT]
-        if parts:               # the five terms in one frame of the terms program (targets 1-5)
-            fbo, owned = _float_target(ctx, W, H, 6)
-            targets.append(owned)
-            _begin(ctx, fbo, resident, (0.0, 0.0, 0.0, 0.0))
-            resident.draw(terms_out=True)
-            raw = np.empty((H, W, 4), np.float32)
-            for name in parts:
-                fbo.read_into(raw, components=4, attachment=TERMS_OUT.index(name) + 1, dtype="f4")
-                out[name] = _box_mean(raw[..., :3], n)
-        for name in names:      # color, and light<i>: frames of the image's program
-            if not is_color_term(name) or name in TERMS_OUT:
-                continue
-            i = light_index(name)
-            terms, only = (LIGHT_WEIGHTS, i) if i is not None else (TERM_WEIGHTS[name], -1)
-            fbo = _target(ctx, W, H)
-            _begin(ctx, fbo, resident, (0.0, 0.0, 0.0, 0.0))
-            resident.draw(terms, only, clamp=False)
-            raw = _state["target"][3]
-            fbo.read_into(raw, components=4, dtype="f4")
-            out[name] = _box_mean(raw[..., :3], n)
+        colour = [name for name in dict.fromkeys(names) if is_color_term(name)]
+        if colour and prep.shading == GOURAUD:
+            out.update(_term_frames(ctx, resident, colour, W, H, n, targets))
+        elif colour:
+            out.update(_slot_frames(ctx, resident, colour, W, H, n))
         geometry = [name for name in names if not is_color_term(name)]
         if geometry:
             fbo, owned = _float_target(ctx, W, H, 3)

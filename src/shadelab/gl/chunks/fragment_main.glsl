@@ -7,7 +7,69 @@
 // (Chunks are included unconditionally: an include emits a chunk once, so it must not sit in an #if.)
 #include <shade_surface>
 #include <texel_factor>
+#include <term_slots>
+#if SLOT_COUNT
+// the slots variant (term_slots.glsl), SLOT_TARGETS = ceil(3 SLOT_COUNT / 4) targets: slot k < SLOT_TARGETS
+// is target k's xyz (read back as RGB straight into its image); the floats of the later slots follow
+// one another in the targets' w, slot SLOT_TARGETS + i's x, y, z in the w of targets 3 i .. 3 i + 2
+layout(location = 0) out vec4 slot0;
+#if SLOT_TARGETS > 1
+layout(location = 1) out vec4 slot1;
+#endif
+#if SLOT_TARGETS > 2
+layout(location = 2) out vec4 slot2;
+#endif
+#if SLOT_TARGETS > 3
+layout(location = 3) out vec4 slot3;
+#endif
+#if SLOT_TARGETS > 4
+layout(location = 4) out vec4 slot4;
+#endif
+#if SLOT_TARGETS > 5
+layout(location = 5) out vec4 slot5;
+#endif
+#if SLOT_TARGETS > 6
+layout(location = 6) out vec4 slot6;
+#endif
+#if SLOT_TARGETS > 7
+layout(location = 7) out vec4 slot7;
+#endif
+void output_slots(vec3 v[SLOT_COUNT]) {
+    float w[SLOT_TARGETS];
+    for (int k = 0; k < SLOT_TARGETS; ++k) {
+        w[k] = 0.0;
+    }
+    for (int j = SLOT_TARGETS; j < SLOT_COUNT; ++j) {
+        w[3 * (j - SLOT_TARGETS)] = v[j].x;
+        w[3 * (j - SLOT_TARGETS) + 1] = v[j].y;
+        w[3 * (j - SLOT_TARGETS) + 2] = v[j].z;
+    }
+    slot0 = vec4(v[0], w[0]);
+#if SLOT_TARGETS > 1
+    slot1 = vec4(v[1], w[1]);
+#endif
+#if SLOT_TARGETS > 2
+    slot2 = vec4(v[2], w[2]);
+#endif
+#if SLOT_TARGETS > 3
+    slot3 = vec4(v[3], w[3]);
+#endif
+#if SLOT_TARGETS > 4
+    slot4 = vec4(v[4], w[4]);
+#endif
+#if SLOT_TARGETS > 5
+    slot5 = vec4(v[5], w[5]);
+#endif
+#if SLOT_TARGETS > 6
+    slot6 = vec4(v[6], w[6]);
+#endif
+#if SLOT_TARGETS > 7
+    slot7 = vec4(v[7], w[7]);
+#endif
+}
+#else
 layout(location = 0) out vec4 frag;
+#endif
 #if TERMS_OUT
 // the per-term images' program: the terms, each as the colour is made of them (targets 1-5)
 layout(location = 1) out vec4 term_e;
@@ -36,6 +98,9 @@ vec4 output_color(vec3 c) {
 }
 #if SHADING == SHADING_FLAT
 flat in vec3 v_color;
+#if SLOT_COUNT
+flat in vec3 v_slot[SLOT_COUNT];  // vertex_main.glsl: the face's slot values
+#endif
 #if TERMS_OUT
 flat in vec3 v_term[5];
 #endif
@@ -70,7 +135,11 @@ flat in int v_back;
 
 void main() {
 #if SHADING == SHADING_FLAT
+#if SLOT_COUNT
+    output_slots(v_slot);
+#else
     frag = output_color(v_color);
+#endif
 #if TERMS_OUT
     output_terms(v_term[0], v_term[1], v_term[2], v_term[3], v_term[4]);
 #endif
@@ -93,7 +162,16 @@ void main() {
 #endif
     Shade sh = shade_surface(v_p, v_n, v_t, v_tw, v_uv, v_obj, mat, back);
     vec3 t = texel_factor(mat, v_uv);
+#if SLOT_COUNT
+    vec3 c = sh.e + t * sh.ad + sh.s;       // the image's colour, as the #else branch makes it
+    vec3 v[SLOT_COUNT];
+    for (int j = 0; j < SLOT_COUNT; ++j) {
+        v[j] = slot_value(SLOT_FIRST + j, c, sh, t);
+    }
+    output_slots(v);
+#else
     frag = output_color(sh.e + t * sh.ad + sh.s);
+#endif
 #if TERMS_OUT
     output_terms(sh.e, t * sh.g, t * sh.a, t * sh.d, sh.s);
 #endif
