@@ -20,16 +20,6 @@ MAX_COVERAGE_MISMATCH = 0.001
 BACKGROUND = (0.1, 0.2, 0.3)
 
 
-@pytest.fixture(scope="module")
-def gl():
-    from shadelab.gl import backend
-    try:
-        backend.get_context()
-    except ShadelabError as e:
-        pytest.skip(f"no OpenGL context here: {e}")
-    return backend
-
-
 def to_bytes(img: np.ndarray) -> np.ndarray:
     return np.floor(np.clip(np.asarray(img, np.float64), 0, 1) * 255 + 0.5).astype(np.int16)
 

@@ -11,19 +11,9 @@ import shadelab
 from helpers import quad_mesh
 from shadelab import Camera, ImageSettings, Light, Material, Object, RenderSettings, Scene
 from shadelab.conventions import to_png_bytes
-from shadelab.errors import ShadelabError
 from shadelab.gl import backend as B
 from shadelab.gl.program import slot_targets
 from shadelab.terms import COLOR_TERMS
-
-
-@pytest.fixture(scope="module")
-def gl():
-    try:
-        B.get_context()
-    except ShadelabError as e:
-        pytest.skip(f"no OpenGL context here: {e}")
-    return B
 
 
 def test_slot_draws_cover_the_asked_slots_in_fewest_draws():

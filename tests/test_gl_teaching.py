@@ -15,7 +15,6 @@ from helpers import SHARED, quad_mesh
 from shadelab import Camera, ImageSettings, Light, Material, Object, RenderSettings, Scene
 from shadelab import kernels as K
 from shadelab.conventions import to_png_bytes
-from shadelab.errors import ShadelabError
 
 # the conformance tolerance (check.py): at most 0.2 % of pixels with a channel more than 2/255 off
 MAX_FRAC_GT2 = 0.002
@@ -28,16 +27,6 @@ KERNEL_MISTAKES = {"no-renormalize": K.NO_RENORMALIZE, "no-specular-guard": K.NO
                    "unnormalized-half": K.UNNORMALIZED_HALF, "clamp-after-pow": K.CLAMP_AFTER_POW,
                    "no-attenuation": K.NO_ATTENUATION, "viewer-at-origin": K.VIEWER_AT_ORIGIN,
                    "gl-vertex-clamp": K.GL_VERTEX_CLAMP}
-
-
-@pytest.fixture(scope="module")
-def gl():
-    from shadelab.gl import backend
-    try:
-        backend.get_context()
-    except ShadelabError as e:
-        pytest.skip(f"no OpenGL context here: {e}")
-    return backend
 
 
 def with_mistakes(scene: Scene, *names: str) -> Scene:

@@ -12,28 +12,7 @@
 // the slots variant (term_slots.glsl), SLOT_TARGETS = ceil(3 SLOT_COUNT / 4) targets: slot k < SLOT_TARGETS
 // is target k's xyz (read back as RGB straight into its image); the floats of the later slots follow
 // one another in the targets' w, slot SLOT_TARGETS + i's x, y, z in the w of targets 3 i .. 3 i + 2
-layout(location = 0) out vec4 slot0;
-#if SLOT_TARGETS > 1
-layout(location = 1) out vec4 slot1;
-#endif
-#if SLOT_TARGETS > 2
-layout(location = 2) out vec4 slot2;
-#endif
-#if SLOT_TARGETS > 3
-layout(location = 3) out vec4 slot3;
-#endif
-#if SLOT_TARGETS > 4
-layout(location = 4) out vec4 slot4;
-#endif
-#if SLOT_TARGETS > 5
-layout(location = 5) out vec4 slot5;
-#endif
-#if SLOT_TARGETS > 6
-layout(location = 6) out vec4 slot6;
-#endif
-#if SLOT_TARGETS > 7
-layout(location = 7) out vec4 slot7;
-#endif
+layout(location = 0) out vec4 slots[SLOT_TARGETS];     // targets 0 .. SLOT_TARGETS - 1
 void output_slots(vec3 v[SLOT_COUNT]) {
     float w[SLOT_TARGETS];
     for (int k = 0; k < SLOT_TARGETS; ++k) {
@@ -44,28 +23,9 @@ void output_slots(vec3 v[SLOT_COUNT]) {
         w[3 * (j - SLOT_TARGETS) + 1] = v[j].y;
         w[3 * (j - SLOT_TARGETS) + 2] = v[j].z;
     }
-    slot0 = vec4(v[0], w[0]);
-#if SLOT_TARGETS > 1
-    slot1 = vec4(v[1], w[1]);
-#endif
-#if SLOT_TARGETS > 2
-    slot2 = vec4(v[2], w[2]);
-#endif
-#if SLOT_TARGETS > 3
-    slot3 = vec4(v[3], w[3]);
-#endif
-#if SLOT_TARGETS > 4
-    slot4 = vec4(v[4], w[4]);
-#endif
-#if SLOT_TARGETS > 5
-    slot5 = vec4(v[5], w[5]);
-#endif
-#if SLOT_TARGETS > 6
-    slot6 = vec4(v[6], w[6]);
-#endif
-#if SLOT_TARGETS > 7
-    slot7 = vec4(v[7], w[7]);
-#endif
+    for (int k = 0; k < SLOT_TARGETS; ++k) {
+        slots[k] = vec4(v[k], w[k]);
+    }
 }
 #else
 layout(location = 0) out vec4 frag;
