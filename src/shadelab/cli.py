@@ -25,14 +25,22 @@ def _size(text: str) -> tuple[int, int]:
     return w, h
 
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
-    return v
+def whole_number(low: int, high: int | None = None, what: str = "a whole number"):
+    """An argparse type: a whole number in [low, high] (no upper bound without high), else one
+    error line naming what was expected."""
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        if v < low or (high is not None and v > high):
+            raise argparse.ArgumentTypeError(f"must be >= {low}, got {v}" if high is None
+                                             else f"must be in [{low}, {high}], got {v}")
+        return v
+    return parse
+
+
+_positive_int = whole_number(1)
 
 
 def _gib(text: str) -> int:
@@ -241,9 +249,9 @@ def cli_scene(path: str, a: argparse.Namespace):
             step(opt, lambda s, n=name, v=value: s.with_overrides(**{n: v}))
     for name in getattr(a, "mistake", None) or []:
         step("--mistake", apply, "render.mistakes+", name)
+    from .overrides import _camera_tree
     if getattr(a, "view", None):
         from .framing import frame_objects
-        from .overrides import _camera_tree
         step("--view", lambda s: apply(s, "camera", _camera_tree(frame_objects(
             s.objects, s.base_dir, s.image.width / s.image.height, a.view))))
     framed = scene.framed
@@ -254,7 +262,6 @@ def cli_scene(path: str, a: argparse.Namespace):
     if framed and (getattr(a, "eye", None) or getattr(a, "target", None)):
         # the framed camera moved: its near and far enclose the objects again
         from .framing import fit_depth, scene_box
-        from .overrides import _camera_tree
         box = scene_box(scene.objects, scene.base_dir)
         if box is not None:
             step("--eye" if getattr(a, "eye", None) else "--target",

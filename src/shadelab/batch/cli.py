@@ -9,18 +9,8 @@ import argparse
 import sys
 
 
-def _count(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {v}")
-    return v
-
-
 def add_parser(subparsers) -> argparse.ArgumentParser:
-    from ..cli import _positive_int
+    from ..cli import _positive_int, whole_number
     p = subparsers.add_parser("batch", help="render every job of a sweep file (axes of scene values) into a "
                               "folder, on every core or a Dask cluster; resumable")
     p.add_argument("sweep", metavar="SWEEP.toml", help="the sweep: a base scene and the axes to vary")
@@ -30,7 +20,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                        help="local worker processes (default: one per core)")
     where.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler, e.g. tcp://host:8786 "
                        "(pip install 'shadelab[dask]')")
-    p.add_argument("--retries", type=_count, default=2, metavar="K",
+    p.add_argument("--retries", type=whole_number(0), default=2, metavar="K",
                    help="send a failed job again up to K times (default 2)")
     p.add_argument("--resume", action="store_true", help="render only the jobs without a finished sidecar; "
                    "leave the finished ones untouched")

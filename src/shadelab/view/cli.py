@@ -5,20 +5,11 @@ import argparse
 import sys
 
 
-def _port(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a port number, got {text!r}") from None
-    if not 0 <= v <= 65535:
-        raise argparse.ArgumentTypeError(f"must be in [0, 65535], got {v}")
-    return v
-
-
 def add_parser(subparsers) -> argparse.ArgumentParser:
+    from ..cli import whole_number
     p = subparsers.add_parser("view", help="an interactive viewer in the browser (shadelab's own pixels)")
     p.add_argument("scene", help="a .toml/.json scene or a mesh file")
-    p.add_argument("--port", type=_port, default=0, help="port to listen on (default: any free one)")
+    p.add_argument("--port", type=whole_number(0, 65535, "a port number"), default=0, help="port to listen on (default: any free one)")
     p.add_argument("--host", default="127.0.0.1",
                    help="address to listen on (default 127.0.0.1; any other is reachable from elsewhere)")
     p.add_argument("--backend", choices=("cpu", "gl"), default="cpu")
