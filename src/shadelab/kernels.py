@@ -476,6 +476,15 @@ def to_frame(tbn, x, y, z):
             nf[0] * x + nf[1] * y + nf[2] * z)
 
 
+@inlined
+def from_frame(tbn, q):
+    """The vector of components q in the basis tbn = (T, B, N): q.x T + q.y B + q.z N (to_frame's
+    inverse, the rotation out of tangent space)."""
+    tf, bf, nf = tbn
+    return (q[0] * tf[0] + q[1] * bf[0] + q[2] * nf[0], q[0] * tf[1] + q[1] * bf[1] + q[2] * nf[1],
+            q[0] * tf[2] + q[1] * bf[2] + q[2] * nf[2])
+
+
 # points lit together (shade_points): pts, a flat float64 buffer (point_rows) of POINT_ROWS rows of
 # ROW values, holds up to BATCH points, a point per column (its rows: position, normal (any length),
 # tangent xyz and handedness w, uv, object, material row, 1 = lit from behind (two-sided)), then
@@ -486,7 +495,6 @@ def to_frame(tbn, x, y, z):
 # pts[_at(r, j)].  Rows, not columns, and a row length known when compiling: each step is a loop
 # over the points that LLVM vectorizes, as it can tell the rows apart.
 PP, PN, PT, PW, PUV, POBJ, PMAT, PBACK = 0, 3, 6, 9, 10, 12, 13, 14
-POINT_FIELDS = 15
 WS, WV, WTBN, WL, WATT, WCOS, WSPOT, WDIST, WNL, WSPEC, WFA, WFD, WACC, WBASE, WSIGN = (
     15, 18, 21, 30, 33, 34, 35, 36, 37, 38, 39, 40, 41, 50, 51)
 POINT_ROWS = 52
@@ -606,9 +614,8 @@ def shading_normals(pts, run, nmap, tex_data, tex_info, flags):
             _put3(pts, WTBN + 3, j, bf)
             _put3(pts, WTBN + 6, j, nf)
         else:
-            _put3(pts, WS, j, normalize3(q[0] * tf[0] + q[1] * bf[0] + q[2] * nf[0],
-                                         q[0] * tf[1] + q[1] * bf[1] + q[2] * nf[1],
-                                         q[0] * tf[2] + q[1] * bf[2] + q[2] * nf[2]))
+            m = from_frame((tf, bf, nf), q)
+            _put3(pts, WS, j, normalize3(m[0], m[1], m[2]))
 
 
 @kernel
@@ -836,9 +843,8 @@ def _point_columns(pts, run, material, where, out):
                 out[j, pr + PR_TBN + k], out[j, pr + PR_TBN + 3 + k] = tbn[0][k], tbn[1][k]
                 out[j, pr + PR_TBN + 6 + k] = tbn[2][k]
         if rotate:                   # the normal back from T, B, N to eye space
-            tf, bf, nf = tbn
-            s = normalize3(s[0] * tf[0] + s[1] * bf[0] + s[2] * nf[0], s[0] * tf[1] + s[1] * bf[1] + s[2] * nf[1],
-                           s[0] * tf[2] + s[1] * bf[2] + s[2] * nf[2])
+            m = from_frame(tbn, s)
+            s = normalize3(m[0], m[1], m[2])
         out[j, nrm], out[j, nrm + 1], out[j, nrm + 2] = s[0], s[1], s[2]
 
 
