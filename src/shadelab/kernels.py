@@ -140,6 +140,13 @@ kernel = njit(cache=True, error_model="numpy", nogil=True)
 inlined = njit(cache=True, error_model="numpy", nogil=True, inline="always")
 
 
+@inlined
+def wide_columns_at(L):
+    """Where a wide out's columns start for L lights (column indices, LIT_FIELDS included): (the
+    shading normal's, the probe's first).  Each light's untextured part follows the normal."""
+    return LIT_FIELDS + TERM_LIGHTS + 3 * L, LIT_FIELDS + TERM_LIGHTS + 6 * L + 3
+
+
 # ------------------------------------------------------------------------------------------------
 # The structures between the stages
 # ------------------------------------------------------------------------------------------------
@@ -655,7 +662,7 @@ def _light_values(p, s, v, where, light, flags):
 def _put_light(pts, j, values):
     """Column j of light_rows' rows from _light_values (straight-line: see there)."""
     l, (att, cos_axis, spot, dist, dot_nl, base) = values
-    pts[_at(WL, j)], pts[_at(WL + 1, j)], pts[_at(WL + 2, j)] = l[0], l[1], l[2]
+    _put3(pts, WL, j, l)
     pts[_at(WATT, j)], pts[_at(WCOS, j)], pts[_at(WSPOT, j)], pts[_at(WDIST, j)] = att, cos_axis, spot, dist
     pts[_at(WNL, j)], pts[_at(WSPEC, j)] = dot_nl, base
 
@@ -749,8 +756,7 @@ def _shade_run(pts, run, look, out):
     att_amb, rotate = params[ATT_AMBIENT] != 0.0, params[TANGENT_SPACE] != 0.0
     only = int(params[ONLY_LIGHT])
     wide = out.shape[1] > LIT_FIELDS
-    pr = LIT_FIELDS + TERM_LIGHTS + 6 * L + 3                     # the probe's first column
-    nrm = LIT_FIELDS + TERM_LIGHTS + 3 * L                        # the normal's
+    nrm, pr = wide_columns_at(L)                                  # the normal's column, the probe's first
     probe = out.shape[1] > pr
     ka, kd, ks = _row3(mats, mat, KA), _row3(mats, mat, KD), _row3(mats, mat, KS)
     untextured = mats[mat, DIFFUSE_MAP] < 0      # wide: no texel to come, light<i> folded here
@@ -796,8 +802,8 @@ def _light_columns(pts, run, which, colours, out):
     a, b = run
     i, L, untextured, probe, mistakes = which
     (ka, kd, ks), (la, ld, ls) = colours
-    c, cu = LIT_FIELDS + TERM_LIGHTS + 3 * i, LIT_FIELDS + TERM_LIGHTS + 3 * L + 3 + 3 * i
-    cp = LIT_FIELDS + TERM_LIGHTS + 6 * L + 3 + PR_LIGHTS + PR_PER_LIGHT * i
+    nrm, pr = wide_columns_at(L)
+    c, cu, cp = LIT_FIELDS + TERM_LIGHTS + 3 * i, nrm + 3 + 3 * i, pr + PR_LIGHTS + PR_PER_LIGHT * i
     for j in range(a, b):
         fa, fd, fs = pts[_at(WFA, j)], pts[_at(WFD, j)], pts[_at(WSPEC, j)]
         for k in range(3):
@@ -854,8 +860,7 @@ def texture_terms(out, j, texel, L):
     (the global ambient, the ambient and diffuse, each light's textured part, and the probe's
     ambient_i and diffuse_i where out has its columns), as it multiplies the textured part of the
     colour; each light's TERM_LIGHTS column becomes light<i> = textured + untextured part."""
-    pr = LIT_FIELDS + TERM_LIGHTS + 6 * L + 3
-    nrm = LIT_FIELDS + TERM_LIGHTS + 3 * L
+    nrm, pr = wide_columns_at(L)
     if out.shape[1] > pr:
         for i in range(L):
             c = pr + PR_LIGHTS + PR_PER_LIGHT * i
