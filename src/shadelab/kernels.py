@@ -1227,7 +1227,22 @@ def _span(wr, d, inv_d, m, lo, hi, x0):
     return lo, min(hi, e)
 
 
-@kernel
+@inlined
+def run8(a, b):
+    """The run of pixels a..b of a tile row (0 <= a <= b < TILE) as (first, count): two or more
+    widened to whole groups of 8 inside the row, so that the vectorized loop does all of it (its
+    8-wide body, not the one-by-one remainder).  Pixels outside a triangle fail its exact edge
+    tests, so the extra ones change nothing."""
+    n = b - a + 1
+    if n < 2:
+        return a, np.uint64(n)
+    n = (n + 7) // 8 * 8
+    return min(a, TILE - n), np.uint64(n)
+
+
+# (nnan, nsz: depths are never NaN, and a sign of zero decides nothing here; that lets the late
+# test's max over the box vectorize.  No other flag: the arithmetic is IEEE's, bit for bit.)
+@njit(cache=True, error_model="numpy", nogil=True, fastmath={"nnan", "nsz"})
 def raster_triangle(sv, tv, t, box, rect, depth, tri):
     """Depth-test triangle t over the pixels of box (x0, x1, y0, y1, within the tile) into the
     tile's depth (TILE * TILE,) float64 and tri (TILE * TILE,) int32, row-major from the tile's
@@ -1249,9 +1264,10 @@ def raster_triangle(sv, tv, t, box, rect, depth, tri):
     x0, x1, y0, y1 = box
     if late:            # skip it where all of its box is nearer already: its depths are no less
         zmin, zmax = min(za, zb, zc) * (1.0 - 1e-12), 0.0      # than zmin (a convex combination)
+        first, count = run8(x0 - x_lo, x1 - x_lo)          # (a wider box: a bound no less)
         for y in range(y0, y1 + 1):
-            row = np.uint64((y - y_lo) * TILE + (x0 - x_lo))
-            for i in range(np.uint64(x1 - x0 + 1)):
+            row = np.uint64((y - y_lo) * TILE + first)
+            for i in range(count):
                 zmax = max(zmax, depth[row + i])
         if zmin > zmax:
             return
@@ -1275,9 +1291,11 @@ def raster_triangle(sv, tv, t, box, rect, depth, tri):
             lo, hi = _span(float(w1), float(d1), inv[1], float(m1), lo, hi, x0)
             lo, hi = _span(float(w2), float(d2), inv[2], float(m2), lo, hi, x0)
         if lo <= hi:
-            k0 = np.uint64((y - y_lo) * TILE + (lo - x_lo))
+            first, count = run8(lo - x_lo, hi - x_lo)
+            lo = x_lo + first
+            k0 = np.uint64((y - y_lo) * TILE + first)
             v0, v1, v2 = w0 + (lo - x0) * d0, w1 + (lo - x0) * d1, w2 + (lo - x0) * d2
-            for i in range(np.uint64(hi - lo + 1)):     # each pixel tested without a branch
+            for i in range(count):     # each pixel tested without a branch
                 k = k0 + i
                 q0, q1, q2 = v0 + np.int64(i) * d0, v1 + np.int64(i) * d1, v2 + np.int64(i) * d2
                 z = (float(q0) * za + float(q1) * zb + float(q2) * zc) * inv_area
