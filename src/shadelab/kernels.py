@@ -1424,77 +1424,120 @@ def gouraud_color(g, b, texel):
             b[0] * u0[2] + b[1] * u1[2] + b[2] * u2[2] + texel[2] * (b[0] * x0[2] + b[1] * x1[2] + b[2] * x2[2]))
 
 
+# A run of the samples' pixels (sample_rows): a flat float64 buffer of SAMPLE_ROWS rows of SPAN
+# values, a sample per column: the face it shows SF, its perspective-correct barycentrics w.r.t.
+# the face's vertices SB (three rows), its pixel SX, SY, and the colour color_samples gives it
+# SRGB (linear rgb, unclamped).  Like point_rows: rows of a length known when compiling, so that
+# the loops over a run of samples of one face vectorize.
+SF, SB, SX, SY, SRGB = 0, 1, 4, 5, 6
+SAMPLE_ROWS = 9
+SPAN = TILE * TILE + 8     # a tile's samples, and room for a widened run's last group (widen)
+PLANE_SLOTS = 256          # bary_planes of the triangles met last, by t mod PLANE_SLOTS (a triangle
+                           # has a run of pixels in each of its rows)
+
+
 @kernel
-def color_samples(samples, count, frame, pts, out):
-    """The one pixel path of each shading mode, for the samples[:count] (rows: face, b0, b1, b2
-    (perspective-correct barycentrics w.r.t. the face's vertices), then anything of the caller's);
-    writes out[:count] (linear rgb, unclamped), count <= BATCH.  frame = (geom, look, lit); pts (a
-    point_rows buffer), and out's first LIT_FIELDS columns, are work space for shade_points.
+def sample_rows():
+    """Room for a tile's samples (see above), zeroed."""
+    return np.zeros(SAMPLE_ROWS * SPAN)
+
+
+@inlined
+def _sa(row, j):
+    """Where value j of row `row` is in a sample_rows buffer."""
+    return np.uint64(row * SPAN) + np.uint64(j)
+
+
+@inlined
+def _bary(s, j):
+    """Sample j's barycentrics (rows SB) of a sample_rows buffer."""
+    return s[_sa(SB, j)], s[_sa(SB + 1, j)], s[_sa(SB + 2, j)]
+
+
+@inlined
+def widen(n):
+    """How many items the loop over a run of n >= 1 does: from two on, whole groups of 8, so that
+    LLVM's vectorized body does them all, not its one-by-one remainder.  The extra items are
+    written where a later run (or the padding of the rows) is written again."""
+    return np.uint64(n if n < 2 else (n + 7) // 8 * 8)
+
+
+@kernel
+def color_samples(samples, run, frame, pts, out):
+    """The one pixel path of each shading mode, for the samples run = (c0, c1) of samples
+    (sample_rows: SF, SB, SX, SY given; c1 - c0 <= BATCH), in runs of one face: writes their SRGB
+    rows.  frame = (geom, look, lit); pts (a point_rows buffer) and out (BATCH, LIT_FIELDS + C) are
+    work space for shade_points, row j - c0 for sample j; a wide out (C > 0) gets the terms too
+    (TERM_E..., from LIT_FIELDS on), held, interpolated or lit the same way, the texel applied.
 
     flat: the face's lit colour.  Gouraud: its vertices' lit parts interpolated, the texel at the
     interpolated uv multiplying the textured part.  Phong: position, normal, tangent and uv
-    interpolated and lit (shade_points); the texel multiplies the textured part.  A wide out gets
-    the terms too (TERM_E...), held, interpolated or lit the same way, the texel applied."""
+    interpolated and lit (shade_points); the texel multiplies the textured part."""
     geom, look, lit = frame
     vtx, fc = geom.vtx, geom.fc
     mats, params, L = look.materials, look.params, look.lights.shape[1]
     tex_data, tex_info = look.tex_data, look.tex_info
     mode, two_sided, tangent_space = params[SHADING], params[TWO_SIDED] != 0.0, params[TANGENT_SPACE] != 0.0
     width = out.shape[1]
-    # the face's own numbers, read once per run of its samples (a tile's pixels come in runs)
-    last = np.uint64(0)
-    have = False
-    corners = (np.uint64(0), np.uint64(0), np.uint64(0))
-    mat, back, maps, frames, side = np.uint64(0), False, False, False, np.uint64(0)
-    z3 = (0.0, 0.0, 0.0)
-    g = ((z3, z3), (z3, z3), (z3, z3))
-    q0 = q1 = q2 = (z3, z3, z3, 0.0, (0.0, 0.0))      # Phong: the corners as vertex_point gives them
-    for j in range(count):
-        f = np.uint64(samples[j, 0])                 # (unsigned: no negative-index tests)
-        if mode == FLAT:
-            out[j, 0], out[j, 1], out[j, 2] = lit[f, 0, 0], lit[f, 0, 1], lit[f, 0, 2]
+    s = samples
+    c0, c1 = np.uint64(run[0]), np.uint64(run[1])
+    if mode == FLAT:                                 # (sample by sample: a face's runs are short)
+        for j in range(c0, c1):
+            f = np.uint64(s[_sa(SF, j)])
+            s[_sa(SRGB, j)], s[_sa(SRGB + 1, j)], s[_sa(SRGB + 2, j)] = lit[f, 0, 0], lit[f, 0, 1], lit[f, 0, 2]
             for c in range(LIT_FIELDS, width):
-                out[j, c] = lit[f, 0, c]
-            continue
-        b = (samples[j, 1], samples[j, 2], samples[j, 3])
-        if not have or f != last:
-            have, last = True, f
-            corners = (np.uint64(fc[f, I0]), np.uint64(fc[f, I1]), np.uint64(fc[f, I2]))
-            mat, back = np.uint64(fc[f, FMAT]), two_sided and fc[f, FFRONT] == 0
-            maps = mats[mat, DIFFUSE_MAP] >= 0 or mats[mat, NORMAL_MAP] >= 0
-            frames = tangent_space or mats[mat, NORMAL_MAP] >= 0       # Phong: the tangent is needed
-            side = np.uint64(1 if back and lit.shape[1] == 2 else 0)
-            if mode == GOURAUD:
-                g = (lit_corner(lit, corners[0], side), lit_corner(lit, corners[1], side),
-                     lit_corner(lit, corners[2], side))
-            else:
-                q0, q1, q2 = vertex_point(vtx, corners[0]), vertex_point(vtx, corners[1]), vertex_point(vtx, corners[2])
-        uv = (0.0, 0.0)
-        if maps:
-            i0, i1, i2 = corners
-            uv = (b[0] * vtx[i0, VUV] + b[1] * vtx[i1, VUV] + b[2] * vtx[i2, VUV],
-                  b[0] * vtx[i0, VUV + 1] + b[1] * vtx[i1, VUV + 1] + b[2] * vtx[i2, VUV + 1])
+                out[j - c0, c] = lit[f, 0, c]
+        return
+    one = np.uint64(1)
+    j0 = c0
+    while j0 < c1:                                   # a run of samples of one face
+        j1 = j0 + one
+        while j1 < c1 and s[_sa(SF, j1)] == s[_sa(SF, j0)]:
+            j1 += one
+        f, end = np.uint64(s[_sa(SF, j0)]), j0 + widen(j1 - j0)
+        i0, i1, i2 = np.uint64(fc[f, I0]), np.uint64(fc[f, I1]), np.uint64(fc[f, I2])
+        mat, back = np.uint64(fc[f, FMAT]), two_sided and fc[f, FFRONT] == 0
+        textured = mats[mat, DIFFUSE_MAP] >= 0
+        maps = textured or mats[mat, NORMAL_MAP] >= 0
+        uvs = ((vtx[i0, VUV], vtx[i0, VUV + 1]), (vtx[i1, VUV], vtx[i1, VUV + 1]), (vtx[i2, VUV], vtx[i2, VUV + 1]))
         if mode == GOURAUD:
-            texel = texel_factor(mats, mat, tex_data, tex_info, uv[0], uv[1]) if maps else (1.0, 1.0, 1.0)
-            out[j, 0], out[j, 1], out[j, 2] = gouraud_color(g, b, texel)
-            if width > LIT_FIELDS:
-                i0, i1, i2 = corners
+            side = np.uint64(1 if back and lit.shape[1] == 2 else 0)
+            g = (lit_corner(lit, i0, side), lit_corner(lit, i1, side), lit_corner(lit, i2, side))
+            if not textured:                         # the texel factor is 1
+                for j in range(j0, end):
+                    rgb = gouraud_color(g, _bary(s, j), (1.0, 1.0, 1.0))
+                    s[_sa(SRGB, j)], s[_sa(SRGB + 1, j)], s[_sa(SRGB + 2, j)] = rgb
+            for j in range(j0, j1 if textured or width > LIT_FIELDS else j0):
+                b = _bary(s, j)
+                texel = texel_factor(mats, mat, tex_data, tex_info, b[0] * uvs[0][0] + b[1] * uvs[1][0] + b[2] * uvs[2][0],
+                                     b[0] * uvs[0][1] + b[1] * uvs[1][1] + b[2] * uvs[2][1]) if textured else (1.0, 1.0, 1.0)
+                if textured:
+                    s[_sa(SRGB, j)], s[_sa(SRGB + 1, j)], s[_sa(SRGB + 2, j)] = gouraud_color(g, b, texel)
                 for c in range(LIT_FIELDS, width):
-                    out[j, c] = b[0] * lit[i0, side, c] + b[1] * lit[i1, side, c] + b[2] * lit[i2, side, c]
-                if maps and mats[mat, DIFFUSE_MAP] >= 0:
-                    texture_terms(out, j, texel, L)
-        else:
-            put_point(pts, j, (mix3(q0[0], q1[0], q2[0], b), mix3(q0[1], q1[1], q2[1], b),
-                               mix3(q0[2], q1[2], q2[2], b) if frames else z3, q0[3], uv),
-                      (fc[f, FOBJ], mat, 1.0 if back else 0.0))
+                    out[j - c0, c] = b[0] * lit[i0, side, c] + b[1] * lit[i1, side, c] + b[2] * lit[i2, side, c]
+                if width > LIT_FIELDS and textured:
+                    texture_terms(out, j - c0, texel, L)
+        else:                                        # Phong: the points to light, column j - c0 of pts
+            q0, q1, q2 = vertex_point(vtx, i0), vertex_point(vtx, i1), vertex_point(vtx, i2)
+            frames = tangent_space or mats[mat, NORMAL_MAP] >= 0       # the tangent is needed
+            attrs = (float(fc[f, FOBJ]), float(mat), 1.0 if back else 0.0)
+            z3 = (0.0, 0.0, 0.0)
+            for j in range(j0, end):
+                b = _bary(s, j)
+                uv = ((b[0] * uvs[0][0] + b[1] * uvs[1][0] + b[2] * uvs[2][0],
+                       b[0] * uvs[0][1] + b[1] * uvs[1][1] + b[2] * uvs[2][1]) if maps else (0.0, 0.0))
+                put_point(pts, j - c0, (mix3(q0[0], q1[0], q2[0], b), mix3(q0[1], q1[1], q2[1], b),
+                                        mix3(q0[2], q1[2], q2[2], b) if frames else z3, q0[3], uv), attrs)
+        j0 = j1
     if mode != PHONG:
         return
-    shade_points(pts, count, look, out)
-    for j in range(count):
+    shade_points(pts, c1 - c0, look, out)
+    for j in range(c1 - c0):
         m = np.uint64(pts[_at(PMAT, j)])
         textured = mats[m, DIFFUSE_MAP] >= 0
         tr, tg, tb = texel_factor(mats, m, tex_data, tex_info, pts[_at(PUV, j)], pts[_at(PUV + 1, j)]) if textured else (1.0, 1.0, 1.0)
-        out[j, 0], out[j, 1], out[j, 2] = out[j, 0] + tr * out[j, 3], out[j, 1] + tg * out[j, 4], out[j, 2] + tb * out[j, 5]
+        k = j + c0
+        s[_sa(SRGB, k)], s[_sa(SRGB + 1, k)], s[_sa(SRGB + 2, k)] = out[j, 0] + tr * out[j, 3], out[j, 1] + tg * out[j, 4], out[j, 2] + tb * out[j, 5]
         if width > LIT_FIELDS and textured:
             texture_terms(out, j, (tr, tg, tb), L)
 
@@ -1503,36 +1546,37 @@ def color_samples(samples, count, frame, pts, out):
 # Tiles: raster a tile, then colour its pixels while they are in cache
 # ------------------------------------------------------------------------------------------------
 @kernel
-def _flush(batch, count, frame, target):
-    """Colour the batch's samples (color_samples) and write them into target at their pixels."""
-    samples, pts, out = batch
+def _flush(samples, run, work, frame, target):
+    """Colour the samples run = (c0, c1) (color_samples; work = (pts, out)) and write them into
+    target at their pixels."""
+    pts, out = work
     color, face_out, bg, final, terms = target
-    color_samples(samples, count, frame, pts, out)
-    if terms.shape[1] > 0:
-        width = color.shape[1]
-        for j in range(count):
-            row = np.uint64(int(samples[j, 4]) * width + int(samples[j, 5]))
-            for c in range(terms.shape[1]):
-                terms[row, c] = out[j, LIT_FIELDS + c]
-    for j in range(count):
-        y, x = int(samples[j, 4]), int(samples[j, 5])
-        r, g, b = out[j, 0], out[j, 1], out[j, 2]
+    color_samples(samples, run, frame, pts, out)
+    width = color.shape[1]
+    s = samples
+    for j in range(np.uint64(run[0]), np.uint64(run[1])):
+        y, x = int(s[_sa(SY, j)]), int(s[_sa(SX, j)])
+        for c in range(terms.shape[1]):
+            terms[y * width + x, c] = out[j - np.uint64(run[0]), LIT_FIELDS + c]
+        r, g, b = s[_sa(SRGB, j)], s[_sa(SRGB + 1, j)], s[_sa(SRGB + 2, j)]
         if final:
             r, g, b = min(max(r, 0.0), 1.0), min(max(g, 0.0), 1.0), min(max(b, 0.0), 1.0)
         else:
-            face_out[y, x] = int(samples[j, 0])
+            face_out[y, x] = int(s[_sa(SF, j)])
         color[y, x, 0], color[y, x, 1], color[y, x, 2] = r, g, b
 
 
 @kernel
 def _render_tile(k, frame, grid, target, buffers):
-    """Tile k into target: raster, then colour (color_samples) BATCH covered pixels at a time;
-    grid = (screen, bins); buffers = (depth, tri, samples, pts, out)."""
+    """Tile k into target: raster; its covered pixels, in order, as samples, their barycentrics
+    computed a run of one triangle at a time; then colour them (color_samples) BATCH at a time.
+    grid = (screen, bins); buffers = (depth, tri, sample_tri (SPAN,) int32, samples, pts, out, planes
+    (PLANE_SLOTS, 14), plane_tri (PLANE_SLOTS,) int32: whose planes each row holds, -1 none)."""
     screen, bins = grid
-    depth, tri, samples, pts, out = buffers
+    depth, tri, st, samples, pts, out, planes, plane_tri = buffers
     color, face_out, bg, final, terms = target
     sv, tv, sface, clip_index, clip_bary = screen.sv, screen.tv, screen.face, screen.clip_index, screen.clip_bary
-    flat = frame[1].params[SHADING] == FLAT
+    s = samples
     height, width = color.shape[0], color.shape[1]
     x_lo, y_lo, x_hi, y_hi = tile_rect(bins, k, width, height)
     if bins.starts[k] == bins.starts[k + 1]:
@@ -1540,8 +1584,7 @@ def _render_tile(k, frame, grid, target, buffers):
             tri[i] = -1
     else:
         raster_tile(screen, bins, k, (width, height), (depth, tri))
-    last, pl = -1, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    n = 0
+    n = np.uint64(0)
     for y in range(y_lo, y_hi + 1):
         for x in range(x_lo, x_hi + 1):
             t = tri[(y - y_lo) * TILE + (x - x_lo)]
@@ -1553,27 +1596,39 @@ def _render_tile(k, frame, grid, target, buffers):
                     for c in range(terms.shape[1]):          # (terms of uncovered samples are 0)
                         terms[y * width + x, c] = 0.0
                 continue
-            b = (0.0, 0.0, 0.0)
-            if not flat:                                     # (flat needs no barycentrics)
-                if t != last:
-                    last, pl = t, bary_planes(sv, tv, clip_index, clip_bary, t)
-                b = plane_bary(pl, x * SUBPIXEL + HALF, y * SUBPIXEL + HALF)
-            samples[n, 0], samples[n, 1], samples[n, 2], samples[n, 3] = sface[t], b[0], b[1], b[2]
-            samples[n, 4], samples[n, 5] = y, x
-            n += 1
-            if n == BATCH:
-                _flush((samples, pts, out), n, frame, target)
-                n = 0
-    _flush((samples, pts, out), n, frame, target)
+            st[n] = t
+            s[_sa(SF, n)], s[_sa(SX, n)], s[_sa(SY, n)] = sface[t], x, y
+            n += np.uint64(1)
+    if frame[1].params[SHADING] != FLAT:             # (flat needs no barycentrics)
+        j0 = np.uint64(0)
+        while j0 < n:                                # a run of pixels of one triangle
+            t = st[j0]
+            j1 = j0 + np.uint64(1)
+            while j1 < n and st[j1] == t:
+                j1 += np.uint64(1)
+            slot = np.uint64(t) % np.uint64(PLANE_SLOTS)       # its planes: made once a frame
+            if plane_tri[slot] != t:
+                plane_tri[slot] = t
+                planes[slot, :] = bary_planes(sv, tv, clip_index, clip_bary, t)
+            pl = (planes[slot, 0], planes[slot, 1], planes[slot, 2], planes[slot, 3], planes[slot, 4], planes[slot, 5],
+                  planes[slot, 6], planes[slot, 7], planes[slot, 8], planes[slot, 9], planes[slot, 10], planes[slot, 11],
+                  planes[slot, 12], planes[slot, 13])
+            for j in range(j0, j0 + widen(j1 - j0)):
+                b = plane_bary(pl, s[_sa(SX, j)] * SUBPIXEL + HALF, s[_sa(SY, j)] * SUBPIXEL + HALF)
+                s[_sa(SB, j)], s[_sa(SB + 1, j)], s[_sa(SB + 2, j)] = b
+            j0 = j1
+    for c0 in range(0, n, BATCH):
+        _flush(samples, (c0, min(c0 + BATCH, n)), (pts, out), frame, target)
 
 
 @kernel
 def render_tiles(frame, screen, bins, target, share):
     """Every tile: raster, then colour (frame = (geom, look, lit)), the tiles of bins.order shared
     by the workers (claim); each tile writes only its own pixels."""
-    buffers = (np.empty(TILE * TILE), np.empty(TILE * TILE, np.int32), np.empty((BATCH, 6)),
+    buffers = (np.empty(TILE * TILE), np.empty(TILE * TILE, np.int32), np.empty(SPAN, np.int32), sample_rows(),
                point_rows(), np.empty((BATCH, LIT_FIELDS + (target.terms.shape[1] + 3 * frame[1].lights.shape[1]
-                                                   if target.terms.shape[1] > 0 else 0))))
+                                                   if target.terms.shape[1] > 0 else 0))),
+               np.empty((PLANE_SLOTS, 14)), np.full(PLANE_SLOTS, -1, np.int32))
     tiles = bins.order.reshape(-1)
     i = claim(share, tiles.shape[0])
     while i >= 0:
@@ -1618,24 +1673,24 @@ def shade_fragments(frame, frags, out, share):
     face, bary = frags
     H, W = face.shape
     extra = out.shape[2] - 3
-    samples, pts, col = np.empty((BATCH, 4)), point_rows(), np.empty((BATCH, LIT_FIELDS + extra))
-    where = np.empty(BATCH, np.int64)
+    samples, pts, col = sample_rows(), point_rows(), np.empty((BATCH, LIT_FIELDS + extra))
+    s = samples
     lo, hi = claim_range(share, H, 4)
     while lo < hi:
         for y in range(lo, hi):
             n = 0
             for x in range(W):
                 if face[y, x] >= 0:
-                    samples[n, 0], samples[n, 1], samples[n, 2], samples[n, 3] = face[y, x], bary[y, x, 0], \
-                        bary[y, x, 1], bary[y, x, 2]
-                    where[n] = x
+                    s[_sa(SF, n)], s[_sa(SX, n)], s[_sa(SY, n)] = face[y, x], x, y
+                    s[_sa(SB, n)], s[_sa(SB + 1, n)], s[_sa(SB + 2, n)] = bary[y, x, 0], bary[y, x, 1], bary[y, x, 2]
                     n += 1
                 if n == BATCH or (n > 0 and x == W - 1):      # BATCH samples at a time
-                    color_samples(samples, n, frame, pts, col)
+                    color_samples(samples, (0, n), frame, pts, col)
                     for j in range(n):
-                        out[y, where[j], 0], out[y, where[j], 1], out[y, where[j], 2] = col[j, 0], col[j, 1], col[j, 2]
+                        xx = int(s[_sa(SX, j)])
+                        out[y, xx, 0], out[y, xx, 1], out[y, xx, 2] = s[_sa(SRGB, j)], s[_sa(SRGB + 1, j)], s[_sa(SRGB + 2, j)]
                         for c in range(extra):
-                            out[y, where[j], 3 + c] = col[j, LIT_FIELDS + c]
+                            out[y, xx, 3 + c] = col[j, LIT_FIELDS + c]
                     n = 0
         lo, hi = claim_range(share, H, 4)
 
