@@ -1465,10 +1465,12 @@ def widen(n):
 @kernel
 def color_samples(samples, run, frame, pts, out):
     """The one pixel path of each shading mode, for the samples run = (c0, c1) of samples
-    (sample_rows: SF, SB, SX, SY given; c1 - c0 <= BATCH), in runs of one face: writes their SRGB
-    rows.  frame = (geom, look, lit); pts (a point_rows buffer) and out (BATCH, LIT_FIELDS + C) are
-    work space for shade_points, row j - c0 for sample j; a wide out (C > 0) gets the terms too
-    (TERM_E..., from LIT_FIELDS on), held, interpolated or lit the same way, the texel applied.
+    (sample_rows: SF, SB, SX, SY given; c1 - c0 <= BATCH for Phong or a wide out), in runs of one
+    face: writes their SRGB rows.  frame = (geom, look, lit); pts (a point_rows buffer) and out
+    (BATCH, LIT_FIELDS + C) are work space for shade_points, row j - c0 for sample j; a wide out
+    (C > 0) gets the terms too (TERM_E..., from LIT_FIELDS on), held, interpolated or lit the same
+    way, the texel applied.  (A call reference-counts every array of frame: flat and Gouraud take
+    a tile's samples in one call.)
 
     flat: the face's lit colour.  Gouraud: its vertices' lit parts interpolated, the texel at the
     interpolated uv multiplying the textured part.  Phong: position, normal, tangent and uv
@@ -1569,7 +1571,8 @@ def _flush(samples, run, work, frame, target):
 @kernel
 def _render_tile(k, frame, grid, target, buffers):
     """Tile k into target: raster; its covered pixels, in order, as samples, their barycentrics
-    computed a run of one triangle at a time; then colour them (color_samples) BATCH at a time.
+    computed a run of one triangle at a time; then colour them (color_samples): BATCH at a time
+    for Phong or the terms, else all at once.
     grid = (screen, bins); buffers = (depth, tri, sample_tri (SPAN,) int32, samples, pts, out, planes
     (PLANE_SLOTS, 14), plane_tri (PLANE_SLOTS,) int32: whose planes each row holds, -1 none)."""
     screen, bins = grid
@@ -1617,8 +1620,10 @@ def _render_tile(k, frame, grid, target, buffers):
                 b = plane_bary(pl, s[_sa(SX, j)] * SUBPIXEL + HALF, s[_sa(SY, j)] * SUBPIXEL + HALF)
                 s[_sa(SB, j)], s[_sa(SB + 1, j)], s[_sa(SB + 2, j)] = b
             j0 = j1
-    for c0 in range(0, n, BATCH):
-        _flush(samples, (c0, min(c0 + BATCH, n)), (pts, out), frame, target)
+    # BATCH at a time where the work rows need it (Phong's points, the terms' rows), else all at once
+    step = BATCH if frame[1].params[SHADING] == PHONG or terms.shape[1] > 0 else max(n, 1)
+    for c0 in range(0, n, step):
+        _flush(samples, (c0, min(c0 + step, n)), (pts, out), frame, target)
 
 
 @kernel
