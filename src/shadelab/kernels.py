@@ -505,7 +505,8 @@ PP, PN, PT, PW, PUV, POBJ, PMAT, PBACK = 0, 3, 6, 9, 10, 12, 13, 14
 WS, WV, WTBN, WL, WATT, WCOS, WSPOT, WDIST, WNL, WSPEC, WFA, WFD, WACC, WBASE, WSIGN = (
     15, 18, 21, 30, 33, 34, 35, 36, 37, 38, 39, 40, 41, 50, 51)
 POINT_ROWS = 52
-BATCH = 128            # points per shade_points call (about 56 KB of rows: they stay in a core's caches)
+BATCH = 512            # points per shade_points call (about 216 KB of rows: they stay in a core's L2;
+                       # each call reference-counts its arrays: 512 made Phong 3-6 % faster than 128)
 ROW = BATCH + 8        # (8 more: rows that start at the same place in a 4 KiB page share few cache sets)
 
 
@@ -1524,12 +1525,17 @@ def color_samples(samples, run, frame, pts, out):
             frames = tangent_space or mats[mat, NORMAL_MAP] >= 0       # the tangent is needed
             attrs = (float(fc[f, FOBJ]), float(mat), 1.0 if back else 0.0)
             z3 = (0.0, 0.0, 0.0)
+            for j in range(j0, end):                 # (put_point's fields in two loops: fewer
+                b = _bary(s, j)                      # values live at once, none spilled)
+                _put3(pts, PP, j - c0, mix3(q0[0], q1[0], q2[0], b))
+                _put3(pts, PN, j - c0, mix3(q0[1], q1[1], q2[1], b))
             for j in range(j0, end):
                 b = _bary(s, j)
-                uv = ((b[0] * uvs[0][0] + b[1] * uvs[1][0] + b[2] * uvs[2][0],
-                       b[0] * uvs[0][1] + b[1] * uvs[1][1] + b[2] * uvs[2][1]) if maps else (0.0, 0.0))
-                put_point(pts, j - c0, (mix3(q0[0], q1[0], q2[0], b), mix3(q0[1], q1[1], q2[1], b),
-                                        mix3(q0[2], q1[2], q2[2], b) if frames else z3, q0[3], uv), attrs)
+                k = j - c0
+                _put3(pts, PT, k, mix3(q0[2], q1[2], q2[2], b) if frames else z3)
+                pts[_at(PW, k)], pts[_at(POBJ, k)], pts[_at(PMAT, k)], pts[_at(PBACK, k)] = q0[3], attrs[0], attrs[1], attrs[2]
+                pts[_at(PUV, k)] = b[0] * uvs[0][0] + b[1] * uvs[1][0] + b[2] * uvs[2][0] if maps else 0.0
+                pts[_at(PUV + 1, k)] = b[0] * uvs[0][1] + b[1] * uvs[1][1] + b[2] * uvs[2][1] if maps else 0.0
         j0 = j1
     if mode != PHONG:
         return
