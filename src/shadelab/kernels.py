@@ -1502,7 +1502,9 @@ def color_samples(samples, run, frame, pts, out):
         mat, back = np.uint64(fc[f, FMAT]), two_sided and fc[f, FFRONT] == 0
         textured = mats[mat, DIFFUSE_MAP] >= 0
         maps = textured or mats[mat, NORMAL_MAP] >= 0
-        uvs = ((vtx[i0, VUV], vtx[i0, VUV + 1]), (vtx[i1, VUV], vtx[i1, VUV + 1]), (vtx[i2, VUV], vtx[i2, VUV + 1]))
+        z2 = (0.0, 0.0)
+        uvs = (((vtx[i0, VUV], vtx[i0, VUV + 1]), (vtx[i1, VUV], vtx[i1, VUV + 1]), (vtx[i2, VUV], vtx[i2, VUV + 1]))
+               if maps else (z2, z2, z2))           # (read only where needed: the rows are far apart)
         if mode == GOURAUD:
             side = np.uint64(1 if back and lit.shape[1] == 2 else 0)
             g = (lit_corner(lit, i0, side), lit_corner(lit, i1, side), lit_corner(lit, i2, side))
