@@ -72,9 +72,6 @@ class Prepared:
     vert_obj: np.ndarray
     vert_mat: np.ndarray
     faces: np.ndarray
-    face_obj: np.ndarray
-    face_mat: np.ndarray
-    face_front: np.ndarray
     draw: np.ndarray
     lights: np.ndarray
     view: np.ndarray
@@ -86,6 +83,19 @@ class Prepared:
 
     geometry: K.Geometry       # the same vertices and faces, packed, as the kernels read them
     look: K.Look
+
+    # made when asked for (the OpenGL backend, tests), not at every CPU frame: copies of fc's columns
+    @functools.cached_property
+    def face_obj(self) -> np.ndarray:
+        return self.geometry.fc[:, K.FOBJ].astype(np.int32)
+
+    @functools.cached_property
+    def face_mat(self) -> np.ndarray:
+        return self.geometry.fc[:, K.FMAT].astype(np.int32)
+
+    @functools.cached_property
+    def face_front(self) -> np.ndarray:
+        return self.geometry.fc[:, K.FFRONT] != 0
 
 
 def resolve_mesh(obj, base_dir: str) -> Mesh:
@@ -306,12 +316,10 @@ def prepare(scene: Scene, ws=None) -> Prepared:
                     threads.workers_for(len(faces), PARALLEL_VERTICES))
         vo, fo = vo + len(positions), fo + len(faces)
     vtx, fc = geom.vtx, geom.fc
-    face_front = fc[:, K.FFRONT] != 0
-
     if rs.cull == "back":
-        draw = np.nonzero(face_front)[0]
+        draw = np.nonzero(fc[:, K.FFRONT])[0]
     elif rs.cull == "front":
-        draw = np.nonzero(~face_front)[0]
+        draw = np.nonzero(fc[:, K.FFRONT] == 0)[0]
     else:
         draw = _every_face(F)
     tex_data, tex_info = textures.arrays()
@@ -328,8 +336,7 @@ def prepare(scene: Scene, ws=None) -> Prepared:
         background=np.asarray(im.background, np.float64),
         clip=clip, p=vtx[:, K.VP:K.VP + 3], n=vtx[:, K.VN:K.VN + 3], tangents=vtx[:, K.VT:K.VT + 4],
         uv=vtx[:, K.VUV:K.VUV + 2], vert_obj=geom.vert_obj, vert_mat=geom.vert_mat,
-        faces=fc[:, :3], face_obj=fc[:, K.FOBJ].astype(np.int32), face_mat=fc[:, K.FMAT].astype(np.int32),
-        face_front=face_front, draw=draw.astype(np.int64, copy=False),
+        faces=fc[:, :3], draw=draw.astype(np.int64, copy=False),
         lights=lights, view=objs[:, K.OV:K.OV + 3], dist_scale=objs[:, K.OSCALE],
         materials=materials, tex_data=tex_data, tex_info=tex_info, params=params,
         geometry=geom, look=K.Look(materials, lights, objs, params, tex_data, tex_info))
