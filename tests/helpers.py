@@ -53,7 +53,7 @@ def raster_input(clip, faces, width: int, height: int):
     from types import SimpleNamespace
     from shadelab import kernels as K
     faces = np.asarray(faces, np.int64).reshape(-1, 3)
-    fc = np.zeros((len(faces), K.FC_FIELDS), np.int64)
+    fc = np.zeros((len(faces), K.FC_FIELDS), np.int32)
     fc[:, :3] = faces
     fc[:, K.FFRONT] = 1
     return SimpleNamespace(clip=np.ascontiguousarray(clip, np.float64), geometry=SimpleNamespace(fc=fc),

@@ -42,7 +42,7 @@ def _examples() -> dict:
     from . import kernels as K
     i4, i8 = np.int32, np.int64
     z = np.zeros
-    geom = K.Geometry(vtx=z((1, K.VTX_FIELDS)), vert_obj=z(1, i4), vert_mat=z(1, i4), fc=z((1, K.FC_FIELDS), i8))
+    geom = K.Geometry(vtx=z((1, K.VTX_FIELDS)), vert_obj=z(1, i4), vert_mat=z(1, i4), fc=z((1, K.FC_FIELDS), i4))
     look = K.Look(materials=z((1, K.MAT_FIELDS)), lights=z((1, 1, K.LIGHT_FIELDS)), objs=z((1, K.OBJ_FIELDS)),
                   params=z(K.PARAM_FIELDS), tex_data=z((1, 3), np.float32), tex_info=z((1, 3), i8))
     screen = K.Screen(sv=z((1, 4)), tv=z((1, 3), i4), face=z(1, i4), clip_index=z(1, i4), clip_bary=z((1, 3, 3)))
@@ -58,8 +58,8 @@ def _examples() -> dict:
         "transform_vertices": (src, z((4, 4, 4)), 0, 0, (z((1, 4)), geom, z((1, 3))), share),
         "prepare_faces": (z((1, 3), i8), z(1, i4), 0, (0, 0), (True, True, z((1, 3))), geom, share),
         "snap_vertices": (z((1, 4)), (1, 1), code, z((1, 4)), share),
-        "count_slots": (z((1, 3), i8), z(1, i8), code, pairs, share),
-        "emit_triangles": (z((1, 4)), z((1, 3), i8), z(1, i8), code, (1, 1), pairs, screen, share),
+        "count_slots": (geom.fc, z(1, i8), code, pairs, share),
+        "emit_triangles": (z((1, 4)), geom.fc, z(1, i8), code, (1, 1), pairs, screen, share),
         "count_bins": (screen, (1, 1), 1, z((1, 4), i4), z((1, 1), i8), share),
         "fill_bins": (z((1, 4), i4), 1, z((1, 1), i8), z(1, i4), share),
         "light_points": (geom, look, 0, lit, share),

@@ -155,7 +155,7 @@ class Geometry(NamedTuple):
 
     vtx (V, VTX_FIELDS) float64: per vertex its position, unit normal, unit tangent and handedness
     w ((0, 0, 0, 1) without tangents) and uv (columns VP, VN, VT, VW, VUV); vert_obj, vert_mat (V,)
-    int32: its object and material row.  fc (F, FC_FIELDS) int64: per face its three rows of vtx,
+    int32: its object and material row.  fc (F, FC_FIELDS) int32: per face its three rows of vtx,
     its object and material row, and FFRONT 1 when it is counter-clockwise as seen by the camera
     (computed only when culling or two-sided lighting asks; else 1).
     """

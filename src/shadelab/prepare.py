@@ -292,7 +292,7 @@ def prepare(scene: Scene, ws=None) -> Prepared:
     clip = ws.get("prep.clip", (V, 4), np.float64)
     geom = K.Geometry(vtx=ws.get("prep.vtx", (V, K.VTX_FIELDS), np.float64),
                       vert_obj=ws.get("prep.vobj", (V,), np.int32), vert_mat=ws.get("prep.vmat", (V,), np.int32),
-                      fc=ws.get("prep.fc", (F, K.FC_FIELDS), np.int64))
+                      fc=ws.get("prep.fc", (F, K.FC_FIELDS), np.int32))
     # the facing test matters only for culling and two-sided lighting
     facing = rs.cull != "none" or rs.two_sided
     # view-space positions for the facing test: none when the frame is view space (the frame's own)
