@@ -30,6 +30,8 @@ _BYTES_PER_FACE = 48 + 12 + 12 + 16 + 8 + 48          # fc, tv, face/clip, bound
 SETUP_CHUNKS = 16
 #: per-vertex and per-face work goes on several threads from this many items a thread
 PARALLEL_FACES = 20000
+#: faces or vertices are lit on several threads from this many a thread
+PARALLEL_LIGHT = 2500
 
 
 def check_memory(scene: Scene, max_memory: int | None = None, vertices: int = 0, faces: int = 0,
@@ -199,7 +201,7 @@ def light(prep, ws=None, width: int | None = None) -> np.ndarray:
     n = len(prep.faces) if prep.shading == FLAT else len(prep.p)
     sides = 2 if prep.two_sided and prep.shading == GOURAUD else 1
     lit = ws.get("light.lit", (n, sides, width), np.float64)
-    workers = threads.workers_for(n, PARALLEL_FACES // 4)
+    workers = threads.workers_for(n, PARALLEL_LIGHT)
     for side in range(sides):
         threads.run(K.light_points, (prep.geometry, prep.look, side, lit), workers)
     return lit
