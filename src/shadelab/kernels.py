@@ -1427,11 +1427,12 @@ def gouraud_color(g, b, texel):
 
 # A run of the samples' pixels (sample_rows): a flat float64 buffer of SAMPLE_ROWS rows of SPAN
 # values, a sample per column: the face it shows SF, its perspective-correct barycentrics w.r.t.
-# the face's vertices SB (three rows), its pixel SX, SY, and the colour color_samples gives it
-# SRGB (linear rgb, unclamped).  Like point_rows: rows of a length known when compiling, so that
-# the loops over a run of samples of one face vectorize.
-SF, SB, SX, SY, SRGB = 0, 1, 4, 5, 6
-SAMPLE_ROWS = 9
+# the face's vertices SB (three rows), its pixel SX, SY, where its run of samples of one triangle
+# ends SEND (exclusive; not for flat), and the colour color_samples gives it SRGB (linear rgb,
+# unclamped).  Like point_rows: rows of a length known when compiling, so that the loops over a
+# run of samples of one face vectorize.
+SF, SB, SX, SY, SEND, SRGB = 0, 1, 4, 5, 6, 7
+SAMPLE_ROWS = 10
 SPAN = TILE * TILE + 8     # a tile's samples, and room for a widened run's last group (widen)
 PLANE_SLOTS = 256          # bary_planes of the triangles met last, by t mod PLANE_SLOTS (a triangle
                            # has a run of pixels in each of its rows)
@@ -1466,8 +1467,8 @@ def widen(n):
 @kernel
 def color_samples(samples, run, frame, pts, out):
     """The one pixel path of each shading mode, for the samples run = (c0, c1) of samples
-    (sample_rows: SF, SB, SX, SY given; c1 - c0 <= BATCH for Phong or a wide out), in runs of one
-    face: writes their SRGB rows.  frame = (geom, look, lit); pts (a point_rows buffer) and out
+    (sample_rows: SF, SB, SX, SY, SEND given; c1 - c0 <= BATCH for Phong or a wide out), in runs
+    of one face: writes their SRGB rows.  frame = (geom, look, lit); pts (a point_rows buffer) and out
     (BATCH, LIT_FIELDS + C) are work space for shade_points, row j - c0 for sample j; a wide out
     (C > 0) gets the terms too (TERM_E..., from LIT_FIELDS on), held, interpolated or lit the same
     way, the texel applied.  (A call reference-counts every array of frame: flat and Gouraud take
@@ -1494,9 +1495,7 @@ def color_samples(samples, run, frame, pts, out):
     one = np.uint64(1)
     j0 = c0
     while j0 < c1:                                   # a run of samples of one face
-        j1 = j0 + one
-        while j1 < c1 and s[_sa(SF, j1)] == s[_sa(SF, j0)]:
-            j1 += one
+        j1 = min(np.uint64(s[_sa(SEND, j0)]), c1)
         f, end = np.uint64(s[_sa(SF, j0)]), j0 + widen(j1 - j0)
         i0, i1, i2 = np.uint64(fc[f, I0]), np.uint64(fc[f, I1]), np.uint64(fc[f, I2])
         mat, back = np.uint64(fc[f, FMAT]), two_sided and fc[f, FFRONT] == 0
@@ -1627,6 +1626,7 @@ def _render_tile(k, frame, grid, target, buffers):
             for j in range(j0, j0 + widen(j1 - j0)):
                 b = plane_bary(pl, s[_sa(SX, j)] * SUBPIXEL + HALF, s[_sa(SY, j)] * SUBPIXEL + HALF)
                 s[_sa(SB, j)], s[_sa(SB + 1, j)], s[_sa(SB + 2, j)] = b
+                s[_sa(SEND, j)] = j1
             j0 = j1
     # BATCH at a time where the work rows need it (Phong's points, the terms' rows), else all at once
     step = BATCH if frame[1].params[SHADING] == PHONG or terms.shape[1] > 0 else max(n, 1)
@@ -1698,6 +1698,11 @@ def shade_fragments(frame, frags, out, share):
                     s[_sa(SB, n)], s[_sa(SB + 1, n)], s[_sa(SB + 2, n)] = bary[y, x, 0], bary[y, x, 1], bary[y, x, 2]
                     n += 1
                 if n == BATCH or (n > 0 and x == W - 1):      # BATCH samples at a time
+                    end = n
+                    for j in range(n - 1, -1, -1):                # each sample's run of its face
+                        if j < n - 1 and s[_sa(SF, j)] != s[_sa(SF, j + 1)]:
+                            end = j + 1
+                        s[_sa(SEND, j)] = end
                     color_samples(samples, (0, n), frame, pts, col)
                     for j in range(n):
                         xx = int(s[_sa(SX, j)])
