@@ -362,6 +362,7 @@ def test_same_image_every_run_and_thread_count(monkeypatch):
     from shadelab.compile import RENDER_KERNELS
     from shadelab.mesh import torus
     monkeypatch.setattr(pipeline, "PARALLEL_FACES", 64)
+    monkeypatch.setattr(pipeline, "PARALLEL_LIGHT", 64)
     monkeypatch.setattr(prepare, "PARALLEL_VERTICES", 64)
     ran, run = {}, th.run
 

@@ -1241,9 +1241,7 @@ def run8(a, b):
     return min(a, TILE - n), np.uint64(n)
 
 
-# (nnan, nsz: depths are never NaN, and a sign of zero decides nothing here; that lets the late
-# test's max over the box vectorize.  No other flag: the arithmetic is IEEE's, bit for bit.)
-@njit(cache=True, error_model="numpy", nogil=True, fastmath={"nnan", "nsz"})
+@kernel
 def raster_triangle(sv, tv, t, box, rect, depth, tri):
     """Depth-test triangle t over the pixels of box (x0, x1, y0, y1, within the tile) into the
     tile's depth (TILE * TILE,) float64 and tri (TILE * TILE,) int32, row-major from the tile's
