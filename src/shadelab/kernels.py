@@ -1229,16 +1229,20 @@ def _span(wr, d, inv_d, m, lo, hi, x0):
 
 
 @inlined
+def widen(n):
+    """How many items the loop over a run of n >= 1 does: from two on, whole groups of 8, so that
+    LLVM's vectorized body does them all, not its one-by-one remainder.  The extra items are
+    written where a later run (or the padding of the rows) is written again."""
+    return np.uint64(n if n < 2 else (n + 7) // 8 * 8)
+
+
+@inlined
 def run8(a, b):
-    """The run of pixels a..b of a tile row (0 <= a <= b < TILE) as (first, count): two or more
-    widened to whole groups of 8 inside the row, so that the vectorized loop does all of it (its
-    8-wide body, not the one-by-one remainder).  Pixels outside a triangle fail its exact edge
-    tests, so the extra ones change nothing."""
-    n = b - a + 1
-    if n < 2:
-        return a, np.uint64(n)
-    n = (n + 7) // 8 * 8
-    return min(a, TILE - n), np.uint64(n)
+    """The run of pixels a..b of a tile row (0 <= a <= b < TILE) as (first, count): widened
+    (widen) inside the row, so that the vectorized loop does all of it.  Pixels outside a triangle
+    fail its exact edge tests, so the extra ones change nothing."""
+    n = widen(b - a + 1)
+    return min(a, TILE - int(n)), n
 
 
 @kernel
@@ -1408,6 +1412,13 @@ def mix3(a, b_, c, b):
 
 
 @inlined
+def mix_uv(uvs, b):
+    """b[0] uvs[0] + b[1] uvs[1] + b[2] uvs[2] for three (u, v)."""
+    return (b[0] * uvs[0][0] + b[1] * uvs[1][0] + b[2] * uvs[2][0],
+            b[0] * uvs[0][1] + b[1] * uvs[1][1] + b[2] * uvs[2][1])
+
+
+@inlined
 def lit_corner(lit, i, side):
     """Vertex i's lit parts (side 1: the back's): (untextured rgb, textured rgb)."""
     return ((lit[i, side, 0], lit[i, side, 1], lit[i, side, 2]), (lit[i, side, 3], lit[i, side, 4], lit[i, side, 5]))
@@ -1425,9 +1436,9 @@ def gouraud_color(g, b, texel):
 
 # A run of the samples' pixels (sample_rows): a flat float64 buffer of SAMPLE_ROWS rows of SPAN
 # values, a sample per column: the face it shows SF, its perspective-correct barycentrics w.r.t.
-# the face's vertices SB (three rows), its pixel SX, SY, where its run of samples of one triangle
-# ends SEND (exclusive; not for flat), and the colour color_samples gives it SRGB (linear rgb,
-# unclamped).  Like point_rows: rows of a length known when compiling, so that the loops over a
+# the face's vertices SB (three rows), its pixel SX, SY, where its run of samples of one face ends
+# SEND (exclusive; the tiles' runs are of one triangle, a part of a face; not for flat), and the
+# colour color_samples gives it SRGB (linear rgb, unclamped).  Like point_rows: rows of a length known when compiling, so that the loops over a
 # run of samples of one face vectorize.
 SF, SB, SX, SY, SEND, SRGB = 0, 1, 4, 5, 6, 7
 SAMPLE_ROWS = 10
@@ -1452,14 +1463,6 @@ def _sa(row, j):
 def _bary(s, j):
     """Sample j's barycentrics (rows SB) of a sample_rows buffer."""
     return s[_sa(SB, j)], s[_sa(SB + 1, j)], s[_sa(SB + 2, j)]
-
-
-@inlined
-def widen(n):
-    """How many items the loop over a run of n >= 1 does: from two on, whole groups of 8, so that
-    LLVM's vectorized body does them all, not its one-by-one remainder.  The extra items are
-    written where a later run (or the padding of the rows) is written again."""
-    return np.uint64(n if n < 2 else (n + 7) // 8 * 8)
 
 
 @kernel
@@ -1490,7 +1493,6 @@ def color_samples(samples, run, frame, pts, out):
             for c in range(LIT_FIELDS, width):
                 out[j - c0, c] = lit[f, 0, c]
         return
-    one = np.uint64(1)
     j0 = c0
     while j0 < c1:                                   # a run of samples of one face
         j1 = min(np.uint64(s[_sa(SEND, j0)]), c1)
@@ -1511,8 +1513,8 @@ def color_samples(samples, run, frame, pts, out):
                     s[_sa(SRGB, j)], s[_sa(SRGB + 1, j)], s[_sa(SRGB + 2, j)] = rgb
             for j in range(j0, j1 if textured or width > LIT_FIELDS else j0):
                 b = _bary(s, j)
-                texel = texel_factor(mats, mat, tex_data, tex_info, b[0] * uvs[0][0] + b[1] * uvs[1][0] + b[2] * uvs[2][0],
-                                     b[0] * uvs[0][1] + b[1] * uvs[1][1] + b[2] * uvs[2][1]) if textured else (1.0, 1.0, 1.0)
+                uv = mix_uv(uvs, b)
+                texel = texel_factor(mats, mat, tex_data, tex_info, uv[0], uv[1]) if textured else (1.0, 1.0, 1.0)
                 if textured:
                     s[_sa(SRGB, j)], s[_sa(SRGB + 1, j)], s[_sa(SRGB + 2, j)] = gouraud_color(g, b, texel)
                 for c in range(LIT_FIELDS, width):
@@ -1533,8 +1535,8 @@ def color_samples(samples, run, frame, pts, out):
                 k = j - c0
                 _put3(pts, PT, k, mix3(q0[2], q1[2], q2[2], b) if frames else z3)
                 pts[_at(PW, k)], pts[_at(POBJ, k)], pts[_at(PMAT, k)], pts[_at(PBACK, k)] = q0[3], attrs[0], attrs[1], attrs[2]
-                pts[_at(PUV, k)] = b[0] * uvs[0][0] + b[1] * uvs[1][0] + b[2] * uvs[2][0] if maps else 0.0
-                pts[_at(PUV + 1, k)] = b[0] * uvs[0][1] + b[1] * uvs[1][1] + b[2] * uvs[2][1] if maps else 0.0
+                uv = mix_uv(uvs, b) if maps else z2
+                pts[_at(PUV, k)], pts[_at(PUV + 1, k)] = uv[0], uv[1]
         j0 = j1
     if mode != PHONG:
         return
@@ -1559,12 +1561,12 @@ def _flush(samples, run, work, frame, target):
     pts, out = work
     color, face_out, bg, final, terms = target
     color_samples(samples, run, frame, pts, out)
-    width = color.shape[1]
+    width, c0 = color.shape[1], np.uint64(run[0])
     s = samples
-    for j in range(np.uint64(run[0]), np.uint64(run[1])):
+    for j in range(c0, np.uint64(run[1])):
         y, x = int(s[_sa(SY, j)]), int(s[_sa(SX, j)])
         for c in range(terms.shape[1]):
-            terms[y * width + x, c] = out[j - np.uint64(run[0]), LIT_FIELDS + c]
+            terms[y * width + x, c] = out[j - c0, LIT_FIELDS + c]
         r, g, b = s[_sa(SRGB, j)], s[_sa(SRGB + 1, j)], s[_sa(SRGB + 2, j)]
         if final:
             r, g, b = min(max(r, 0.0), 1.0), min(max(g, 0.0), 1.0), min(max(b, 0.0), 1.0)
