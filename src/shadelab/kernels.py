@@ -137,6 +137,10 @@ kernel = njit(cache=True, error_model="numpy", nogil=True)
 #: reference-counts at every call where its pruning cannot pair them (an atomic operation and a call
 #: per array, at every pixel); a plain function borrows them.  For the same reason the per-pixel and
 #: per-point functions take arrays, not the structures, whose field reads are counted too.
+#: Also inlined: render_tiles' steps per tile and per batch (_render_tile, _flush), a call site
+#: each.  Every kernel called as a function is a library that its caller links in whole and
+#: optimizes and emits again, so each level above the pixel code would re-compile all of it
+#: (about 10 s of the first compile); per tile, the reference counts cost nothing that shows.
 inlined = njit(cache=True, error_model="numpy", nogil=True, inline="always")
 
 
@@ -944,7 +948,7 @@ def light_points(geom, look, side, lit, share):
                     put_point(pts, i - first, face_point(q, provoking), (fc[i, FOBJ], fc[i, FMAT], back))
                 else:
                     put_point(pts, i - first, vertex_point(vtx, i), (vert_obj[i], vert_mat[i], 1.0 if side == 1 else 0.0))
-            shade_points(pts, last - first, look, out)
+            shade_points(pts, np.uint64(last - first), look, out)
             for i in range(first, last):
                 j = i - first
                 ur, ug, ub, xr, xg, xb = out[j, 0], out[j, 1], out[j, 2], out[j, 3], out[j, 4], out[j, 5]
@@ -1554,7 +1558,7 @@ def color_samples(samples, run, frame, pts, out):
 # ------------------------------------------------------------------------------------------------
 # Tiles: raster a tile, then colour its pixels while they are in cache
 # ------------------------------------------------------------------------------------------------
-@kernel
+@inlined
 def _flush(samples, run, work, frame, target):
     """Colour the samples run = (c0, c1) (color_samples; work = (pts, out)) and write them into
     target at their pixels."""
@@ -1575,7 +1579,7 @@ def _flush(samples, run, work, frame, target):
         color[y, x, 0], color[y, x, 1], color[y, x, 2] = r, g, b
 
 
-@kernel
+@inlined
 def _render_tile(k, frame, grid, target, buffers):
     """Tile k into target: raster; its covered pixels, in order, as samples, their barycentrics
     computed a run of one triangle at a time; then colour them (color_samples): BATCH at a time
@@ -1629,8 +1633,8 @@ def _render_tile(k, frame, grid, target, buffers):
                 s[_sa(SEND, j)] = j1
             j0 = j1
     # BATCH at a time where the work rows need it (Phong's points, the terms' rows), else all at once
-    step = BATCH if frame[1].params[SHADING] == PHONG or terms.shape[1] > 0 else max(n, 1)
-    for c0 in range(0, n, step):
+    step = np.uint64(BATCH) if frame[1].params[SHADING] == PHONG or terms.shape[1] > 0 else max(n, np.uint64(1))
+    for c0 in range(np.uint64(0), n, step):
         _flush(samples, (c0, min(c0 + step, n)), (pts, out), frame, target)
 
 
@@ -1703,7 +1707,7 @@ def shade_fragments(frame, frags, out, share):
                         if j < n - 1 and s[_sa(SF, j)] != s[_sa(SF, j + 1)]:
                             end = j + 1
                         s[_sa(SEND, j)] = end
-                    color_samples(samples, (0, n), frame, pts, col)
+                    color_samples(samples, (np.uint64(0), np.uint64(n)), frame, pts, col)
                     for j in range(n):
                         xx = int(s[_sa(SX, j)])
                         out[y, xx, 0], out[y, xx, 1], out[y, xx, 2] = s[_sa(SRGB, j)], s[_sa(SRGB + 1, j)], s[_sa(SRGB + 2, j)]
