@@ -1,18 +1,20 @@
 #!/usr/bin/env python
 """How long compiling the CPU kernels takes: each kernel in a fresh cache, then loading them all.
 
-    python benchmarks/bm_compile.py               # one process compiles, a second one loads
-    python benchmarks/bm_compile.py --jobs 2      # also: shadelab compile's compile_all(2), fresh cache
+    python benchmarks/bm_compile.py               # one process compiles, a second loads, then compile_all
+    python benchmarks/bm_compile.py --jobs 0      # without compile_all
 
 Every measurement runs in a child process whose NUMBA_CACHE_DIR is a fresh temporary folder, set
 in its environment before anything imports numba (this process imports neither numba nor
 shadelab):
 
-1. compile: shadelab.compile.compile_kernel(name) for each kernel of shadelab.compile.KERNELS,
-   in that order, one process; the first row also pays Numba's one-time set-up, and a small
-   @njit helper (claim, edge, ...) is compiled with the first kernel that calls it;
-2. load: a second process with the same cache folder does the same (every kernel a cache hit);
-3. with --jobs N: shadelab.compile.compile_all(N) in another fresh folder (N processes).
+1. compile: shadelab.compile.compile_kernel(name) for each kernel of shadelab.compile.KERNELS and
+   its parts (compile.plan: a part before the kernels that call it, on a row of its own), one
+   process; the first row also pays Numba's one-time set-up, and a small @njit helper (claim,
+   edge, ...) is compiled with the first kernel that calls it;
+2. load: a second process with the same cache folder loads the kernels (every one a cache hit);
+3. --jobs N (default: the usable cores; 0: skip): shadelab.compile.compile_all(N), what `shadelab
+   compile` and a cold first render run, in another fresh folder (N processes).
 
 The children run this checkout's src/ (first on their PYTHONPATH; --src picks another tree, ''
 the installed shadelab). Do not run it beside another benchmark: it keeps a core busy.
@@ -60,8 +62,11 @@ def child(mode: str, jobs: int) -> None:
     else:
         examples = C._examples() if hasattr(C, "_examples") else None
         rows, misses = [], 0
+        # compiling: each part (compile.PARTS) before the kernels that call it, a row of its own;
+        # loading: the kernels alone (their cache files hold their parts)
+        names = list(C.plan(C.KERNELS)) if mode == "compile" and hasattr(C, "plan") else C.KERNELS
         t = time.perf_counter()
-        for name in C.KERNELS:
+        for name in names:
             rows.append([name, C.compile_kernel(name, examples)])
             misses += sum(getattr(K, name).stats.cache_misses.values())
         result["total_s"] = time.perf_counter() - t
@@ -105,7 +110,8 @@ def version(dist: str) -> str:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--jobs", type=int, default=0, help="also time compile_all(N) in a fresh cache (N processes)")
+    p.add_argument("--jobs", type=int, default=None,
+                   help="also time compile_all(N) in a fresh cache (N processes; default: the usable cores; 0: skip)")
     p.add_argument("--src", default=SRC if os.path.isdir(os.path.join(SRC, "shadelab")) else "",
                    help="a source tree for the children's PYTHONPATH (default: this checkout's src/; "
                         "'' for the installed shadelab)")
@@ -122,6 +128,8 @@ def main(argv=None) -> int:
     except AttributeError:
         usable = os.cpu_count()
     load = f"{os.getloadavg()[0]:.1f}" if hasattr(os, "getloadavg") else "?"
+    if a.jobs is None:
+        a.jobs = usable
     print(f"# bm_compile: python {platform.python_version()}, numba {version('numba')}, llvmlite "
           f"{version('llvmlite')}, numpy {version('numpy')}; {os.cpu_count()} CPUs ({usable} usable); "
           f"{source_state()}; load average {load}")
@@ -140,7 +148,8 @@ def main(argv=None) -> int:
         print("-" * (w + 19))
         loads = dict((n, s) for n, s in again["kernels"])
         for name, s in first["kernels"]:
-            print(f"{name:<{w}}{s:>10.2f}{loads.get(name, float('nan')):>9.3f}")
+            load_s = f"{loads[name]:>9.3f}" if name in loads else f"{'(part)':>9}"
+            print(f"{name:<{w}}{s:>10.2f}{load_s}")
         print("-" * (w + 19))
         print(f"{'total':<{w}}{first['total_s']:>10.2f}{again['total_s']:>9.3f}")
         print()

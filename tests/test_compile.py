@@ -84,13 +84,15 @@ try:
     gl = True
 except ShadelabError:
     gl = False
+parts = [n for n in C.plan(C.KERNELS) if n not in C.KERNELS]
 print(json.dumps({"render": one, "same": same, "all": {n: len(getattr(K, n).signatures) for n in C.KERNELS},
-                  "gl": gl}))
+                  "parts": {n: len(getattr(K, n).signatures) for n in parts},
+                  "parts_same": {n: getattr(K, n).signatures == [C.signature(n)] for n in parts}, "gl": gl}))
 """
 
 
-def run(code: str, *args, cache_dir=None, cwd=None) -> subprocess.CompletedProcess:
-    env = dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+def run(code: str, *args, cache_dir=None, cwd=None, env=None) -> subprocess.CompletedProcess:
+    env = dict(env or os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     if cache_dir is not None:
         env["NUMBA_CACHE_DIR"] = str(cache_dir)
     r = subprocess.run([sys.executable, "-c", code, *map(str, args)], cwd=cwd, env=env, capture_output=True,
@@ -108,16 +110,37 @@ def index_names(folder: Path) -> set[str]:
     return {f.name.split("-")[0].removeprefix("kernels.") for f in folder.rglob("kernels.*.nbi")}
 
 
+@pytest.mark.slow
 def test_every_mode_is_data_not_a_new_compile(tmp_path):
     # after flat (face, provoking), Gouraud, Phong, maps, tangent/object/world space, two-sided
     # lighting, culling, supersampling and the other lighting switches, each render kernel has the
     # one signature ensure_compiled compiled it for (compile.signature); the Fragments path and the
-    # GL backend add none either
-    r = run(EVERY_MODE, tmp_path, cwd=tmp_path)
+    # GL backend add none either.  Compiled here, in one process from a fresh cache, parts first
+    # (compile.plan): each part (compile.PARTS) keeps the one signature compiled from its example,
+    # so the callers that compile_all builds after it, in other processes, find it in the cache
+    env = dict(os.environ, SHADELAB_THREADS="1")
+    r = run(EVERY_MODE, tmp_path, cache_dir=tmp_path / "cache", cwd=tmp_path, env=env)
     out = json.loads(r.stdout.strip().splitlines()[-1])
     assert out["render"] == dict.fromkeys(RENDER_KERNELS, 1), out["render"]
     assert all(out["same"].values()), out["same"]
     assert out["all"] == dict.fromkeys(KERNELS, 1), out["all"]
+    assert out["parts"] and set(out["parts"].values()) == {1}, out["parts"]
+    assert all(out["parts_same"].values()), out["parts_same"]
+
+
+def test_the_plan_builds_each_part_before_its_callers():
+    from numba.core.registry import CPUDispatcher
+    from shadelab import compile as C, kernels as K
+    examples = C._examples()
+    for names in [KERNELS, RENDER_KERNELS, ("render_tiles",), ("light_points", "shade_fragments")]:
+        order = list(C.plan(names))
+        assert set(names) <= set(order) and len(order) == len(set(order))
+        for name, parts in C.plan(names).items():
+            assert parts == C.PARTS.get(name, ())
+            assert all(order.index(p) < order.index(name) for p in parts), (name, parts)
+            assert isinstance(getattr(K, name), CPUDispatcher) and name in examples
+    chain = C._chains(C.plan(KERNELS))             # a part comes before whatever waits for it
+    assert all(chain[p] > chain[n] for n, parts in C.plan(KERNELS).items() for p in parts)
 
 
 @pytest.fixture(scope="module")

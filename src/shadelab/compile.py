@@ -8,11 +8,14 @@ visible and controllable, with Numba's public API only:
   the renderer calls, by ``Dispatcher.compile(signature)``, with the signatures of KERNELS; when that
   finds the cache cold it says so on stderr, with progress, so a first run is never silent.
 - ``compile_all(jobs)`` (``shadelab compile``, and a first render that finds the cache cold) builds
-  the kernels in `jobs` child processes (each writes its own kernels' cache files), and
-  ``cache_location()`` says where the cache went: for containers, CI images and cluster workers.
+  the kernels in `jobs` child processes, the big ones' parts (PARTS) first: a kernel compiled after
+  its parts loads them from the cache (Numba looks there for a called kernel too), so the work
+  spreads over the cores and nothing is compiled twice.  ``cache_location()`` says where the cache
+  went: for containers, CI images and cluster workers.
 
 The signatures are those of the real calls: the example structures below have the same types as
-what pipeline.py passes (tests/test_compile.py checks that a render of every mode adds none).
+what pipeline.py passes, and the parts' examples those of their callers' calls (tests/test_compile.py
+checks that a render of every mode adds none, to the kernels or to the parts).
 """
 from __future__ import annotations
 
@@ -28,6 +31,16 @@ RENDER_KERNELS = ("transform_vertices", "prepare_faces", "snap_vertices", "count
                   "count_bins", "fill_bins", "light_points", "render_tiles", "resolve")
 FRAGMENT_KERNELS = ("raster_fragments", "shade_fragments")
 KERNELS = RENDER_KERNELS + FRAGMENT_KERNELS
+
+#: what a kernel calls that is compiled before it, on its own: Numba's Dispatcher.compile looks in
+#: the on-disk cache for a called kernel too, so a caller compiled after its parts (in any process)
+#: loads them instead of compiling them again.  The parts (shade_points: the lighting; color_samples:
+#: the pixel paths; raster_tile) are the biggest pieces of the big kernels, so split out they spread
+#: a cold compile over the cores (compile_all) and are compiled once, not once per caller.
+PARTS = {"shade_points": ("light_rows", "shading_normals", "view_vectors", "_light_columns", "_point_columns"),
+         "raster_tile": (), "color_samples": ("shade_points",),
+         "light_points": ("shade_points",), "render_tiles": ("color_samples", "raster_tile"),
+         "raster_fragments": ("raster_tile",), "shade_fragments": ("color_samples",)}
 
 _ready: set[str] = set()
 _lock = threading.Lock()
@@ -54,6 +67,7 @@ def _examples() -> dict:
     src = (z((1, 3)), z((1, 3)), z((1, 4)), z((1, 2)), z(1, i4))
     code, pairs, share = z(1, i4), z((1, 2), i8), (z(3, i8), 0, 1)
     frags = (face, z((1, 1, 3), np.float32), z((1, 1), np.float32))
+    u, f3 = np.uint64(0), (0.0, 0.0, 0.0)
     return {
         "transform_vertices": (src, z((4, 4, 4)), 0, 0, (z((1, 4)), geom, z((1, 3))), share),
         "prepare_faces": (z((1, 3), i8), z(1, i4), 0, (0, 0), (True, True, z((1, 3))), geom, share),
@@ -67,7 +81,31 @@ def _examples() -> dict:
         "resolve": (color, face, z(3), 1, color, share),
         "raster_fragments": (screen, bins, frags, share),
         "shade_fragments": (frame, frags[:2], color, share),
+        # the parts (PARTS), with the types of their callers' calls
+        "shade_points": (z(1), u, look, z((1, 1))),
+        "light_rows": (z(1), (u, u), (0.0, f3, f3, f3, (0.0, 0.0), 0.0), (0.0, False, False, 0)),
+        "shading_normals": (z(1), (u, u), 0, look.tex_data, look.tex_info, (False, 0)),
+        "view_vectors": (z(1), (u, u), f3, (False, False, 0)),
+        "_light_columns": (z(1), (u, u), (0, 0, False, False, 0), ((f3, f3, f3), (f3, f3, f3)), z((1, 1))),
+        "_point_columns": (z(1), (u, u), ((f3, f3, f3, f3), f3), (False, False, 0, 0), z((1, 1))),
+        "color_samples": (z(1), (u, u), frame, z(1), z((1, 1))),
+        "raster_tile": (screen, bins, 0, (1, 1), (z(1), z(1, i4))),
     }
+
+
+def plan(names) -> dict[str, tuple[str, ...]]:
+    """The kernels `names` and the parts they call (PARTS, transitively), each with the parts it
+    waits for, parts first (a dict in an order that compiles each after its parts)."""
+    out: dict[str, tuple[str, ...]] = {}
+
+    def add(name):
+        if name not in out:
+            for part in PARTS.get(name, ()):
+                add(part)
+            out[name] = PARTS.get(name, ())
+    for name in names:
+        add(name)
+    return out
 
 
 def signature(name: str, examples: dict | None = None) -> tuple:
@@ -107,17 +145,19 @@ def ensure_compiled(names=RENDER_KERNELS, out=None) -> None:
             return
         jobs = min(len(rest), _cores())
         cold = sum(getattr(K, todo[0]).stats.cache_misses.values()) > 0
+        built = False
         if cold:
             print("shadelab: compiling the CPU kernels; this happens once, later runs load them from "
-                  f"the cache (`shadelab compile` builds them ahead): {len(rest)} more on {jobs} "
+                  f"the cache (`shadelab compile` builds them ahead): {len(plan(rest))} more on {jobs} "
                   f"{'processes' if jobs > 1 else 'process'}", file=out, flush=True)
             if jobs > 1:
                 try:
                     compile_all(jobs, out, rest)
+                    built = True
                 except (OSError, RuntimeError) as e:      # no child processes here: compile below
                     print(f"shadelab:   (compiling in this process instead: {e})", file=out, flush=True)
-        with _heartbeat(out, start, cold):
-            for name in rest:
+        with _heartbeat(out, start, cold):                # load them (or compile them: parts first)
+            for name in (plan(rest) if cold and not built else rest):
                 compile_kernel(name, examples)
                 _ready.add(name)
         if cold:
@@ -157,46 +197,90 @@ def _cores() -> int:
     return count()
 
 
-#: rough compile seconds of the big kernels (bm_compile.py), to share them out evenly; others ~1
-_COST = {"render_tiles": 22.0, "light_points": 8.0, "emit_triangles": 2.5, "shade_fragments": 2.0}
+#: rough compile seconds of each kernel on its own, its parts (PARTS) already built (bm_compile.py);
+#: others ~1.  They decide which ready kernel a free process takes: the longest chain first.
+_COST = {"light_rows": 8.0, "shading_normals": 3.0, "view_vectors": 2.0, "_light_columns": 3.0,
+         "_point_columns": 2.0, "shade_points": 10.0, "color_samples": 12.0, "render_tiles": 12.0, "raster_tile": 11.0,
+         "light_points": 12.0, "emit_triangles": 3.0, "shade_fragments": 3.0, "raster_fragments": 2.0}
+
+
+def _chains(todo: dict[str, tuple[str, ...]]) -> dict[str, float]:
+    """Each kernel's cost plus that of the longest chain of kernels that wait for it (its priority)."""
+    chain: dict[str, float] = {}
+    for name in reversed(list(todo)):        # (plan order: a kernel after its parts)
+        after = [chain[n] for n, parts in todo.items() if name in parts]
+        chain[name] = _COST.get(name, 1.0) + max(after, default=0.0)
+    return chain
 
 
 def compile_all(jobs: int | None = None, out=None, names=KERNELS) -> list[tuple[str, float]]:
-    """Build the kernels `names` into the on-disk cache, shared among `jobs` child processes (default:
-    one per core; each runs ``python -m shadelab.compile NAME...`` and writes its kernels' cache
-    files).  Returns (kernel, seconds), process by process; progress goes to `out`."""
+    """Build the kernels `names` and their parts (plan) into the on-disk cache, in `jobs` child
+    processes (default: one per core).  Each child runs ``python -m shadelab.compile`` and compiles
+    the kernels it is sent, a name a line; a free child gets the ready kernel (its parts built) with
+    the longest chain behind it.  Returns (kernel, seconds) in the order they finished; progress
+    goes to `out`."""
+    import queue
     import subprocess
+    import tempfile
     out = out or sys.stderr
-    names = list(names)
-    jobs = max(1, min(jobs or _cores(), len(names)))
-    order = sorted(names, key=lambda n: -_COST.get(n, 1.0))
-    groups, load = [[] for _ in range(jobs)], [0.0] * jobs
-    for name in order:                  # the biggest first, each to the least loaded process
-        i = load.index(min(load))
-        groups[i].append(name)
-        load[i] += _COST.get(name, 1.0)
-    start = time.perf_counter()
-    procs = [subprocess.Popen([sys.executable, "-m", "shadelab.compile", *g], stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True) for g in groups]
-    done = []
-    with _heartbeat(out, start):
-        for group, proc in zip(groups, procs):
-            for line in proc.stdout:
+    todo = plan(names)
+    chain = _chains(todo)
+    jobs = max(1, min(jobs or _cores(), len(todo)))
+    errors = [tempfile.TemporaryFile("w+") for _ in range(jobs)]
+    procs = [subprocess.Popen([sys.executable, "-m", "shadelab.compile"], stdin=subprocess.PIPE,
+                              stdout=subprocess.PIPE, stderr=err, text=True) for err in errors]
+    lines: queue.Queue = queue.Queue()
+
+    def read(i):
+        for line in procs[i].stdout:
+            lines.put((i, line))
+        lines.put((i, None))
+    for i in range(jobs):
+        threading.Thread(target=read, args=(i,), daemon=True).start()
+    start, done, running, idle = time.perf_counter(), [], {}, list(range(jobs))
+    waiting = dict(todo)
+    try:
+        with _heartbeat(out, start):
+            while waiting or running:
+                built = {name for name, _ in done}
+                ready = sorted((n for n, parts in waiting.items() if built.issuperset(parts)), key=lambda n: -chain[n])
+                for name in ready[:len(idle)]:
+                    i = idle.pop()
+                    del waiting[name]
+                    running[i] = name
+                    procs[i].stdin.write(name + "\n")
+                    procs[i].stdin.flush()
+                if not running:
+                    raise RuntimeError(f"compiling: parts that never come: {sorted(waiting)}")
+                i, line = lines.get()
+                if line is None:
+                    procs[i].wait()
+                    errors[i].seek(0)
+                    tail = errors[i].read().strip().splitlines()[-1:]
+                    raise RuntimeError(f"compiling {running.get(i, '?')} failed: {' '.join(tail)}")
                 name, seconds = line.split()
                 done.append((name, float(seconds)))
-                print(f"shadelab:   [{len(done)}/{len(order)}] {name} ({float(seconds):.1f} s)", file=out,
-                      flush=True)
-            if proc.wait() != 0:
-                tail = proc.stderr.read().strip().splitlines()[-1:]
-                raise RuntimeError(f"compiling {' '.join(group)} failed: {' '.join(tail)}")
+                del running[i]
+                idle.append(i)
+                print(f"shadelab:   [{len(done)}/{len(todo)}] {name} ({float(seconds):.1f} s)", file=out, flush=True)
+    finally:                                 # idle children end when their stdin closes; busy ones are stopped
+        for i, proc in enumerate(procs):
+            if i in running:
+                proc.kill()
+            proc.stdin.close()
+            proc.wait()
+        for err in errors:
+            err.close()
     return done
 
 
-def _main(names: list[str]) -> int:
-    """``python -m shadelab.compile NAME...``: compile those kernels, a line each (name, seconds)."""
+def _main() -> int:
+    """``python -m shadelab.compile``: compile the kernels named on standard input, a name a line,
+    and answer each with a line (name, seconds)."""
     examples = _examples()
-    for name in names:
-        print(name, f"{compile_kernel(name, examples):.2f}", flush=True)
+    for line in sys.stdin:
+        if line.strip():
+            print(line.strip(), f"{compile_kernel(line.strip(), examples):.2f}", flush=True)
     return 0
 
 
@@ -207,4 +291,4 @@ def cache_location() -> str:
     return K.transform_vertices.stats.cache_path
 
 if __name__ == "__main__":
-    sys.exit(_main(sys.argv[1:]))
+    sys.exit(_main())
