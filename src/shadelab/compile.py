@@ -35,11 +35,12 @@ KERNELS = RENDER_KERNELS + FRAGMENT_KERNELS
 #: what a kernel calls that is compiled before it, on its own: Numba's Dispatcher.compile looks in
 #: the on-disk cache for a called kernel too, so a caller compiled after its parts (in any process)
 #: loads them instead of compiling them again.  The parts (shade_points: the lighting; color_samples:
-#: the pixel paths; raster_tile) are the biggest pieces of the big kernels, so split out they spread
+#: the pixel paths; raster_tile, tile_samples) are the biggest pieces of the big kernels, so split out they spread
 #: a cold compile over the cores (compile_all) and are compiled once, not once per caller.
 PARTS = {"shade_points": ("light_rows", "shading_normals", "view_vectors", "_light_columns", "_point_columns"),
          "raster_tile": (), "color_samples": ("shade_points",),
-         "light_points": ("shade_points",), "render_tiles": ("color_samples", "raster_tile"),
+         "light_points": ("shade_points",), "tile_samples": ("raster_tile",),
+         "render_tiles": ("color_samples", "tile_samples"),
          "raster_fragments": ("raster_tile",), "shade_fragments": ("color_samples",)}
 
 _ready: set[str] = set()
@@ -90,6 +91,7 @@ def _examples() -> dict:
         "_point_columns": (z(1), (u, u), ((f3, f3, f3, f3), f3), (False, False, 0, 0), z((1, 1))),
         "color_samples": (z(1), (u, u), frame, z(1), z((1, 1))),
         "raster_tile": (screen, bins, 0, (1, 1), (z(1), z(1, i4))),
+        "tile_samples": (0, (screen, bins), target, 0.0, (z(1), z(1, i4), z(1, i4), z(1), z((1, 14)), z(1, i4))),
     }
 
 
@@ -200,7 +202,8 @@ def _cores() -> int:
 #: rough compile seconds of each kernel on its own, its parts (PARTS) already built (bm_compile.py);
 #: others ~1.  They decide which ready kernel a free process takes: the longest chain first.
 _COST = {"light_rows": 8.0, "shading_normals": 3.0, "view_vectors": 2.0, "_light_columns": 3.0,
-         "_point_columns": 2.0, "shade_points": 10.0, "color_samples": 12.0, "render_tiles": 12.0, "raster_tile": 11.0,
+         "_point_columns": 2.0, "shade_points": 10.0, "color_samples": 12.0, "render_tiles": 9.0, "raster_tile": 11.0,
+         "tile_samples": 5.0,
          "light_points": 12.0, "emit_triangles": 3.0, "shade_fragments": 3.0, "raster_fragments": 2.0}
 
 

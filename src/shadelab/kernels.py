@@ -8,6 +8,7 @@
                    emit_triangles
     binning        count_bins, fill_bins                per-tile lists, in triangle order
     tile raster    raster_tile                          exact edge functions, top-left rule, depth
+    tile samples   tile_samples                         covered pixels as samples, barycentrics
     samples        color_samples                        the one pixel path of each shading mode
     tiles          render_tiles                         raster a tile, then colour its pixels
     resolve        resolve                              clamp each sample, box filter
@@ -1579,15 +1580,16 @@ def _flush(samples, run, work, frame, target):
         color[y, x, 0], color[y, x, 1], color[y, x, 2] = r, g, b
 
 
-@inlined
-def _render_tile(k, frame, grid, target, buffers):
-    """Tile k into target: raster; its covered pixels, in order, as samples, their barycentrics
-    computed a run of one triangle at a time; then colour them (color_samples): BATCH at a time
-    for Phong or the terms, else all at once.
-    grid = (screen, bins); buffers = (depth, tri, sample_tri (SPAN,) int32, samples, pts, out, planes
+@kernel
+def tile_samples(k, grid, target, shading, buffers):
+    """Tile k's samples: raster, then its covered pixels, in order, as samples (SF, SX, SY), their
+    barycentrics (SB) and run ends (SEND) computed a run of one triangle at a time (not for flat,
+    which needs none: shading is params[SHADING]); its uncovered pixels get the background (or face
+    -1 and zero terms) in target.  Returns the number of samples.
+    grid = (screen, bins); buffers = (depth, tri, sample_tri (SPAN,) int32, samples, planes
     (PLANE_SLOTS, 14), plane_tri (PLANE_SLOTS,) int32: whose planes each row holds, -1 none)."""
     screen, bins = grid
-    depth, tri, st, samples, pts, out, planes, plane_tri = buffers
+    depth, tri, st, samples, planes, plane_tri = buffers
     color, face_out, bg, final, terms = target
     sv, tv, sface, clip_index, clip_bary = screen.sv, screen.tv, screen.face, screen.clip_index, screen.clip_bary
     s = samples
@@ -1613,27 +1615,39 @@ def _render_tile(k, frame, grid, target, buffers):
             st[n] = t
             s[_sa(SF, n)], s[_sa(SX, n)], s[_sa(SY, n)] = sface[t], x, y
             n += np.uint64(1)
-    if frame[1].params[SHADING] != FLAT:             # (flat needs no barycentrics)
-        j0 = np.uint64(0)
-        while j0 < n:                                # a run of pixels of one triangle
-            t = st[j0]
-            j1 = j0 + np.uint64(1)
-            while j1 < n and st[j1] == t:
-                j1 += np.uint64(1)
-            slot = np.uint64(t) % np.uint64(PLANE_SLOTS)       # its planes: made once a frame
-            if plane_tri[slot] != t:
-                plane_tri[slot] = t
-                planes[slot, :] = bary_planes(sv, tv, clip_index, clip_bary, t)
-            pl = (planes[slot, 0], planes[slot, 1], planes[slot, 2], planes[slot, 3], planes[slot, 4], planes[slot, 5],
-                  planes[slot, 6], planes[slot, 7], planes[slot, 8], planes[slot, 9], planes[slot, 10], planes[slot, 11],
-                  planes[slot, 12], planes[slot, 13])
-            for j in range(j0, j0 + widen(j1 - j0)):
-                b = plane_bary(pl, s[_sa(SX, j)] * SUBPIXEL + HALF, s[_sa(SY, j)] * SUBPIXEL + HALF)
-                s[_sa(SB, j)], s[_sa(SB + 1, j)], s[_sa(SB + 2, j)] = b
-                s[_sa(SEND, j)] = j1
-            j0 = j1
+    if shading == FLAT:                              # (flat needs no barycentrics)
+        return n
+    j0 = np.uint64(0)
+    while j0 < n:                                    # a run of pixels of one triangle
+        t = st[j0]
+        j1 = j0 + np.uint64(1)
+        while j1 < n and st[j1] == t:
+            j1 += np.uint64(1)
+        slot = np.uint64(t) % np.uint64(PLANE_SLOTS)           # its planes: made once a frame
+        if plane_tri[slot] != t:
+            plane_tri[slot] = t
+            planes[slot, :] = bary_planes(sv, tv, clip_index, clip_bary, t)
+        pl = (planes[slot, 0], planes[slot, 1], planes[slot, 2], planes[slot, 3], planes[slot, 4], planes[slot, 5],
+              planes[slot, 6], planes[slot, 7], planes[slot, 8], planes[slot, 9], planes[slot, 10], planes[slot, 11],
+              planes[slot, 12], planes[slot, 13])
+        for j in range(j0, j0 + widen(j1 - j0)):
+            b = plane_bary(pl, s[_sa(SX, j)] * SUBPIXEL + HALF, s[_sa(SY, j)] * SUBPIXEL + HALF)
+            s[_sa(SB, j)], s[_sa(SB + 1, j)], s[_sa(SB + 2, j)] = b
+            s[_sa(SEND, j)] = j1
+        j0 = j1
+    return n
+
+
+@inlined
+def _render_tile(k, frame, grid, target, buffers):
+    """Tile k into target: its samples (tile_samples), then their colours (color_samples, _flush):
+    BATCH at a time for Phong or the terms, else all at once.  buffers = (depth, tri, sample_tri,
+    samples, pts, out, planes, plane_tri)."""
+    depth, tri, st, samples, pts, out, planes, plane_tri = buffers
+    shading = frame[1].params[SHADING]
+    n = tile_samples(k, grid, target, shading, (depth, tri, st, samples, planes, plane_tri))
     # BATCH at a time where the work rows need it (Phong's points, the terms' rows), else all at once
-    step = np.uint64(BATCH) if frame[1].params[SHADING] == PHONG or terms.shape[1] > 0 else max(n, np.uint64(1))
+    step = np.uint64(BATCH) if shading == PHONG or target.terms.shape[1] > 0 else max(n, np.uint64(1))
     for c0 in range(np.uint64(0), n, step):
         _flush(samples, (c0, min(c0 + step, n)), (pts, out), frame, target)
 
