@@ -191,3 +191,20 @@ def test_shadelab_compile_builds_every_kernel_and_says_where(tmp_path):
     (tmp_path / "s.toml").write_text(SCENE)
     r = run(RENDER, tmp_path / "s.toml", tmp_path / "o.png", cache_dir=cache, cwd=tmp_path)
     assert "compiling" not in r.stderr and cache_files(cache) == files
+
+
+def test_a_warm_start_that_turns_out_to_compile_says_so():
+    # the cache check (compile.CHECK) found the cache warm, but loading runs past `late` seconds (a
+    # cache holding only some kernels): the heartbeat says that kernels compile, then counts; a
+    # load that ends in time says nothing
+    import io
+    import time
+    from shadelab import compile as C
+    out = io.StringIO()
+    with C._heartbeat(out, time.perf_counter(), late=2.0) as beat:
+        pass
+    assert not beat.spoke and out.getvalue() == ""
+    out = io.StringIO()
+    with C._heartbeat(out, time.perf_counter(), late=0.05) as beat:
+        time.sleep(0.5)
+    assert beat.spoke and out.getvalue().splitlines()[0].startswith("shadelab: compiling the CPU kernels")

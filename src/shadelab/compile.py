@@ -80,6 +80,7 @@ def _examples() -> dict:
         "light_points": (geom, look, 0, lit, share),
         "render_tiles": (frame, screen, bins, target, share),
         "resolve": (color, face, z(3), 1, color, share),
+        "claim": (share, 0),
         "raster_fragments": (screen, bins, frags, share),
         "shade_fragments": (frame, frags[:2], color, share),
         # the parts (PARTS), with the types of their callers' calls
@@ -127,11 +128,13 @@ def compile_kernel(name: str, examples: dict | None = None) -> float:
 def ensure_compiled(names=RENDER_KERNELS, out=None) -> None:
     """Every kernel in `names` compiled or loaded in this process.
 
-    The first one tells whether the cache is warm (its dispatcher's cache_misses; Numba's public
-    ``Dispatcher.stats``).  When it is cold, the
-    rest are compiled ahead in child processes, one per core (compile_all), which write the cache;
-    this process then loads them.  With a cold cache, what is happening and the progress go to `out`
-    (stderr), with a line at least every HEARTBEAT seconds; a warm one says nothing."""
+    A small kernel (CHECK) tells quickly whether the cache is warm (its dispatcher's cache_misses;
+    Numba's public ``Dispatcher.stats``): every kernel is in one source file, whose change
+    invalidates them all.  When it is cold, the kernels are compiled ahead in child processes, one
+    per core (compile_all), which write the cache; this process then loads them.  With a cold
+    cache, what is happening and the progress go to `out` (stderr), with a line at least every
+    HEARTBEAT seconds; a warm one says nothing, unless loading takes over LATE seconds (a cache
+    that holds only some kernels: the others compile here), when it says so then."""
     with _lock:
         todo = [n for n in names if n not in _ready]
         if not todo:
@@ -140,58 +143,63 @@ def ensure_compiled(names=RENDER_KERNELS, out=None) -> None:
         start = time.perf_counter()
         examples = _examples()
         from . import kernels as K
-        compile_kernel(todo[0], examples)
-        _ready.add(todo[0])
-        rest = todo[1:]
-        if not rest:
-            return
-        jobs = min(len(rest), _cores())
-        cold = sum(getattr(K, todo[0]).stats.cache_misses.values()) > 0
+        compile_kernel(CHECK, examples)
+        cold = sum(getattr(K, CHECK).stats.cache_misses.values()) > 0
+        jobs = min(len(todo), _cores())
         built = False
         if cold:
             print("shadelab: compiling the CPU kernels; this happens once, later runs load them from "
-                  f"the cache (`shadelab compile` builds them ahead): {len(plan(rest))} more on {jobs} "
+                  f"the cache (`shadelab compile` builds them ahead): {len(plan(todo))} kernels on {jobs} "
                   f"{'processes' if jobs > 1 else 'process'}", file=out, flush=True)
             if jobs > 1:
                 try:
-                    compile_all(jobs, out, rest)
+                    compile_all(jobs, out, todo)
                     built = True
                 except (OSError, RuntimeError) as e:      # no child processes here: compile below
                     print(f"shadelab:   (compiling in this process instead: {e})", file=out, flush=True)
-        with _heartbeat(out, start, cold):                # load them (or compile them: parts first)
-            for name in (plan(rest) if cold and not built else rest):
+        with _heartbeat(out, start, late=0.0 if cold else LATE) as beat:   # load them (or compile: parts first)
+            for name in (plan(todo) if cold and not built else todo):
                 compile_kernel(name, examples)
                 _ready.add(name)
-        if cold:
+        if cold or beat.spoke:
             print(f"shadelab: kernels ready in {time.perf_counter() - start:.0f} s (cache: {cache_location()})",
                   file=out, flush=True)
 
 
+#: the small kernel whose cache entry says whether the cache is warm
+CHECK = "claim"
 #: while compiling, a line at least this often (seconds)
 HEARTBEAT = 3.0
+#: a warm start that is still loading after this long is compiling what the cache lacks: said then
+LATE = 2.0
 
 
 class _heartbeat:
-    """A thread that prints the elapsed time every HEARTBEAT seconds until the block ends, when `on`
-    (a cold cache): a long compile is never silent."""
+    """A thread that prints the elapsed time every HEARTBEAT seconds until the block ends: a long
+    compile is never silent.  late > 0: silent for that long first, then it says that kernels are
+    compiling (spoke), then the heartbeat; a block that ends sooner says nothing."""
 
-    def __init__(self, out, start: float, on: bool = True):
-        self.out, self.start, self.on, self.done = out, start, on, threading.Event()
+    def __init__(self, out, start: float, late: float = 0.0):
+        self.out, self.start, self.late, self.done, self.spoke = out, start, late, threading.Event(), False
 
     def _run(self):
+        if self.late > 0:
+            if self.done.wait(self.late):
+                return
+            self.spoke = True
+            print("shadelab: compiling the CPU kernels that the cache lacks; this happens once", file=self.out,
+                  flush=True)
         while not self.done.wait(HEARTBEAT):
             print(f"shadelab:   ... {time.perf_counter() - self.start:.0f} s", file=self.out, flush=True)
 
     def __enter__(self):
-        if self.on:
-            self.thread = threading.Thread(target=self._run, daemon=True)
-            self.thread.start()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
         return self
 
     def __exit__(self, *exc):
         self.done.set()
-        if self.on:
-            self.thread.join()
+        self.thread.join()
 
 
 def _cores() -> int:
@@ -266,12 +274,12 @@ def compile_all(jobs: int | None = None, out=None, names=KERNELS) -> list[tuple[
                 del running[i]
                 idle.append(i)
                 print(f"shadelab:   [{len(done)}/{len(todo)}] {name} ({float(seconds):.1f} s)", file=out, flush=True)
-    finally:                                 # idle children end when their stdin closes; busy ones are stopped
-        for i, proc in enumerate(procs):
+    finally:                                 # idle children end when their stdin closes (not waited
+        for i, proc in enumerate(procs):     # for: their cache files are written); busy ones are stopped
             if i in running:
                 proc.kill()
+                proc.wait()
             proc.stdin.close()
-            proc.wait()
         for err in errors:
             err.close()
     return done
