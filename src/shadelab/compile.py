@@ -289,9 +289,9 @@ def _main() -> int:
     """``python -m shadelab.compile``: compile the kernels named on standard input, a name a line,
     and answer each with a line (name, seconds)."""
     examples = _examples()
-    for line in sys.stdin:
-        if line.strip():
-            print(line.strip(), f"{compile_kernel(line.strip(), examples):.2f}", flush=True)
+    for name in map(str.strip, sys.stdin):
+        if name:
+            print(name, f"{compile_kernel(name, examples):.2f}", flush=True)
     return 0
 
 

@@ -1443,8 +1443,8 @@ def gouraud_color(g, b, texel):
 # values, a sample per column: the face it shows SF, its perspective-correct barycentrics w.r.t.
 # the face's vertices SB (three rows), its pixel SX, SY, where its run of samples of one face ends
 # SEND (exclusive; the tiles' runs are of one triangle, a part of a face; not for flat), and the
-# colour color_samples gives it SRGB (linear rgb, unclamped).  Like point_rows: rows of a length known when compiling, so that the loops over a
-# run of samples of one face vectorize.
+# colour color_samples gives it SRGB (linear rgb, unclamped).  Like point_rows: rows of a length
+# known when compiling, so that the loops over a run of samples of one face vectorize.
 SF, SB, SX, SY, SEND, SRGB = 0, 1, 4, 5, 6, 7
 SAMPLE_ROWS = 10
 SPAN = TILE * TILE + 8     # a tile's samples, and room for a widened run's last group (widen)
@@ -1641,30 +1641,30 @@ def tile_samples(k, grid, target, shading, buffers):
 @inlined
 def _render_tile(k, frame, grid, target, buffers):
     """Tile k into target: its samples (tile_samples), then their colours (color_samples, _flush):
-    BATCH at a time for Phong or the terms, else all at once.  buffers = (depth, tri, sample_tri,
-    samples, pts, out, planes, plane_tri)."""
-    depth, tri, st, samples, pts, out, planes, plane_tri = buffers
-    shading = frame[1].params[SHADING]
-    n = tile_samples(k, grid, target, shading, (depth, tri, st, samples, planes, plane_tri))
+    BATCH at a time for Phong or the terms, else all at once.  buffers = (tile_samples' buffers,
+    _flush's work)."""
+    tile, work = buffers
+    samples, shading = tile[3], frame[1].params[SHADING]
+    n = tile_samples(k, grid, target, shading, tile)
     # BATCH at a time where the work rows need it (Phong's points, the terms' rows), else all at once
     step = np.uint64(BATCH) if shading == PHONG or target.terms.shape[1] > 0 else max(n, np.uint64(1))
     for c0 in range(np.uint64(0), n, step):
-        _flush(samples, (c0, min(c0 + step, n)), (pts, out), frame, target)
+        _flush(samples, (c0, min(c0 + step, n)), work, frame, target)
 
 
 @kernel
 def render_tiles(frame, screen, bins, target, share):
     """Every tile: raster, then colour (frame = (geom, look, lit)), the tiles of bins.order shared
     by the workers (claim); each tile writes only its own pixels."""
-    buffers = (np.empty(TILE * TILE), np.empty(TILE * TILE, np.int32), np.empty(SPAN, np.int32), sample_rows(),
-               point_rows(), np.empty((BATCH, LIT_FIELDS + (target.terms.shape[1] + 3 * frame[1].lights.shape[1]
-                                                   if target.terms.shape[1] > 0 else 0))),
-               np.empty((PLANE_SLOTS, 14)), np.full(PLANE_SLOTS, -1, np.int32))
+    tile = (np.empty(TILE * TILE), np.empty(TILE * TILE, np.int32), np.empty(SPAN, np.int32), sample_rows(),
+            np.empty((PLANE_SLOTS, 14)), np.full(PLANE_SLOTS, -1, np.int32))        # (tile_samples)
+    work = (point_rows(), np.empty((BATCH, LIT_FIELDS + (target.terms.shape[1] + 3 * frame[1].lights.shape[1]
+                                                         if target.terms.shape[1] > 0 else 0))))   # (_flush)
     tiles = bins.order.reshape(-1)
     i = claim(share, tiles.shape[0])
     while i >= 0:
         if tiles[i] >= 0:
-            _render_tile(tiles[i], frame, (screen, bins), target, buffers)
+            _render_tile(tiles[i], frame, (screen, bins), target, (tile, work))
         i = claim(share, tiles.shape[0])
 
 
