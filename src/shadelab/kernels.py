@@ -210,7 +210,8 @@ class Bins(NamedTuple):
 
 
 class Target(NamedTuple):
-    """Where render_tiles writes: color (H, W, 3) float32; face (H, W) int32 (-1: empty); background
+    """Where render_tiles writes: color (H, W, 3) float32; face (H, W) int32 (-1: empty), both
+    C-contiguous (written through flat views, pixel y W + x); background
     (3,); final: one sample per pixel, so colours are clamped and the background written, and face
     is not written; else raw sample colours and face ids for resolve.  terms (H * W,
     term_columns(L)) float32, row y W + x: every covered sample's terms (TERM_E...), unclamped, 0
@@ -1271,13 +1272,17 @@ def raster_triangle(sv, tv, t, box, rect, depth, tri):
         bx, by, cx, cy, zb, zc, area = cx, cy, bx, by, zc, zb, -area
     x0, x1, y0, y1 = box
     if late:            # skip it where all of its box is nearer already: its depths are no less
-        zmin, zmax = min(za, zb, zc) * (1.0 - 1e-12), 0.0      # than zmin (a convex combination)
+        zmin = min(za, zb, zc) * (1.0 - 1e-12)          # than zmin (a convex combination)
         first, count = run8(x0 - x_lo, x1 - x_lo)          # (a wider box: a bound no less)
+        behind = zmin > 0.0
         for y in range(y0, y1 + 1):
-            row = np.uint64((y - y_lo) * TILE + first)
-            for i in range(count):
-                zmax = max(zmax, depth[row + i])
-        if zmin > zmax:
+            row, ahead = np.uint64((y - y_lo) * TILE + first), 0
+            for i in range(count):                       # (a count, not a max: it vectorizes)
+                ahead += depth[row + i] >= zmin
+            if ahead > 0:
+                behind = False
+                break
+        if behind:
             return
     # Edge functions in whole units (int64: exact; the coordinates are whole sub-pixels).  Inside:
     # w > m, with m = -1 on a top-left edge (w >= 0 there), else 0.
@@ -1566,18 +1571,19 @@ def _flush(samples, run, work, frame, target):
     pts, out = work
     color, face_out, bg, final, terms = target
     color_samples(samples, run, frame, pts, out)
-    width, c0 = color.shape[1], np.uint64(run[0])
-    s = samples
+    width, c0, n_terms = np.uint64(color.shape[1]), np.uint64(run[0]), np.uint64(terms.shape[1])
+    rgb, faces, s = color.reshape(-1), face_out.reshape(-1), samples
     for j in range(c0, np.uint64(run[1])):
-        y, x = int(s[_sa(SY, j)]), int(s[_sa(SX, j)])
-        for c in range(terms.shape[1]):
-            terms[y * width + x, c] = out[j - c0, LIT_FIELDS + c]
+        p = np.uint64(s[_sa(SY, j)]) * width + np.uint64(s[_sa(SX, j)])      # (y, x) as y W + x
+        for c in range(n_terms):
+            terms[p, c] = out[j - c0, np.uint64(LIT_FIELDS) + c]
         r, g, b = s[_sa(SRGB, j)], s[_sa(SRGB + 1, j)], s[_sa(SRGB + 2, j)]
         if final:
             r, g, b = min(max(r, 0.0), 1.0), min(max(g, 0.0), 1.0), min(max(b, 0.0), 1.0)
         else:
-            face_out[y, x] = int(s[_sa(SF, j)])
-        color[y, x, 0], color[y, x, 1], color[y, x, 2] = r, g, b
+            faces[p] = int(s[_sa(SF, j)])
+        q = np.uint64(3) * p
+        rgb[q], rgb[q + np.uint64(1)], rgb[q + np.uint64(2)] = r, g, b
 
 
 @kernel
@@ -1600,20 +1606,22 @@ def tile_samples(k, grid, target, shading, buffers):
             tri[i] = -1
     else:
         raster_tile(screen, bins, k, (width, height), (depth, tri))
-    n = np.uint64(0)
+    n, rgb, faces, n_terms = np.uint64(0), color.reshape(-1), face_out.reshape(-1), np.uint64(terms.shape[1])
     for y in range(y_lo, y_hi + 1):
-        for x in range(x_lo, x_hi + 1):
-            t = tri[(y - y_lo) * TILE + (x - x_lo)]
+        row, p = np.uint64((y - y_lo) * TILE), np.uint64(y * width + x_lo)      # p: pixel y W + x
+        for i in range(np.uint64(x_hi - x_lo + 1)):
+            t = tri[row + i]
             if t < 0:
                 if final:
-                    color[y, x, 0], color[y, x, 1], color[y, x, 2] = bg[0], bg[1], bg[2]
+                    q = np.uint64(3) * (p + i)
+                    rgb[q], rgb[q + np.uint64(1)], rgb[q + np.uint64(2)] = bg[0], bg[1], bg[2]
                 else:
-                    face_out[y, x] = -1
-                    for c in range(terms.shape[1]):          # (terms of uncovered samples are 0)
-                        terms[y * width + x, c] = 0.0
+                    faces[p + i] = -1
+                    for c in range(n_terms):                 # (terms of uncovered samples are 0)
+                        terms[p + i, c] = 0.0
                 continue
             st[n] = t
-            s[_sa(SF, n)], s[_sa(SX, n)], s[_sa(SY, n)] = sface[t], x, y
+            s[_sa(SF, n)], s[_sa(SX, n)], s[_sa(SY, n)] = sface[t], x_lo + np.int64(i), y
             n += np.uint64(1)
     if shading == FLAT:                              # (flat needs no barycentrics)
         return n
