@@ -1495,7 +1495,7 @@ def color_samples(samples, run, frame, pts, out):
     mode, two_sided, tangent_space = params[SHADING], params[TWO_SIDED] != 0.0, params[TANGENT_SPACE] != 0.0
     width = out.shape[1]
     s = samples
-    c0, c1 = np.uint64(run[0]), np.uint64(run[1])
+    c0, c1 = run
     if mode == FLAT:                                 # (sample by sample: a face's runs are short)
         for j in range(c0, c1):
             f = np.uint64(s[_sa(SF, j)])
@@ -1571,9 +1571,9 @@ def _flush(samples, run, work, frame, target):
     pts, out = work
     color, face_out, bg, final, terms = target
     color_samples(samples, run, frame, pts, out)
-    width, c0, n_terms = np.uint64(color.shape[1]), np.uint64(run[0]), np.uint64(terms.shape[1])
+    (c0, c1), width, n_terms = run, np.uint64(color.shape[1]), np.uint64(terms.shape[1])
     rgb, faces, s = color.reshape(-1), face_out.reshape(-1), samples
-    for j in range(c0, np.uint64(run[1])):
+    for j in range(c0, c1):
         p = np.uint64(s[_sa(SY, j)]) * width + np.uint64(s[_sa(SX, j)])      # (y, x) as y W + x
         for c in range(n_terms):
             terms[p, c] = out[j - c0, np.uint64(LIT_FIELDS) + c]

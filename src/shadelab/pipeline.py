@@ -25,7 +25,7 @@ DEFAULT_MAX_MEMORY = int(os.environ.get("SHADELAB_MAX_MEMORY", 8 * 1024 ** 3))
 _BYTES_PER_SAMPLE = 4 + 12 + 4 + 12  # face id, barycentrics, depth, colour
 #: buffers that grow with the mesh (prepare's packed rows, set-up, binning, lighting), bytes each
 _BYTES_PER_VERTEX = 32 + 96 + 8 + 32 + 4 + 48 * 2      # clip, vtx, obj/mat, screen, code, lit
-_BYTES_PER_FACE = 48 + 12 + 12 + 16 + 8 + 48          # fc, tv, face/clip, bounds, items, lit (flat)
+_BYTES_PER_FACE = 24 + 12 + 12 + 16 + 8 + 48          # fc, tv, face/clip, bounds, items, lit (flat)
 #: faces are set up and binned in this many chunks (the order of the triangles does not depend on it)
 SETUP_CHUNKS = 16
 #: per-vertex and per-face work goes on several threads from this many items a thread
